@@ -1,0 +1,161 @@
+//! The resume checkpoint: the complete persistent [`WorldState`] after an output frame, so that a
+//! killed run restarted with `--resume` continues bit for bit.
+//!
+//! Format (little endian): magic `RNKCKPT1`, u32 bytes per real (4 or 8), u64 frame, f64 time,
+//! u64 steps, u64 removed, u8 has_omega_prev, u64 particle count n, then x (3n reals), v (3n),
+//! p (n), omega_prev (3n), and a CRC-32 of everything before it. A torn or foreign file is
+//! rejected, never half-loaded.
+
+use crate::sim::particles::Fluid;
+use crate::sim::WorldState;
+use crate::{Real, Vec3};
+
+const MAGIC: &[u8; 8] = b"RNKCKPT1";
+
+/// A checkpoint as stored on disk.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checkpoint {
+    /// Last output frame contained in the cache.
+    pub frame: u64,
+    /// State right after that frame.
+    pub state: WorldState,
+}
+
+/// Why a checkpoint could not be decoded.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    /// Not a rankine checkpoint, or from another build precision.
+    #[error("{0}")]
+    Format(String),
+    /// Cut short or corrupted.
+    #[error("the checkpoint is truncated or corrupted ({0})")]
+    Corrupt(String),
+}
+
+fn put_vecs(out: &mut Vec<u8>, v: &[Vec3]) {
+    for p in v {
+        for c in p.to_array() {
+            out.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+}
+
+impl Checkpoint {
+    /// Serialises the checkpoint.
+    pub fn encode(&self) -> Vec<u8> {
+        let s = &self.state;
+        let n = s.fluid.len();
+        let mut out = Vec::with_capacity(64 + n * 10 * std::mem::size_of::<Real>());
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&(std::mem::size_of::<Real>() as u32).to_le_bytes());
+        out.extend_from_slice(&self.frame.to_le_bytes());
+        out.extend_from_slice(&s.time.to_le_bytes());
+        out.extend_from_slice(&s.steps.to_le_bytes());
+        out.extend_from_slice(&s.removed.to_le_bytes());
+        out.push(s.has_omega_prev as u8);
+        out.extend_from_slice(&(n as u64).to_le_bytes());
+        put_vecs(&mut out, &s.fluid.x);
+        put_vecs(&mut out, &s.fluid.v);
+        for p in &s.fluid.p {
+            out.extend_from_slice(&p.to_le_bytes());
+        }
+        put_vecs(&mut out, &s.fluid.omega_prev);
+        let crc = crc32fast::hash(&out);
+        out.extend_from_slice(&crc.to_le_bytes());
+        out
+    }
+
+    /// Decodes a checkpoint, verifying its checksum.
+    pub fn decode(bytes: &[u8]) -> Result<Self, CheckpointError> {
+        if bytes.len() < 8 || &bytes[..8] != MAGIC {
+            return Err(CheckpointError::Format(
+                "not a rankine checkpoint (bad magic)".into(),
+            ));
+        }
+        if bytes.len() < 4 + 53 {
+            return Err(CheckpointError::Corrupt(format!("{} bytes", bytes.len())));
+        }
+        let (body, tail) = bytes.split_at(bytes.len() - 4);
+        let crc = u32::from_le_bytes(tail.try_into().expect("4 bytes"));
+        if crc32fast::hash(body) != crc {
+            return Err(CheckpointError::Corrupt("checksum mismatch".into()));
+        }
+        let mut r = Cursor { b: body, at: 8 };
+        let real = r.u32()? as usize;
+        if real != std::mem::size_of::<Real>() {
+            return Err(CheckpointError::Format(format!(
+                "written by a build with {}-byte reals, this build uses {}; resume with the same build",
+                real,
+                std::mem::size_of::<Real>()
+            )));
+        }
+        let frame = r.u64()?;
+        let time = f64::from_le_bytes(r.take(8)?.try_into().expect("8"));
+        let steps = r.u64()?;
+        let removed = r.u64()?;
+        let has_omega_prev = r.take(1)?[0] != 0;
+        let n = r.u64()? as usize;
+        let x = r.vecs(n)?;
+        let v = r.vecs(n)?;
+        let p = r.reals(n)?;
+        let omega_prev = r.vecs(n)?;
+        if r.at != body.len() {
+            return Err(CheckpointError::Corrupt("trailing bytes".into()));
+        }
+        Ok(Self {
+            frame,
+            state: WorldState {
+                time,
+                steps,
+                removed,
+                has_omega_prev,
+                fluid: Fluid {
+                    x,
+                    v,
+                    p,
+                    omega_prev,
+                },
+            },
+        })
+    }
+}
+
+struct Cursor<'a> {
+    b: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Cursor<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], CheckpointError> {
+        let end = self.at.checked_add(n).filter(|&e| e <= self.b.len());
+        let end = end.ok_or_else(|| CheckpointError::Corrupt("ends early".into()))?;
+        let s = &self.b[self.at..end];
+        self.at = end;
+        Ok(s)
+    }
+    fn u32(&mut self) -> Result<u32, CheckpointError> {
+        Ok(u32::from_le_bytes(self.take(4)?.try_into().expect("4")))
+    }
+    fn u64(&mut self) -> Result<u64, CheckpointError> {
+        Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8")))
+    }
+    fn reals(&mut self, n: usize) -> Result<Vec<Real>, CheckpointError> {
+        const B: usize = std::mem::size_of::<Real>();
+        let s = self.take(
+            n.checked_mul(B)
+                .ok_or_else(|| CheckpointError::Corrupt("size".into()))?,
+        )?;
+        Ok(s.chunks_exact(B)
+            .map(|c| Real::from_le_bytes(c.try_into().expect("real")))
+            .collect())
+    }
+    fn vecs(&mut self, n: usize) -> Result<Vec<Vec3>, CheckpointError> {
+        let r = self.reals(
+            n.checked_mul(3)
+                .ok_or_else(|| CheckpointError::Corrupt("size".into()))?,
+        )?;
+        Ok(r.chunks_exact(3)
+            .map(|c| Vec3::new(c[0], c[1], c[2]))
+            .collect())
+    }
+}

@@ -1,0 +1,286 @@
+//! The frame cache on disk, the only interface between the simulation and later stages:
+//!
+//! ```text
+//! DIR/scene.toml            the scene as run (every default written out)
+//! DIR/frames/frame_NNNN.ply binary little-endian PLY point cloud per output frame (frame 0 = t 0)
+//! DIR/stats.csv             one row per frame (see `stats`)
+//! DIR/checkpoint.bin        state after the last complete frame, for --resume
+//! ```
+//!
+//! Every file is written atomically, in the order frame -> stats.csv -> checkpoint, so that the
+//! checkpoint never points past a frame that is on disk. An existing cache is never overwritten
+//! unless the caller asks for `--resume` (continue) or `--force` (start over).
+
+pub mod atomic;
+pub mod checkpoint;
+pub mod stats;
+
+use crate::io::ply::{self, ParticleVertex, PointCloud};
+use crate::scene::Scene;
+use crate::sim::FrameFields;
+use checkpoint::Checkpoint;
+use std::fs;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+/// A frame-cache problem, naming the file and the fix.
+#[derive(Debug, thiserror::Error)]
+pub enum CacheError {
+    /// Input/output failure.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// File or folder.
+        path: PathBuf,
+        /// Underlying error.
+        source: std::io::Error,
+    },
+    /// The folder holds a cache and neither --resume nor --force was given.
+    #[error("{} already holds a frame cache; nothing was changed. Fix: pass --resume to continue it, --force to delete it and start over, or choose another output folder", dir.display())]
+    Exists {
+        /// Cache folder.
+        dir: PathBuf,
+    },
+    /// The scene differs from the one the cache was made with.
+    #[error("{} was simulated from a different scene ({detail}); resuming would mix two simulations. Fix: run with --force to start over, or write to another output folder", dir.display())]
+    SceneChanged {
+        /// Cache folder.
+        dir: PathBuf,
+        /// What differs.
+        detail: String,
+    },
+    /// A cache file is unreadable or corrupt.
+    #[error("{}: {message}. Fix: {fix}", path.display())]
+    Corrupt {
+        /// File.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+        /// How to fix it.
+        fix: String,
+    },
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> CacheError + '_ {
+    move |source| CacheError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Paths of a cache folder.
+#[derive(Clone, Debug)]
+pub struct CacheDir {
+    root: PathBuf,
+}
+
+impl CacheDir {
+    /// The cache at `root`.
+    pub fn new(root: impl Into<PathBuf>) -> Self {
+        Self { root: root.into() }
+    }
+    /// Cache folder.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+    /// `DIR/frames`.
+    pub fn frames_dir(&self) -> PathBuf {
+        self.root.join("frames")
+    }
+    /// `DIR/frames/frame_NNNN.ply`.
+    pub fn frame_path(&self, frame: u64) -> PathBuf {
+        self.frames_dir().join(format!("frame_{frame:04}.ply"))
+    }
+    /// `DIR/stats.csv`.
+    pub fn stats_path(&self) -> PathBuf {
+        self.root.join("stats.csv")
+    }
+    /// `DIR/scene.toml`.
+    pub fn scene_path(&self) -> PathBuf {
+        self.root.join("scene.toml")
+    }
+    /// `DIR/checkpoint.bin`.
+    pub fn checkpoint_path(&self) -> PathBuf {
+        self.root.join("checkpoint.bin")
+    }
+
+    /// Frame numbers present in `DIR/frames`, sorted.
+    pub fn frames(&self) -> Result<Vec<u64>, CacheError> {
+        let dir = self.frames_dir();
+        if !dir.exists() {
+            return Ok(Vec::new());
+        }
+        let mut out = Vec::new();
+        for e in fs::read_dir(&dir).map_err(io_err(&dir))? {
+            let e = e.map_err(io_err(&dir))?;
+            let name = e.file_name().to_string_lossy().into_owned();
+            if let Some(n) = name
+                .strip_prefix("frame_")
+                .and_then(|s| s.strip_suffix(".ply"))
+            {
+                if let Ok(n) = n.parse() {
+                    out.push(n);
+                }
+            }
+        }
+        out.sort_unstable();
+        Ok(out)
+    }
+
+    /// True when the folder holds any file of a cache.
+    pub fn is_populated(&self) -> Result<bool, CacheError> {
+        Ok(self.stats_path().exists()
+            || self.checkpoint_path().exists()
+            || self.scene_path().exists()
+            || !self.frames()?.is_empty())
+    }
+
+    /// Deletes the files of a cache (and nothing else the folder may hold).
+    pub fn clear(&self) -> Result<(), CacheError> {
+        for f in self.frames()? {
+            let p = self.frame_path(f);
+            fs::remove_file(&p).map_err(io_err(&p))?;
+        }
+        for p in [self.stats_path(), self.checkpoint_path(), self.scene_path()] {
+            if p.exists() {
+                fs::remove_file(&p).map_err(io_err(&p))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Creates the folders.
+    pub fn create(&self) -> Result<(), CacheError> {
+        let d = self.frames_dir();
+        fs::create_dir_all(&d).map_err(io_err(&d))
+    }
+
+    /// The scene the cache was made with, if recorded.
+    pub fn read_scene(&self) -> Result<Option<Scene>, CacheError> {
+        let p = self.scene_path();
+        if !p.exists() {
+            return Ok(None);
+        }
+        crate::scene::load(&p)
+            .map(Some)
+            .map_err(|e| CacheError::Corrupt {
+                path: p.clone(),
+                message: format!("cannot read the recorded scene: {e}"),
+                fix: "run with --force to start over".into(),
+            })
+    }
+
+    /// Writes `DIR/scene.toml`.
+    pub fn write_scene(&self, scene: &Scene) -> Result<(), CacheError> {
+        let p = self.scene_path();
+        let text = format!(
+            "# The scene as run by rankine {} (every default written out).\n{}",
+            env!("CARGO_PKG_VERSION"),
+            scene.to_toml()
+        );
+        atomic::write_bytes(&p, text.as_bytes()).map_err(io_err(&p))
+    }
+
+    /// Writes one frame's point cloud.
+    pub fn write_frame(
+        &self,
+        frame: u64,
+        time: f64,
+        scene: &Scene,
+        f: &FrameFields<'_>,
+    ) -> Result<(), CacheError> {
+        let particles: Vec<ParticleVertex> = (0..f.x.len())
+            .map(|i| {
+                let (x, v, w) = (f.x[i], f.v[i], f.omega[i]);
+                ParticleVertex([
+                    x.x as f32,
+                    x.y as f32,
+                    x.z as f32,
+                    v.x as f32,
+                    v.y as f32,
+                    v.z as f32,
+                    f.rho[i] as f32,
+                    f.p[i] as f32,
+                    w.x as f32,
+                    w.y as f32,
+                    w.z as f32,
+                ])
+            })
+            .collect();
+        let comments = vec![
+            "rankine format 1".to_string(),
+            format!("rankine frame {frame}"),
+            format!("rankine time {time:.9}"),
+            format!("rankine particle_radius {}", scene.particle_radius),
+            format!("rankine rest_density {}", scene.rest_density),
+            format!("rankine fps {}", scene.output.fps),
+        ];
+        let p = self.frame_path(frame);
+        atomic::write(&p, |w| ply::write_particles(w, &comments, &particles)).map_err(io_err(&p))
+    }
+
+    /// Reads one frame, with an error naming the file when it is truncated or corrupt.
+    pub fn read_frame(&self, frame: u64) -> Result<PointCloud, CacheError> {
+        read_point_cloud(&self.frame_path(frame))
+    }
+
+    /// Rewrites `stats.csv` with `lines` (data lines, without the header).
+    pub fn write_stats(&self, lines: &[String]) -> Result<(), CacheError> {
+        let p = self.stats_path();
+        let mut text = String::with_capacity(64 + lines.len() * 160);
+        text.push_str(stats::HEADER);
+        text.push('\n');
+        for l in lines {
+            text.push_str(l);
+            text.push('\n');
+        }
+        atomic::write_bytes(&p, text.as_bytes()).map_err(io_err(&p))
+    }
+
+    /// Data lines of `stats.csv` for frames `<= last` (empty when the file is absent).
+    pub fn read_stats(&self, last: u64) -> Result<Vec<String>, CacheError> {
+        let p = self.stats_path();
+        if !p.exists() {
+            return Ok(Vec::new());
+        }
+        let text = fs::read_to_string(&p).map_err(io_err(&p))?;
+        Ok(text
+            .lines()
+            .skip(1)
+            .filter(|l| stats::frame_of_line(l).is_some_and(|f| f <= last))
+            .map(str::to_owned)
+            .collect())
+    }
+
+    /// Writes the checkpoint.
+    pub fn write_checkpoint(&self, ck: &Checkpoint) -> Result<(), CacheError> {
+        let p = self.checkpoint_path();
+        atomic::write_bytes(&p, &ck.encode()).map_err(io_err(&p))
+    }
+
+    /// Reads the checkpoint, if there is one.
+    pub fn read_checkpoint(&self) -> Result<Option<Checkpoint>, CacheError> {
+        let p = self.checkpoint_path();
+        if !p.exists() {
+            return Ok(None);
+        }
+        let bytes = fs::read(&p).map_err(io_err(&p))?;
+        Checkpoint::decode(&bytes)
+            .map(Some)
+            .map_err(|e| CacheError::Corrupt {
+                path: p.clone(),
+                message: e.to_string(),
+                fix: "run with --force to start over (the frames on disk stay valid for meshing)"
+                    .into(),
+            })
+    }
+}
+
+/// Reads any PLY point cloud, naming the file in errors.
+pub fn read_point_cloud(path: &Path) -> Result<PointCloud, CacheError> {
+    let file = fs::File::open(path).map_err(io_err(path))?;
+    ply::read_particles(BufReader::new(file)).map_err(|e| CacheError::Corrupt {
+        path: path.to_path_buf(),
+        message: format!("not a readable PLY point cloud ({e}); the file may be truncated"),
+        fix: "re-create it (rankine simulate --resume rewrites missing frames after the checkpoint; otherwise --force)".into(),
+    })
+}

@@ -1,0 +1,78 @@
+//! `stats.csv`: one row per output frame.
+//!
+//! Columns (a contract for other tools; new columns are only ever appended):
+//! `frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,
+//! kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed`
+//!
+//! * `time` (s) of the frame; `steps` taken since the previous frame; `particles` in the frame.
+//! * density errors: measured compression (rho - rho0)/rho0 after each step of the frame, as
+//!   fractions (0.001 = 0.1 %): the mean over the steps of the particle average, and the maximum
+//!   over steps and particles. Frame 0 reports the initial state.
+//! * `pressure_iterations`: mean IISPH iterations per step; `max_pressure_iterations` the largest.
+//! * `kinetic_energy` (J) at the frame; `wall_seconds` spent computing the frame (not
+//!   reproducible, unlike every other column); `removed_particles` removed so far for leaving the
+//!   domain; `dt_min`, `dt_max` (s) over the frame's steps; `max_speed` (m/s) at the frame.
+
+/// The header line of `stats.csv`.
+pub const HEADER: &str = "frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed";
+
+/// One row of `stats.csv`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameStats {
+    /// Frame number.
+    pub frame: u64,
+    /// Simulated time (s).
+    pub time: f64,
+    /// Steps in this frame.
+    pub steps: u64,
+    /// Fluid particles.
+    pub particles: u64,
+    /// Mean measured average compression (fraction).
+    pub avg_density_error: f64,
+    /// Maximum measured compression (fraction).
+    pub max_density_error: f64,
+    /// Mean pressure iterations per step.
+    pub pressure_iterations: f64,
+    /// Kinetic energy (J).
+    pub kinetic_energy: f64,
+    /// Wall time of the frame (s).
+    pub wall_seconds: f64,
+    /// Particles removed so far.
+    pub removed_particles: u64,
+    /// Most pressure iterations in one step.
+    pub max_pressure_iterations: u32,
+    /// Smallest step (s).
+    pub dt_min: f64,
+    /// Largest step (s).
+    pub dt_max: f64,
+    /// Largest speed at the frame (m/s).
+    pub max_speed: f64,
+}
+
+impl FrameStats {
+    /// The CSV line (without newline).
+    pub fn to_csv(&self) -> String {
+        format!(
+            "{},{:.9},{},{},{:.6e},{:.6e},{:.3},{:.9e},{:.4},{},{},{:.6e},{:.6e},{:.6e}",
+            self.frame,
+            self.time,
+            self.steps,
+            self.particles,
+            self.avg_density_error,
+            self.max_density_error,
+            self.pressure_iterations,
+            self.kinetic_energy,
+            self.wall_seconds,
+            self.removed_particles,
+            self.max_pressure_iterations,
+            self.dt_min,
+            self.dt_max,
+            self.max_speed
+        )
+    }
+}
+
+/// Frame number of a data line of `stats.csv`, if it has one.
+pub fn frame_of_line(line: &str) -> Option<u64> {
+    line.split(',').next()?.trim().parse().ok()
+}

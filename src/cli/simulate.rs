@@ -1,0 +1,120 @@
+//! `rankine simulate SCENE.toml -o DIR [--end-time S] [--threads N] [--resume] [--force]`
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use rankine::simulate::{self, Mode};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Scene file (TOML, see scenes/README.md).
+    scene: PathBuf,
+    /// Output cache folder.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Override the scene's output.end_time (s).
+    #[arg(long)]
+    end_time: Option<f64>,
+    /// Worker threads (0 = all cores). Results are identical for any count.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Continue an existing cache from its last complete frame.
+    #[arg(long, conflicts_with = "force")]
+    resume: bool,
+    /// Delete an existing cache in the output folder and start over.
+    #[arg(long)]
+    force: bool,
+    /// Hide the progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    super::init_threads(args.threads)?;
+    let mut scene = rankine::scene::load(&args.scene)?;
+    if let Some(t) = args.end_time {
+        anyhow::ensure!(
+            t.is_finite() && t >= 0.0,
+            "--end-time must be a non-negative number of seconds, got {t}"
+        );
+        scene.output.end_time = t;
+    }
+    let mode = if args.resume {
+        Mode::Resume
+    } else if args.force {
+        Mode::Force
+    } else {
+        Mode::Fresh
+    };
+    log::info!(
+        "simulating {} ({}) into {} on {} threads",
+        args.scene.display(),
+        scene.name,
+        args.output.display(),
+        rayon::current_num_threads()
+    );
+    let frames = scene.last_frame();
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(frames)
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30.cyan/blue} frame {pos}/{len}  t={msg}  [{elapsed_precise} < {eta_precise}]",
+        )
+        .expect("valid template"),
+    );
+    let started = Instant::now();
+    let mut steps_total = 0u64;
+    let result = simulate::run(&scene, &args.scene, &args.output, mode, &mut |p| {
+        steps_total += p.steps;
+        let rate = steps_total as f64 / started.elapsed().as_secs_f64().max(1e-9);
+        bar.set_position(p.frame);
+        bar.set_message(format!(
+            "{:.3} s  {:.1} steps/s  {} particles  max rho err {:.2} %",
+            p.time,
+            rate,
+            p.particles,
+            100.0 * p.max_density_error
+        ));
+    });
+    bar.finish_and_clear();
+    let s = result.with_context(|| format!("simulating {}", args.scene.display()))?;
+    if s.already_complete {
+        println!(
+            "{}: already complete up to frame {} (t = {} s); nothing to do",
+            s.dir.display(),
+            s.last_frame,
+            scene.output.end_time
+        );
+        return Ok(());
+    }
+    let ns = s.step_wall.as_secs_f64() * 1e9 / (s.particle_steps.max(1) as f64);
+    println!(
+        "{}: frames {}..={} ({} steps, {:.1} s wall, {:.0} ns/particle-step, {} fluid + {} boundary particles, {} removed, {:.2} pressure iterations/step, density error avg {:.3} % max {:.3} %)",
+        s.dir.display(),
+        s.first_frame,
+        s.last_frame,
+        s.steps,
+        s.wall.as_secs_f64(),
+        ns,
+        s.particles,
+        s.boundary_particles,
+        s.removed,
+        s.mean_iterations,
+        100.0 * s.avg_density_error,
+        100.0 * s.max_density_error
+    );
+    let st = s.stages;
+    log::info!(
+        "stages: neighbours {:.2} s, turbulence {:.2} s, advection {:.2} s, pressure {:.2} s, integration {:.2} s",
+        st.neighbors.as_secs_f64(),
+        st.turbulence.as_secs_f64(),
+        st.advection.as_secs_f64(),
+        st.pressure.as_secs_f64(),
+        st.integration.as_secs_f64()
+    );
+    Ok(())
+}

@@ -1,0 +1,467 @@
+//! The scene file: TOML, SI units (m, s, kg/m^3), world Z-up like Blender.
+//!
+//! Every field, its unit and its default are documented here and in `scenes/README.md`.
+//! Unknown fields are errors. [`load`] parses and validates a file and reports errors with the
+//! file, line and field; [`Scene::to_toml`] writes the scene as run (all defaults filled in).
+
+mod load;
+mod validate;
+
+pub use load::{load, parse, SceneError};
+
+use serde::{Deserialize, Serialize};
+
+/// A complete simulation scene.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Free-form name shown in logs. Default: the file stem.
+    #[serde(default)]
+    pub name: String,
+    /// Particle radius r (m). Fluid is seeded on a cubic lattice of spacing 2r. Required.
+    pub particle_radius: f64,
+    /// Rest density rho0 (kg/m^3). Default 1000 (water).
+    #[serde(default = "defaults::rest_density")]
+    pub rest_density: f64,
+    /// Gravitational acceleration (m/s^2), Z-up. Default [0, 0, -9.81].
+    #[serde(default = "defaults::gravity")]
+    pub gravity: [f64; 3],
+    /// Kernel support radius as a multiple of the particle radius. Default 4.
+    #[serde(default = "defaults::support_factor")]
+    pub support_factor: f64,
+    /// Output and duration.
+    pub output: Output,
+    /// Region outside which particles are removed (and counted). Default: the bounding box of all
+    /// fluid and boundary geometry, enlarged by 10 support radii on every side.
+    #[serde(default)]
+    pub domain: Option<Aabb>,
+    /// Fluid viscosity.
+    #[serde(default)]
+    pub viscosity: Viscosity,
+    /// Pressure solver.
+    #[serde(default)]
+    pub solver: Solver,
+    /// Turbulence model.
+    #[serde(default)]
+    pub turbulence: Turbulence,
+    /// Fluid volumes seeded at t = 0.
+    #[serde(default)]
+    pub fluid: Vec<FluidBlock>,
+    /// Static solid boundaries, sampled into Akinci boundary particles.
+    #[serde(default)]
+    pub boundary: Vec<Boundary>,
+}
+
+/// Output frame rate and duration.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Output frames per second (1/s). Frame 0 is the initial state. Default 30.
+    #[serde(default = "defaults::fps")]
+    pub fps: f64,
+    /// Simulated end time (s). Required.
+    pub end_time: f64,
+}
+
+/// Axis-aligned box (m).
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Aabb {
+    /// Minimum corner (m).
+    pub min: [f64; 3],
+    /// Maximum corner (m).
+    pub max: [f64; 3],
+}
+
+/// Viscosity model.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Viscosity {
+    /// `"artificial"`: Monaghan's artificial viscosity in its Laplacian form (the "standard"
+    /// viscosity of SPlisHSPlasH), coefficient = kinematic viscosity nu (m^2/s);
+    /// `"xsph"`: XSPH velocity smoothing, coefficient = epsilon (dimensionless, 0..1);
+    /// `"none"`. Default `"artificial"`.
+    #[serde(default = "defaults::viscosity_model")]
+    pub model: ViscosityModel,
+    /// Coefficient of the chosen model (see `model`). Default 0.01.
+    #[serde(default = "defaults::viscosity_coefficient")]
+    pub coefficient: f64,
+    /// Friction against boundaries: kinematic viscosity (m^2/s) of the fluid-boundary term
+    /// (artificial-viscosity form with Akinci volumes). Default 0 (free slip).
+    #[serde(default)]
+    pub boundary: f64,
+}
+
+/// Viscosity models.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ViscosityModel {
+    /// No viscosity.
+    None,
+    /// Monaghan 2005 artificial viscosity, Laplacian form with kinematic nu.
+    Artificial,
+    /// XSPH velocity smoothing.
+    Xsph,
+}
+
+impl Default for Viscosity {
+    fn default() -> Self {
+        Self {
+            model: defaults::viscosity_model(),
+            coefficient: defaults::viscosity_coefficient(),
+            boundary: 0.0,
+        }
+    }
+}
+
+/// Pressure solver parameters (IISPH, Ihmsen et al. 2014).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Solver {
+    /// Pressure solver. Only `"iisph"` in this version. Default `"iisph"`.
+    #[serde(default = "defaults::solver_kind")]
+    pub kind: SolverKind,
+    /// Convergence: the average compression (rho* - rho0)/rho0 over **all** fluid particles must
+    /// fall below this fraction. Default 0.001 (0.1 %).
+    #[serde(default = "defaults::max_avg_density_error")]
+    pub max_avg_density_error: f64,
+    /// Convergence also requires the largest predicted compression of any single particle to fall
+    /// below this fraction, so that impacts do not hide behind a small average. Default 0.01
+    /// (1 %); 0 disables the test (average only, as in the IISPH paper).
+    #[serde(default = "defaults::peak_density_error")]
+    pub peak_density_error: f64,
+    /// Minimum pressure iterations per step. Default 2.
+    #[serde(default = "defaults::min_iterations")]
+    pub min_iterations: u32,
+    /// Maximum pressure iterations per step. Default 100.
+    #[serde(default = "defaults::max_iterations")]
+    pub max_iterations: u32,
+    /// Relaxed Jacobi factor omega. Default 0.5.
+    #[serde(default = "defaults::omega")]
+    pub omega: f64,
+    /// CFL factor lambda: dt = lambda * 2r / max|v|. Default 0.4.
+    #[serde(default = "defaults::cfl_factor")]
+    pub cfl_factor: f64,
+    /// Smallest adaptive time step (s). Default 1e-5.
+    #[serde(default = "defaults::dt_min")]
+    pub dt_min: f64,
+    /// Largest adaptive time step (s). Default: sqrt(0.004 r / |g|), the step in which gravity
+    /// alone moves a particle by 0.1 % of its diameter (2.0 ms at r = 1 cm; IISPH at 0.1 % error
+    /// oscillates in a resting column at r = 1 cm from 5 ms on, BENCHMARKS.md).
+    #[serde(default)]
+    pub dt_max: Option<f64>,
+    /// Fixed time step (s); when set, CFL is off. Steps are shortened evenly so that they land on
+    /// every output frame. Default: unset (adaptive CFL step).
+    #[serde(default)]
+    pub dt: Option<f64>,
+    /// Instability guard: a particle faster than this (m/s) stops the run. Default: 0, meaning
+    /// 20 sqrt(2 |g| L) + 20 max|v0|, with L the domain diagonal.
+    #[serde(default)]
+    pub max_speed: f64,
+    /// Instability guard: a density above this multiple of rho0 stops the run. Default 1.5.
+    #[serde(default = "defaults::max_density_ratio")]
+    pub max_density_ratio: f64,
+}
+
+/// Pressure solvers.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverKind {
+    /// Implicit incompressible SPH (Ihmsen et al. 2014).
+    Iisph,
+}
+
+impl Default for Solver {
+    fn default() -> Self {
+        Self {
+            kind: defaults::solver_kind(),
+            max_avg_density_error: defaults::max_avg_density_error(),
+            peak_density_error: defaults::peak_density_error(),
+            min_iterations: defaults::min_iterations(),
+            max_iterations: defaults::max_iterations(),
+            omega: defaults::omega(),
+            cfl_factor: defaults::cfl_factor(),
+            dt_min: defaults::dt_min(),
+            dt_max: None,
+            dt: None,
+            max_speed: 0.0,
+            max_density_ratio: defaults::max_density_ratio(),
+        }
+    }
+}
+
+/// Turbulence model.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Turbulence {
+    /// `"none"` or `"rankine"` (Wang et al. 2020). Default `"none"`.
+    #[serde(default = "defaults::turbulence_model")]
+    pub model: TurbulenceModel,
+    /// Viscous-core control beta (0..1), Eq. (11): r_c = beta sqrt(4 alpha nu dt). Default 0.6,
+    /// the value the paper uses throughout.
+    #[serde(default = "defaults::beta")]
+    pub beta: f64,
+    /// Oseen parameter alpha, Eq. (10). Default 1.25643 (solves e^a = 1 + 2a).
+    #[serde(default = "defaults::alpha")]
+    pub alpha: f64,
+    /// Kinematic viscosity nu (m^2/s) of the vortex core, Eq. (10). Default 0.05 (the paper's).
+    #[serde(default = "defaults::nu")]
+    pub nu: f64,
+    /// Which vorticity change dOmega is fed back (Alg. 1, line 3):
+    /// `"dissipated"`: only the magnitude the last step lost, along the current vorticity,
+    /// max(0, |omega^{n-1}| - |omega^n|) omega^n/|omega^n| (Fig. 8: "refine the dissipated
+    /// vorticity field"); `"restoring"`: the full vector omega^{n-1} - omega^n; `"literal"`: Eq. (7)
+    /// as printed, omega^n - omega^{n-1}. Default `"dissipated"`, the only one of the three that
+    /// stays stable in the reference dam break (BENCHMARKS.md).
+    #[serde(default = "defaults::vorticity_change")]
+    pub vorticity_change: VorticityChange,
+}
+
+/// Turbulence models.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum TurbulenceModel {
+    /// Plain SPH.
+    None,
+    /// Rankine vortex refinement (Wang et al. 2020).
+    Rankine,
+}
+
+/// The vorticity change the Rankine refinement feeds back.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum VorticityChange {
+    /// dOmega = max(0, |omega^{n-1}| - |omega^n|) omega^n / |omega^n|.
+    Dissipated,
+    /// dOmega = omega^{n-1} - omega^n.
+    Restoring,
+    /// dOmega = omega^n - omega^{n-1} (Eq. 7 as printed).
+    Literal,
+}
+
+impl Default for Turbulence {
+    fn default() -> Self {
+        Self {
+            model: defaults::turbulence_model(),
+            beta: defaults::beta(),
+            alpha: defaults::alpha(),
+            nu: defaults::nu(),
+            vorticity_change: defaults::vorticity_change(),
+        }
+    }
+}
+
+/// A fluid volume, seeded on a cubic lattice of spacing 2r aligned to its minimum corner. Lattice
+/// sites closer than r to a solid surface (or inside a solid) are dropped.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(tag = "shape", rename_all = "snake_case")]
+pub enum FluidBlock {
+    /// Axis-aligned box of fluid.
+    Box(FluidBox),
+    /// Ball of fluid.
+    Sphere(FluidSphere),
+}
+
+/// `shape = "box"` fluid block.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FluidBox {
+    /// Minimum corner (m).
+    pub min: [f64; 3],
+    /// Maximum corner (m).
+    pub max: [f64; 3],
+    /// Initial velocity (m/s). Default [0, 0, 0].
+    #[serde(default)]
+    pub velocity: [f64; 3],
+}
+
+/// `shape = "sphere"` fluid block.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSphere {
+    /// Centre (m).
+    pub center: [f64; 3],
+    /// Radius (m).
+    pub radius: f64,
+    /// Initial velocity (m/s). Default [0, 0, 0].
+    #[serde(default)]
+    pub velocity: [f64; 3],
+}
+
+/// A static solid. Its surface is sampled with boundary particles (spacing 2r) placed slightly
+/// behind the surface, so that fluid seeded flush against it starts at rest density.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(tag = "shape", rename_all = "snake_case")]
+pub enum Boundary {
+    /// Closed box whose **inside** holds the fluid (a tank).
+    Container(Container),
+    /// Solid axis-aligned box obstacle.
+    Box(SolidBox),
+    /// Solid ball obstacle.
+    Sphere(SolidSphere),
+    /// Solid capped cylinder obstacle.
+    Cylinder(SolidCylinder),
+    /// One-sided square plate: solid behind `normal`.
+    Plane(SolidPlane),
+}
+
+/// `shape = "container"`: the fluid lives inside `min..max` (inner wall surfaces, m).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Container {
+    /// Inner minimum corner (m).
+    pub min: [f64; 3],
+    /// Inner maximum corner (m).
+    pub max: [f64; 3],
+}
+
+/// `shape = "box"` obstacle.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SolidBox {
+    /// Minimum corner (m).
+    pub min: [f64; 3],
+    /// Maximum corner (m).
+    pub max: [f64; 3],
+}
+
+/// `shape = "sphere"` obstacle.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SolidSphere {
+    /// Centre (m).
+    pub center: [f64; 3],
+    /// Radius (m).
+    pub radius: f64,
+}
+
+/// `shape = "cylinder"` obstacle: a capped cylinder from `base` along `axis`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SolidCylinder {
+    /// Centre of the bottom cap (m).
+    pub base: [f64; 3],
+    /// Axis direction (normalised on load). Default [0, 0, 1].
+    #[serde(default = "defaults::z_axis")]
+    pub axis: [f64; 3],
+    /// Radius (m).
+    pub radius: f64,
+    /// Height along the axis (m).
+    pub height: f64,
+}
+
+/// `shape = "plane"`: a square plate of side `size` centred at `point`, fluid on the `normal` side.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SolidPlane {
+    /// A point on the surface, the plate's centre (m).
+    pub point: [f64; 3],
+    /// Normal pointing into the fluid (normalised on load). Default [0, 0, 1].
+    #[serde(default = "defaults::z_axis")]
+    pub normal: [f64; 3],
+    /// Side length of the square plate (m).
+    pub size: f64,
+}
+
+impl Scene {
+    /// Kernel support radius h = support_factor * r (m).
+    pub fn support_radius(&self) -> f64 {
+        self.support_factor * self.particle_radius
+    }
+
+    /// The largest adaptive step (s): `solver.dt_max` or its default sqrt(0.004 r / |g|)
+    /// (5 ms when there is no gravity).
+    pub fn dt_max(&self) -> f64 {
+        self.solver.dt_max.unwrap_or_else(|| {
+            let g = self.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
+            if g > 0.0 {
+                (0.004 * self.particle_radius / g).sqrt()
+            } else {
+                5e-3
+            }
+        })
+    }
+
+    /// Number of the last output frame: frames 0..=last_frame cover 0..=end_time.
+    pub fn last_frame(&self) -> u64 {
+        (self.output.end_time * self.output.fps + 1e-9).floor() as u64
+    }
+
+    /// Simulated time of output frame `frame` (s).
+    pub fn frame_time(&self, frame: u64) -> f64 {
+        frame as f64 / self.output.fps
+    }
+
+    /// The scene as TOML, every default written out.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a validated scene serialises")
+    }
+}
+
+/// Default values, one function each (serde needs functions).
+mod defaults {
+    use super::*;
+    pub fn rest_density() -> f64 {
+        1000.0
+    }
+    pub fn gravity() -> [f64; 3] {
+        [0.0, 0.0, -9.81]
+    }
+    pub fn support_factor() -> f64 {
+        4.0
+    }
+    pub fn fps() -> f64 {
+        30.0
+    }
+    pub fn viscosity_model() -> ViscosityModel {
+        ViscosityModel::Artificial
+    }
+    pub fn viscosity_coefficient() -> f64 {
+        0.01
+    }
+    pub fn solver_kind() -> SolverKind {
+        SolverKind::Iisph
+    }
+    pub fn max_avg_density_error() -> f64 {
+        0.001
+    }
+    pub fn peak_density_error() -> f64 {
+        0.01
+    }
+    pub fn min_iterations() -> u32 {
+        2
+    }
+    pub fn max_iterations() -> u32 {
+        100
+    }
+    pub fn omega() -> f64 {
+        0.5
+    }
+    pub fn cfl_factor() -> f64 {
+        0.4
+    }
+    pub fn dt_min() -> f64 {
+        1e-5
+    }
+    pub fn max_density_ratio() -> f64 {
+        1.5
+    }
+    pub fn turbulence_model() -> TurbulenceModel {
+        TurbulenceModel::None
+    }
+    pub fn beta() -> f64 {
+        0.6
+    }
+    pub fn alpha() -> f64 {
+        1.25643
+    }
+    pub fn nu() -> f64 {
+        0.05
+    }
+    pub fn vorticity_change() -> VorticityChange {
+        VorticityChange::Dissipated
+    }
+    pub fn z_axis() -> [f64; 3] {
+        [0.0, 0.0, 1.0]
+    }
+}

@@ -1,0 +1,295 @@
+//! Semantic checks of a parsed scene: every impossible value becomes a (field, message, fix).
+
+use super::*;
+
+type Problems = Vec<(String, String, String)>;
+
+struct Checker {
+    out: Problems,
+}
+
+impl Checker {
+    fn fail(
+        &mut self,
+        field: impl Into<String>,
+        message: impl Into<String>,
+        fix: impl Into<String>,
+    ) {
+        self.out.push((field.into(), message.into(), fix.into()));
+    }
+
+    fn positive(&mut self, field: &str, v: f64, unit: &str, example: &str) {
+        if !(v.is_finite() && v > 0.0) {
+            self.fail(
+                field,
+                format!("must be a positive number ({unit}), got {v}"),
+                format!("set e.g. {field} = {example}"),
+            );
+        }
+    }
+
+    fn non_negative(&mut self, field: &str, v: f64, unit: &str) {
+        if !(v.is_finite() && v >= 0.0) {
+            self.fail(
+                field,
+                format!("must be zero or positive ({unit}), got {v}"),
+                format!("set {field} = 0 to disable it"),
+            );
+        }
+    }
+
+    fn finite3(&mut self, field: &str, v: [f64; 3]) {
+        if v.iter().any(|c| !c.is_finite()) {
+            self.fail(
+                field,
+                format!("has a non-finite component: {v:?}"),
+                "give three finite numbers [x, y, z]",
+            );
+        }
+    }
+
+    fn ordered(&mut self, field: &str, min: [f64; 3], max: [f64; 3]) {
+        self.finite3(&format!("{field}.min"), min);
+        self.finite3(&format!("{field}.max"), max);
+        if (0..3).any(|k| min[k] >= max[k]) {
+            self.fail(
+                format!("{field}.max"),
+                format!("must exceed min in every component (min {min:?}, max {max:?})"),
+                "swap or correct the corners so that min < max along x, y and z",
+            );
+        }
+    }
+
+    fn direction(&mut self, field: &str, v: [f64; 3]) {
+        self.finite3(field, v);
+        if v.iter().map(|c| c * c).sum::<f64>() < 1e-24 {
+            self.fail(
+                field,
+                "is the zero vector",
+                "give a non-zero direction, e.g. [0, 0, 1]",
+            );
+        }
+    }
+}
+
+/// All problems of `s`; empty when the scene is valid.
+pub(super) fn check(s: &Scene) -> Problems {
+    let mut c = Checker { out: Vec::new() };
+    c.positive("particle_radius", s.particle_radius, "m", "0.01");
+    if s.particle_radius.is_finite() && s.particle_radius > 1.0 {
+        c.fail(
+            "particle_radius",
+            format!("{} m is not a plausible particle radius", s.particle_radius),
+            "particle radii are millimetres to centimetres, e.g. 0.01",
+        );
+    }
+    c.positive("rest_density", s.rest_density, "kg/m^3", "1000.0");
+    c.finite3("gravity", s.gravity);
+    if !(s.support_factor.is_finite() && (2.5..=8.0).contains(&s.support_factor)) {
+        c.fail(
+            "support_factor",
+            format!(
+                "must lie in 2.5..8 particle radii, got {}",
+                s.support_factor
+            ),
+            "use the default 4.0",
+        );
+    }
+    c.positive("output.fps", s.output.fps, "frames per second", "30.0");
+    if !(s.output.end_time.is_finite() && s.output.end_time >= 0.0) {
+        c.fail(
+            "output.end_time",
+            format!("must be zero or positive (s), got {}", s.output.end_time),
+            "set e.g. output.end_time = 2.0",
+        );
+    } else if s.output.fps.is_finite() && s.output.end_time * s.output.fps > 1.0e6 {
+        c.fail(
+            "output.end_time",
+            "asks for more than a million frames",
+            "lower output.fps or output.end_time",
+        );
+    }
+    if let Some(d) = &s.domain {
+        c.ordered("domain", d.min, d.max);
+    }
+
+    let v = &s.viscosity;
+    c.non_negative(
+        "viscosity.coefficient",
+        v.coefficient,
+        "m^2/s for artificial, dimensionless for xsph",
+    );
+    if v.model == ViscosityModel::Xsph && v.coefficient > 1.0 {
+        c.fail(
+            "viscosity.coefficient",
+            format!("XSPH epsilon must lie in 0..1, got {}", v.coefficient),
+            "use e.g. 0.05",
+        );
+    }
+    c.non_negative("viscosity.boundary", v.boundary, "m^2/s");
+
+    let sv = &s.solver;
+    if !(sv.max_avg_density_error.is_finite()
+        && sv.max_avg_density_error > 0.0
+        && sv.max_avg_density_error <= 0.1)
+    {
+        c.fail(
+            "solver.max_avg_density_error",
+            format!(
+                "must be a fraction in (0, 0.1], got {} (0.001 = 0.1 %)",
+                sv.max_avg_density_error
+            ),
+            "use the default 0.001",
+        );
+    }
+    if !(sv.peak_density_error.is_finite() && (0.0..=1.0).contains(&sv.peak_density_error)) {
+        c.fail(
+            "solver.peak_density_error",
+            format!(
+                "must be a fraction in 0..1 (0 disables it), got {}",
+                sv.peak_density_error
+            ),
+            "use the default 0.01",
+        );
+    }
+    if sv.max_iterations == 0 {
+        c.fail(
+            "solver.max_iterations",
+            "must be at least 1",
+            "use the default 100",
+        );
+    }
+    if sv.min_iterations > sv.max_iterations {
+        c.fail(
+            "solver.min_iterations",
+            format!(
+                "({}) exceeds solver.max_iterations ({})",
+                sv.min_iterations, sv.max_iterations
+            ),
+            "lower min_iterations or raise max_iterations",
+        );
+    }
+    if !(sv.omega.is_finite() && sv.omega > 0.0 && sv.omega <= 1.0) {
+        c.fail(
+            "solver.omega",
+            format!("relaxed Jacobi factor must lie in (0, 1], got {}", sv.omega),
+            "use the default 0.5",
+        );
+    }
+    if !(sv.cfl_factor.is_finite() && sv.cfl_factor > 0.0 && sv.cfl_factor <= 1.0) {
+        c.fail(
+            "solver.cfl_factor",
+            format!("must lie in (0, 1], got {}", sv.cfl_factor),
+            "use the default 0.4",
+        );
+    }
+    c.positive("solver.dt_min", sv.dt_min, "s", "1e-5");
+    if let Some(dt_max) = sv.dt_max {
+        c.positive("solver.dt_max", dt_max, "s", "2e-3");
+    }
+    if sv.dt_min > s.dt_max() {
+        c.fail(
+            "solver.dt_min",
+            format!(
+                "({}) exceeds the largest step ({} s)",
+                sv.dt_min,
+                s.dt_max()
+            ),
+            "make solver.dt_min <= solver.dt_max",
+        );
+    }
+    if let Some(dt) = sv.dt {
+        c.positive("solver.dt", dt, "s", "0.001");
+        if dt.is_finite() && dt > 0.1 {
+            c.fail(
+                "solver.dt",
+                format!("{dt} s is far too large for SPH"),
+                "use a step of about 0.4 * 2r / (expected max speed), e.g. 0.001",
+            );
+        }
+    }
+    c.non_negative("solver.max_speed", sv.max_speed, "m/s");
+    if !(sv.max_density_ratio.is_finite() && sv.max_density_ratio > 1.0) {
+        c.fail(
+            "solver.max_density_ratio",
+            format!("must exceed 1, got {}", sv.max_density_ratio),
+            "use the default 1.5",
+        );
+    }
+
+    let t = &s.turbulence;
+    if !(t.beta.is_finite() && (0.0..=1.0).contains(&t.beta)) {
+        c.fail(
+            "turbulence.beta",
+            format!("must lie in 0..1 (Eq. 11), got {}", t.beta),
+            "use the paper's 0.6",
+        );
+    }
+    c.positive("turbulence.alpha", t.alpha, "dimensionless", "1.25643");
+    c.non_negative("turbulence.nu", t.nu, "m^2/s");
+
+    if s.fluid.is_empty() {
+        c.fail(
+            "fluid",
+            "the scene has no fluid",
+            "add a [[fluid]] block, e.g. shape = \"box\" with min and max",
+        );
+    }
+    for (i, f) in s.fluid.iter().enumerate() {
+        let at = format!("fluid[{i}]");
+        match f {
+            FluidBlock::Box(b) => {
+                c.ordered(&at, b.min, b.max);
+                c.finite3(&format!("{at}.velocity"), b.velocity);
+            }
+            FluidBlock::Sphere(b) => {
+                c.finite3(&format!("{at}.center"), b.center);
+                c.positive(&format!("{at}.radius"), b.radius, "m", "0.1");
+                c.finite3(&format!("{at}.velocity"), b.velocity);
+            }
+        }
+    }
+    for (i, b) in s.boundary.iter().enumerate() {
+        let at = format!("boundary[{i}]");
+        match b {
+            Boundary::Container(b) => c.ordered(&at, b.min, b.max),
+            Boundary::Box(b) => c.ordered(&at, b.min, b.max),
+            Boundary::Sphere(b) => {
+                c.finite3(&format!("{at}.center"), b.center);
+                c.positive(&format!("{at}.radius"), b.radius, "m", "0.1");
+            }
+            Boundary::Cylinder(b) => {
+                c.finite3(&format!("{at}.base"), b.base);
+                c.direction(&format!("{at}.axis"), b.axis);
+                c.positive(&format!("{at}.radius"), b.radius, "m", "0.05");
+                c.positive(&format!("{at}.height"), b.height, "m", "0.5");
+            }
+            Boundary::Plane(b) => {
+                c.finite3(&format!("{at}.point"), b.point);
+                c.direction(&format!("{at}.normal"), b.normal);
+                c.positive(&format!("{at}.size"), b.size, "m", "1.0");
+            }
+        }
+    }
+    // Resource guard: a typo in the radius must not allocate the machine away.
+    if c.out.is_empty() {
+        let cell = (2.0 * s.particle_radius).powi(3);
+        let volume: f64 = s
+            .fluid
+            .iter()
+            .map(|f| match f {
+                FluidBlock::Box(b) => (0..3).map(|k| b.max[k] - b.min[k]).product(),
+                FluidBlock::Sphere(b) => 4.0 / 3.0 * std::f64::consts::PI * b.radius.powi(3),
+            })
+            .sum();
+        let n = volume / cell;
+        if n > 5.0e7 {
+            c.fail(
+                "particle_radius",
+                format!("the fluid volume needs about {n:.2e} particles, more than 50 million"),
+                "raise particle_radius or shrink the fluid blocks",
+            );
+        }
+    }
+    c.out
+}

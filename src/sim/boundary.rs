@@ -1,0 +1,140 @@
+//! Akinci et al. 2012 boundary particles ("Versatile rigid-fluid coupling for incompressible
+//! SPH"): solid surfaces sampled with one layer of particles whose contribution to a fluid
+//! particle's density is weighted by their volume, so that irregular sampling does not matter:
+//!
+//!   V_b = 1 / sum_k W_bk   (k over the boundary particles of the same body, self included)
+//!   Psi_b = rho0 V_b        (kg), rho_i += sum_b Psi_b W_ib
+//!
+//! Volumes are computed once per body. Each particle carries a velocity `v` (zero for static
+//! solids) so that moving bodies only need to update `x` and `v`.
+
+use crate::sim::geometry::Shape;
+use crate::sim::kernel::CubicSpline;
+use crate::sim::neighbors::{self, Grid};
+use crate::{Real, Vec3};
+use rayon::prelude::*;
+
+/// All boundary particles of a scene, in z-order.
+#[derive(Clone, Debug, Default)]
+pub struct BoundaryModel {
+    /// Positions (m).
+    pub x: Vec<Vec3>,
+    /// Velocities (m/s).
+    pub v: Vec<Vec3>,
+    /// Psi_b = rho0 V_b (kg).
+    pub psi: Vec<Real>,
+    /// Index of the scene `[[boundary]]` entry each particle belongs to.
+    pub body: Vec<u32>,
+    /// Cell grid over `x` (cell = kernel support).
+    pub grid: Grid,
+}
+
+impl BoundaryModel {
+    /// Samples `shapes` at spacing `spacing`, each surface moved `offset` into its solid (m), and
+    /// computes the Akinci volumes for rest density `rho0` (kg/m^3).
+    pub fn new(
+        shapes: &[Shape],
+        kernel: &CubicSpline,
+        spacing: f64,
+        offset: f64,
+        rho0: Real,
+    ) -> Self {
+        let mut x = Vec::new();
+        let mut body = Vec::new();
+        for (i, s) in shapes.iter().enumerate() {
+            let pts = s.sample_surface(spacing, offset);
+            body.extend(std::iter::repeat_n(i as u32, pts.len()));
+            x.extend(pts);
+        }
+        let perm = neighbors::z_order(&x, kernel.support());
+        let x = neighbors::permute(&x, &perm);
+        let body = neighbors::permute(&body, &perm);
+        let grid = Grid::build(&x, kernel.support());
+        let (list, _) = neighbors::build(kernel, &x, &grid, &x, &grid, true, None);
+        let psi = (0..x.len())
+            .into_par_iter()
+            .map(|b| {
+                let mut sum = kernel.w_zero();
+                for &k in list.of(b) {
+                    if body[k as usize] == body[b] {
+                        sum += kernel.w((x[b] - x[k as usize]).length());
+                    }
+                }
+                rho0 / sum
+            })
+            .collect();
+        let v = vec![Vec3::ZERO; x.len()];
+        Self {
+            x,
+            v,
+            psi,
+            body,
+            grid,
+        }
+    }
+
+    /// Number of boundary particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True when the scene has no solid.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+}
+
+/// Kernel sum over a square lattice layer of spacing `s` at distance `d` (m) from a point,
+/// in 1/m^3.
+fn layer_sum(kernel: &CubicSpline, s: f64, d: f64) -> f64 {
+    let h = kernel.support() as f64;
+    let n = (h / s).ceil() as i64 + 1;
+    let mut sum = 0.0;
+    for i in -n..=n {
+        for j in -n..=n {
+            let l2 = ((i * i + j * j) as f64) * s * s;
+            sum += kernel.w((d * d + l2).sqrt() as Real) as f64;
+        }
+    }
+    sum
+}
+
+/// Kernel sum over a cubic lattice of spacing `s` around one of its sites, self included (1/m^3).
+/// The fluid particle mass m = rho0 / lattice_sum makes a seeded lattice start at rest density.
+pub fn lattice_sum(kernel: &CubicSpline, s: f64) -> f64 {
+    let h = kernel.support() as f64;
+    let n = (h / s).ceil() as i64;
+    (-n..=n)
+        .map(|k| layer_sum(kernel, s, (k as f64 * s).abs()))
+        .sum()
+}
+
+/// Distance (m) between a flat Akinci boundary layer (sampled at spacing `s`) and the first layer
+/// of a fluid lattice (spacing `s`) at which the fluid particle's density is exactly rho0.
+///
+/// A fluid lattice particle next to a wall lacks the lattice layers behind the wall; the Akinci
+/// layer, weighted by V_b = 1/(layer sum), must supply exactly what they would have. At a distance
+/// of one spacing Akinci's single layer over-supplies (about 6 % for a support of 4r), so the calm
+/// distance is slightly larger (about 1.1 s); it is found by bisection since it depends on the
+/// kernel support.
+pub fn calm_wall_distance(kernel: &CubicSpline, s: f64) -> f64 {
+    let full = lattice_sum(kernel, s);
+    let layer0 = layer_sum(kernel, s, 0.0);
+    // Contribution the missing fluid layers would give (as a fraction of rho0): layers at s, 2s, ...
+    let h = kernel.support() as f64;
+    let missing: f64 = (1..=((h / s).ceil() as i64))
+        .map(|k| layer_sum(kernel, s, k as f64 * s))
+        .sum::<f64>()
+        / full;
+    let akinci = |d: f64| layer_sum(kernel, s, d) / layer0;
+    let (mut lo, mut hi) = (0.25 * s, h);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if akinci(mid) > missing {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}

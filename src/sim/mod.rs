@@ -1,0 +1,640 @@
+//! The simulation: a [`World`] built from a [`Scene`] and advanced by [`World::step`], which reads
+//! like Algorithm 1 of Wang et al. 2020 with IISPH as the pressure solver.
+
+pub mod boundary;
+pub mod diagnostics;
+pub mod geometry;
+pub mod kernel;
+pub mod neighbors;
+pub mod particles;
+pub mod pressure;
+pub mod reduce;
+pub mod seed;
+pub mod turbulence;
+pub mod viscosity;
+
+use crate::scene::{FluidBlock, Scene, TurbulenceModel, ViscosityModel};
+use crate::{vec3, Real, Vec3};
+use boundary::BoundaryModel;
+use geometry::Shape;
+use glam::DVec3;
+use kernel::CubicSpline;
+use neighbors::{Grid, NeighborList};
+use particles::Fluid;
+use pressure::iisph::{Iisph, IisphParams, SolveStats};
+use rayon::prelude::*;
+use std::time::{Duration, Instant};
+use turbulence::rankine::Rankine;
+
+/// Neighbour lists of the fluid particles, built once per step and shared by every pass.
+#[derive(Clone, Debug, Default)]
+pub struct Neighborhood {
+    /// Fluid neighbours of each fluid particle (self excluded).
+    pub fluid: NeighborList,
+    /// Boundary neighbours of each fluid particle.
+    pub boundary: NeighborList,
+}
+
+/// Everything derived from the scene that stays fixed during a run.
+#[derive(Clone, Debug)]
+pub struct Params {
+    /// Particle radius r (m).
+    pub particle_radius: Real,
+    /// Smoothing kernel (support radius h = support_factor r).
+    pub kernel: CubicSpline,
+    /// Rest density rho0 (kg/m^3).
+    pub rho0: Real,
+    /// Fluid particle mass (kg): rho0 over the kernel sum of the seeding lattice.
+    pub mass: Real,
+    /// Gravity (m/s^2).
+    pub gravity: Vec3,
+    /// Viscosity model, coefficient and boundary friction nu_b (m^2/s).
+    pub viscosity: (ViscosityModel, Real, Real),
+    /// IISPH settings.
+    pub iisph: IisphParams,
+    /// CFL factor, smallest and largest step (s), or a fixed step (s).
+    pub cfl: (f64, f64, f64, Option<f64>),
+    /// Particles leaving this box (m) are removed.
+    pub domain: (Vec3, Vec3),
+    /// Instability guards: speed (m/s) and density ratio.
+    pub max_speed: f64,
+    /// Instability guard on rho/rho0.
+    pub max_density_ratio: f64,
+    /// Rankine refinement, when the scene asks for it.
+    pub rankine: Option<Rankine>,
+}
+
+/// The scene cannot be turned into a simulation.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    /// A fluid block produced no particle.
+    #[error("fluid[{block}] produced no particles: it is thinner than one particle diameter ({diameter} m) or lies inside a solid. Fix: enlarge it, lower particle_radius, or move it out of the obstacle")]
+    EmptyBlock {
+        /// Index of the block in the scene.
+        block: usize,
+        /// 2r (m).
+        diameter: f64,
+    },
+    /// Fluid outside the domain.
+    #[error("{count} fluid particles are seeded outside the domain {min:?}..{max:?}. Fix: enlarge `domain` or move the fluid blocks inside it")]
+    OutsideDomain {
+        /// Particles outside.
+        count: usize,
+        /// Domain minimum (m).
+        min: [f64; 3],
+        /// Domain maximum (m).
+        max: [f64; 3],
+    },
+}
+
+/// The run became unstable; the state is no longer usable.
+#[derive(Clone, Debug, thiserror::Error)]
+#[error("simulation unstable at t = {time:.6} s (step {step}): {message}")]
+pub struct Unstable {
+    /// Simulated time (s).
+    pub time: f64,
+    /// Step count.
+    pub step: u64,
+    /// What went wrong and the likely cause.
+    pub message: String,
+}
+
+/// What one step did.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StepReport {
+    /// Time step (s).
+    pub dt: f64,
+    /// Pressure solve statistics.
+    pub solve: SolveStats,
+    /// Measured average compression after the step (fraction of rho0).
+    pub avg_density_error: f64,
+    /// Measured maximum compression after the step (fraction of rho0).
+    pub max_density_error: f64,
+}
+
+/// Wall time spent per stage, accumulated over the run.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StageTimes {
+    /// Removal of escaped particles, z-order sort, neighbour lists, densities.
+    pub neighbors: Duration,
+    /// Vorticity and turbulence refinement.
+    pub turbulence: Duration,
+    /// Gravity and viscosity (advection).
+    pub advection: Duration,
+    /// Pressure solve.
+    pub pressure: Duration,
+    /// Time integration and stability checks.
+    pub integration: Duration,
+}
+
+/// The persistent state of a run: exactly what a resumed run needs to continue bit for bit.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WorldState {
+    /// Simulated time (s).
+    pub time: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Particles removed for leaving the domain.
+    pub removed: u64,
+    /// Whether `fluid.omega_prev` holds a previous step's vorticity.
+    pub has_omega_prev: bool,
+    /// Fluid particles.
+    pub fluid: Fluid,
+}
+
+/// Per-particle fields of the current state, for output.
+pub struct FrameFields<'a> {
+    /// Positions (m).
+    pub x: &'a [Vec3],
+    /// Velocities (m/s).
+    pub v: &'a [Vec3],
+    /// Densities (kg/m^3).
+    pub rho: &'a [Real],
+    /// Pressures of the last solve (Pa).
+    pub p: &'a [Real],
+    /// Vorticity curl v (1/s).
+    pub omega: &'a [Vec3],
+}
+
+/// A running simulation.
+pub struct World {
+    /// Fixed parameters.
+    pub params: Params,
+    /// Solid boundary particles.
+    pub boundary: BoundaryModel,
+    state: WorldState,
+    nb: Neighborhood,
+    rho: Vec<Real>,
+    omega: Vec<Vec3>,
+    neighbors_fresh: bool,
+    vorticity_fresh: bool,
+    density_error: (f64, f64),
+    iisph: Iisph,
+    times: StageTimes,
+}
+
+impl World {
+    /// Builds the boundary particles, seeds the fluid and evaluates the initial densities.
+    pub fn new(scene: &Scene) -> Result<Self, BuildError> {
+        let r = scene.particle_radius;
+        let kernel = CubicSpline::new(scene.support_radius() as Real);
+        let rho0 = scene.rest_density as Real;
+        let spacing = 2.0 * r;
+        let shapes: Vec<Shape> = scene.boundary.iter().map(Shape::from_scene).collect();
+        let calm = boundary::calm_wall_distance(&kernel, spacing);
+        let boundary = BoundaryModel::new(&shapes, &kernel, spacing, (calm - r).max(0.0), rho0);
+
+        let (x, v, per_block) = seed::seed(&scene.fluid, &shapes, r);
+        if let Some(block) = per_block.iter().position(|&n| n == 0) {
+            return Err(BuildError::EmptyBlock {
+                block,
+                diameter: spacing,
+            });
+        }
+        let mut fluid = Fluid::default();
+        for (x, v) in x.into_iter().zip(v) {
+            fluid.push(x, v);
+        }
+        let mass = (scene.rest_density / boundary::lattice_sum(&kernel, spacing)) as Real;
+
+        let (dmin, dmax) = scene_bounds(scene, &shapes);
+        let domain = match scene.domain {
+            Some(d) => (vec3(d.min), vec3(d.max)),
+            None => {
+                let pad = DVec3::splat(10.0 * scene.support_radius());
+                (vec3((dmin - pad).to_array()), vec3((dmax + pad).to_array()))
+            }
+        };
+        let outside = fluid.x.iter().filter(|&&p| !inside(p, domain)).count();
+        if outside > 0 {
+            return Err(BuildError::OutsideDomain {
+                count: outside,
+                min: domain.0.to_array().map(|c| c as f64),
+                max: domain.1.to_array().map(|c| c as f64),
+            });
+        }
+        let g = DVec3::from_array(scene.gravity).length();
+        let diag = (domain.1 - domain.0).length() as f64;
+        let v0 = diagnostics::max_speed(&fluid.v);
+        let sv = &scene.solver;
+        let max_speed = if sv.max_speed > 0.0 {
+            sv.max_speed
+        } else {
+            20.0 * (2.0 * g * diag).sqrt() + 20.0 * v0 + 1.0
+        };
+        let params = Params {
+            particle_radius: r as Real,
+            kernel,
+            rho0,
+            mass,
+            gravity: vec3(scene.gravity),
+            viscosity: (
+                scene.viscosity.model,
+                scene.viscosity.coefficient as Real,
+                scene.viscosity.boundary as Real,
+            ),
+            iisph: IisphParams {
+                rho0,
+                mass,
+                tolerance: sv.max_avg_density_error,
+                peak_tolerance: sv.peak_density_error,
+                min_iterations: sv.min_iterations,
+                max_iterations: sv.max_iterations,
+                omega: sv.omega as Real,
+            },
+            cfl: (sv.cfl_factor, sv.dt_min, scene.dt_max(), sv.dt),
+            domain,
+            max_speed,
+            max_density_ratio: sv.max_density_ratio,
+            rankine: match scene.turbulence.model {
+                TurbulenceModel::None => None,
+                TurbulenceModel::Rankine => Some(Rankine::from_scene(&scene.turbulence)),
+            },
+        };
+        let mut world = Self {
+            params,
+            boundary,
+            state: WorldState {
+                fluid,
+                ..Default::default()
+            },
+            nb: Neighborhood::default(),
+            rho: Vec::new(),
+            omega: Vec::new(),
+            neighbors_fresh: false,
+            vorticity_fresh: false,
+            density_error: (0.0, 0.0),
+            iisph: Iisph::default(),
+            times: StageTimes::default(),
+        };
+        // A freshly seeded lattice cannot be unstable; the check still runs in update_neighborhood.
+        world
+            .update_neighborhood()
+            .map_err(|e| unreachable_build(&e))?;
+        Ok(world)
+    }
+
+    /// One time step of at most `max_dt` seconds (Algorithm 1 of Wang et al. 2020).
+    pub fn step(&mut self, max_dt: f64) -> Result<StepReport, Unstable> {
+        self.update_neighborhood()?; // neighbours and densities at x^n (normally kept from the last step)
+        let dt = self.time_step(max_dt);
+        self.refine_turbulence(dt as Real); // lines 1-6: omega^n, dOmega, r_c, dv, v^n += dv
+        let v_adv = self.advect(dt as Real); // line 8: gravity and viscosity
+        let solve = self.project(&v_adv, dt as Real); // line 9: IISPH pressure projection
+        self.integrate(&v_adv, dt)?; // line 10: v^{n+1}, x^{n+1}
+        self.update_neighborhood()?; // densities at x^{n+1}: measured error, density guard
+        let (avg, max) = self.density_error;
+        Ok(StepReport {
+            dt,
+            solve,
+            avg_density_error: avg,
+            max_density_error: max,
+        })
+    }
+
+    /// Removes escaped particles, sorts in z-order, builds the neighbour lists and densities
+    /// rho_i = m (W(0) + sum_j W_ij) + sum_b Psi_b W_ib (kg/m^3). Does nothing when they are
+    /// current.
+    fn update_neighborhood(&mut self) -> Result<(), Unstable> {
+        if self.neighbors_fresh {
+            return Ok(());
+        }
+        let t = Instant::now();
+        let h = self.params.kernel.support();
+        let domain = self.params.domain;
+        let fluid = &mut self.state.fluid;
+        let keep: Vec<bool> = fluid.x.par_iter().map(|&p| inside(p, domain)).collect();
+        self.state.removed += fluid.retain(&keep) as u64;
+        let perm = neighbors::z_order(&fluid.x, h);
+        if perm.iter().enumerate().any(|(k, &p)| p as usize != k) {
+            fluid.permute(&perm);
+        }
+        let grid = Grid::build(&fluid.x, h);
+        let k = &self.params.kernel;
+        let (fluid_list, w_fluid) =
+            neighbors::build(k, &fluid.x, &grid, &fluid.x, &grid, true, None);
+        let (boundary_list, w_boundary) = neighbors::build(
+            k,
+            &fluid.x,
+            &grid,
+            &self.boundary.x,
+            &self.boundary.grid,
+            false,
+            Some(&self.boundary.psi),
+        );
+        self.nb = Neighborhood {
+            fluid: fluid_list,
+            boundary: boundary_list,
+        };
+        let (m, w0) = (self.params.mass, k.w_zero());
+        self.rho = w_fluid
+            .iter()
+            .zip(&w_boundary)
+            .map(|(&wf, &wb)| m * (w0 + wf) + wb)
+            .collect();
+        self.neighbors_fresh = true;
+        self.vorticity_fresh = false;
+        self.density_error = diagnostics::density_error(&self.rho, self.params.rho0);
+        self.times.neighbors += t.elapsed();
+        let limit = self.params.max_density_ratio;
+        if self.density_error.1 + 1.0 > limit {
+            let i = self
+                .rho
+                .iter()
+                .position(|&r| (r / self.params.rho0) as f64 > limit)
+                .unwrap_or(0);
+            return Err(self.unstable(format!(
+                "density {:.3} rho0 at particle {i} ({:?}) exceeds solver.max_density_ratio = {limit}. Likely cause: the time step is too large for the pressure solver (lower solver.cfl_factor, solver.dt_max or solver.dt) or fluid is seeded overlapping a solid",
+                self.rho[i] / self.params.rho0,
+                self.state.fluid.x[i].to_array()
+            )));
+        }
+        Ok(())
+    }
+
+    /// CFL time step dt = lambda 2r / max|v| in [dt_min, dt_max] (or the fixed step), shortened
+    /// so that steps land exactly on `max_dt` (the next output frame): when less than two steps
+    /// remain they share the remainder evenly.
+    fn time_step(&self, max_dt: f64) -> f64 {
+        let (cfl, dt_min, dt_max, fixed) = self.params.cfl;
+        let dt = fixed.unwrap_or_else(|| {
+            let vmax = diagnostics::max_speed(&self.state.fluid.v);
+            if vmax > 0.0 {
+                (cfl * 2.0 * self.params.particle_radius as f64 / vmax).clamp(dt_min, dt_max)
+            } else {
+                dt_max
+            }
+        });
+        if max_dt <= dt * (1.0 + 1e-6) {
+            max_dt
+        } else if max_dt < 2.0 * dt {
+            0.5 * max_dt
+        } else {
+            dt
+        }
+    }
+
+    /// Vorticity omega = curl v of the current state, Eq. (6).
+    fn update_vorticity(&mut self) {
+        if !self.vorticity_fresh {
+            let t = Instant::now();
+            turbulence::vorticity(
+                self.params.mass,
+                &self.state.fluid.v,
+                &self.rho,
+                &self.nb,
+                &mut self.omega,
+            );
+            self.vorticity_fresh = true;
+            self.times.turbulence += t.elapsed();
+        }
+    }
+
+    /// Algorithm 1, lines 1-6 (only when the scene enables the Rankine refinement).
+    fn refine_turbulence(&mut self, dt: Real) {
+        let Some(rankine) = self.params.rankine else {
+            return;
+        };
+        self.update_vorticity();
+        let t = Instant::now();
+        let s = &mut self.state;
+        rankine.refine(
+            &s.fluid.x,
+            &mut s.fluid.v,
+            &self.omega,
+            &mut s.fluid.omega_prev,
+            s.has_omega_prev,
+            &self.nb,
+            dt,
+        );
+        s.has_omega_prev = true;
+        self.vorticity_fresh = false;
+        self.times.turbulence += t.elapsed();
+    }
+
+    /// Advected velocity v^adv = v + dt (g + a_viscosity) (Algorithm 1, line 8).
+    fn advect(&mut self, dt: Real) -> Vec<Vec3> {
+        let t = Instant::now();
+        let p = &self.params;
+        let f = &self.state.fluid;
+        let (model, coeff, nu_b) = p.viscosity;
+        let mut acc = vec![p.gravity; f.len()];
+        let h = p.kernel.support();
+        let v_adv = match model {
+            ViscosityModel::Xsph => {
+                let nu_b_only = nu_b;
+                viscosity::artificial(
+                    0.0,
+                    nu_b_only,
+                    h,
+                    p.mass,
+                    &f.x,
+                    &f.v,
+                    &self.rho,
+                    &self.nb,
+                    &self.boundary,
+                    &mut acc,
+                );
+                let vs = viscosity::xsph(coeff, &p.kernel, p.mass, &f.x, &f.v, &self.rho, &self.nb);
+                vs.par_iter().zip(&acc).map(|(&v, &a)| v + a * dt).collect()
+            }
+            ViscosityModel::Artificial | ViscosityModel::None => {
+                let nu = if model == ViscosityModel::Artificial {
+                    coeff
+                } else {
+                    0.0
+                };
+                viscosity::artificial(
+                    nu,
+                    nu_b,
+                    h,
+                    p.mass,
+                    &f.x,
+                    &f.v,
+                    &self.rho,
+                    &self.nb,
+                    &self.boundary,
+                    &mut acc,
+                );
+                f.v.par_iter()
+                    .zip(&acc)
+                    .map(|(&v, &a)| v + a * dt)
+                    .collect()
+            }
+        };
+        self.times.advection += t.elapsed();
+        v_adv
+    }
+
+    /// IISPH pressure solve (Algorithm 1, line 9).
+    fn project(&mut self, v_adv: &[Vec3], dt: Real) -> SolveStats {
+        let t = Instant::now();
+        let stats = self.iisph.solve(
+            &self.params.iisph,
+            &self.nb,
+            &self.boundary,
+            &self.rho,
+            v_adv,
+            &mut self.state.fluid.p,
+            dt,
+        );
+        self.times.pressure += t.elapsed();
+        stats
+    }
+
+    /// Symplectic Euler: v^{n+1} = v^adv + dt a^p, x^{n+1} = x^n + dt v^{n+1} (Algorithm 1, line 10),
+    /// then the NaN and speed guards.
+    fn integrate(&mut self, v_adv: &[Vec3], dt_s: f64) -> Result<(), Unstable> {
+        let t = Instant::now();
+        let dt = dt_s as Real;
+        let a_p = &self.iisph.a_p;
+        let f = &mut self.state.fluid;
+        (&mut f.x, &mut f.v)
+            .into_par_iter()
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(i, (x, v))| {
+                *v = v_adv[i] + a_p[i] * dt;
+                *x += *v * dt;
+            });
+        self.state.time += dt_s;
+        self.state.steps += 1;
+        self.neighbors_fresh = false;
+        self.vorticity_fresh = false;
+        let bad =
+            f.x.par_iter()
+                .zip(&f.v)
+                .position_first(|(x, v)| !x.is_finite() || !v.is_finite());
+        let vmax = diagnostics::max_speed(&f.v);
+        self.times.integration += t.elapsed();
+        if let Some(i) = bad {
+            return Err(self.unstable(format!(
+                "particle {i} has a non-finite position or velocity. Likely cause: the time step is too large (lower solver.cfl_factor, solver.dt_max or solver.dt) or the pressure solver did not converge (raise solver.max_iterations)"
+            )));
+        }
+        if vmax > self.params.max_speed {
+            return Err(self.unstable(format!(
+                "a particle reached {vmax:.1} m/s, above the limit of {:.1} m/s (solver.max_speed). Likely cause: the time step is too large for the flow (lower solver.cfl_factor or solver.dt), or fluid overlaps a solid",
+                self.params.max_speed
+            )));
+        }
+        Ok(())
+    }
+
+    fn unstable(&self, message: String) -> Unstable {
+        Unstable {
+            time: self.state.time,
+            step: self.state.steps,
+            message,
+        }
+    }
+
+    /// Per-particle fields of the current state (neighbours, densities and vorticity brought up
+    /// to date first).
+    pub fn frame_fields(&mut self) -> Result<FrameFields<'_>, Unstable> {
+        self.update_neighborhood()?;
+        self.update_vorticity();
+        Ok(FrameFields {
+            x: &self.state.fluid.x,
+            v: &self.state.fluid.v,
+            rho: &self.rho,
+            p: &self.state.fluid.p,
+            omega: &self.omega,
+        })
+    }
+
+    /// The persistent state, for a checkpoint.
+    pub fn state(&self) -> &WorldState {
+        &self.state
+    }
+
+    /// Continues from a checkpointed state (same scene).
+    pub fn restore(&mut self, state: WorldState) -> Result<(), Unstable> {
+        self.state = state;
+        self.neighbors_fresh = false;
+        self.vorticity_fresh = false;
+        self.update_neighborhood()
+    }
+
+    /// Sets the clock to `t` (s) when it is within rounding of it (used to land exactly on output
+    /// frame times).
+    pub fn snap_time(&mut self, t: f64) {
+        debug_assert!(
+            (self.state.time - t).abs() < 1e-6,
+            "snap_time is for rounding only"
+        );
+        self.state.time = t;
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.state.time
+    }
+
+    /// Fluid particle count.
+    pub fn particle_count(&self) -> usize {
+        self.state.fluid.len()
+    }
+
+    /// Measured (average, maximum) compression of the current state (fractions of rho0).
+    pub fn density_error(&self) -> (f64, f64) {
+        self.density_error
+    }
+
+    /// Kinetic energy of the fluid (J).
+    pub fn kinetic_energy(&self) -> f64 {
+        diagnostics::kinetic_energy(&self.state.fluid.v, self.params.mass)
+    }
+
+    /// Accumulated per-stage wall times.
+    pub fn stage_times(&self) -> StageTimes {
+        self.times
+    }
+
+    /// Current neighbour lists (valid after a step or `frame_fields`).
+    pub fn neighborhood(&self) -> &Neighborhood {
+        &self.nb
+    }
+
+    /// Current densities (kg/m^3).
+    pub fn densities(&self) -> &[Real] {
+        &self.rho
+    }
+}
+
+fn unreachable_build(e: &Unstable) -> BuildError {
+    // Only the density guard can fire on a new world: fluid seeded overlapping a solid is
+    // prevented by the seeding rule, so this reports a degenerate scene as an empty block.
+    log::error!("initial state rejected: {e}");
+    BuildError::EmptyBlock {
+        block: 0,
+        diameter: 0.0,
+    }
+}
+
+fn inside(p: Vec3, (min, max): (Vec3, Vec3)) -> bool {
+    p.cmpge(min).all() && p.cmple(max).all()
+}
+
+/// Bounding box of all fluid blocks and solids (m).
+fn scene_bounds(scene: &Scene, shapes: &[Shape]) -> (DVec3, DVec3) {
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for f in &scene.fluid {
+        let (a, b) = match f {
+            FluidBlock::Box(b) => (DVec3::from_array(b.min), DVec3::from_array(b.max)),
+            FluidBlock::Sphere(s) => (
+                DVec3::from_array(s.center) - s.radius,
+                DVec3::from_array(s.center) + s.radius,
+            ),
+        };
+        lo = lo.min(a);
+        hi = hi.max(b);
+    }
+    for s in shapes {
+        let (a, b) = s.bounds();
+        lo = lo.min(a);
+        hi = hi.max(b);
+    }
+    (lo, hi)
+}

@@ -1,0 +1,293 @@
+//! Neighbour search after Ihmsen et al. 2011 ("A parallel SPH implementation on multi-core CPUs"):
+//! a uniform cell grid with cell size = kernel support radius, stored **compactly** (only occupied
+//! cells, found through a hash map), particles sorted in z-order (Morton order of their cell) so
+//! that a cell's particles are contiguous in memory, and neighbour lists in compressed sparse row
+//! (CSR) form built once per time step and reused by every solver pass.
+//!
+//! Memory and time follow the particles: an empty domain costs nothing. Every list is produced in a
+//! fixed order (cells in z-order, the 27 neighbour cells in a fixed order, particles in array
+//! order), so the lists, and every sum over them, are identical at any thread count.
+
+use crate::sim::kernel::CubicSpline;
+use crate::{Real, Vec3};
+use glam::IVec3;
+use rayon::prelude::*;
+use rustc_hash::FxHashMap;
+
+/// Offset added to cell coordinates before Morton interleaving (21 bits per axis).
+const COORD_BIAS: i32 = 1 << 20;
+const COORD_MAX: i32 = (1 << 21) - 1;
+
+/// Integer cell coordinates of point `x` for cell size `cell` (m).
+#[inline]
+pub fn cell_of(x: Vec3, inv_cell: Real) -> IVec3 {
+    IVec3::new(
+        (x.x * inv_cell).floor() as i32,
+        (x.y * inv_cell).floor() as i32,
+        (x.z * inv_cell).floor() as i32,
+    )
+}
+
+/// Spreads the low 21 bits of `v` so that two zero bits separate each bit.
+#[inline]
+fn spread(v: u64) -> u64 {
+    let mut x = v & 0x1f_ffff;
+    x = (x | (x << 32)) & 0x1f_0000_0000_ffff;
+    x = (x | (x << 16)) & 0x1f_0000_ff00_00ff;
+    x = (x | (x << 8)) & 0x100f_00f0_0f00_f00f;
+    x = (x | (x << 4)) & 0x10c3_0c30_c30c_30c3;
+    x = (x | (x << 2)) & 0x1249_2492_4924_9249;
+    x
+}
+
+/// Morton (z-order) key of a cell. Coordinates are clamped to +-2^20 cells, far beyond any scene
+/// domain (particles outside the declared domain are removed before they get there).
+#[inline]
+pub fn morton(c: IVec3) -> u64 {
+    let f = |v: i32| ((v + COORD_BIAS).clamp(0, COORD_MAX)) as u64;
+    spread(f(c.x)) | (spread(f(c.y)) << 1) | (spread(f(c.z)) << 2)
+}
+
+/// The permutation that sorts `points` in z-order of their cells (ties kept in index order, so the
+/// permutation is unique and an already sorted array maps to the identity).
+pub fn z_order(points: &[Vec3], cell: Real) -> Vec<u32> {
+    let inv = 1.0 / cell;
+    let mut keyed: Vec<(u64, u32)> = points
+        .par_iter()
+        .enumerate()
+        .map(|(i, &x)| (morton(cell_of(x, inv)), i as u32))
+        .collect();
+    keyed.par_sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
+}
+
+/// Applies a permutation: `out[k] = v[perm[k]]`.
+pub fn permute<T: Copy + Send + Sync>(v: &[T], perm: &[u32]) -> Vec<T> {
+    perm.par_iter().map(|&p| v[p as usize]).collect()
+}
+
+/// One occupied cell: its coordinates and the range of (sorted) particles inside it.
+#[derive(Clone, Copy, Debug)]
+struct Cell {
+    coord: IVec3,
+    start: u32,
+    end: u32,
+}
+
+/// Compact cell grid over a point set that is already in z-order (see [`z_order`]).
+#[derive(Clone, Debug, Default)]
+pub struct Grid {
+    cells: Vec<Cell>,
+    lookup: FxHashMap<u64, u32>,
+}
+
+impl Grid {
+    /// Builds the grid; `points` must be sorted by [`z_order`] with the same `cell` size (m).
+    pub fn build(points: &[Vec3], cell: Real) -> Self {
+        let inv_cell = 1.0 / cell;
+        let mut cells: Vec<Cell> = Vec::new();
+        let mut lookup = FxHashMap::default();
+        let mut last_key = u64::MAX;
+        for (i, &x) in points.iter().enumerate() {
+            let c = cell_of(x, inv_cell);
+            let key = morton(c);
+            if key != last_key {
+                debug_assert!(
+                    last_key == u64::MAX || key > last_key,
+                    "points are not in z-order"
+                );
+                lookup.insert(key, cells.len() as u32);
+                cells.push(Cell {
+                    coord: c,
+                    start: i as u32,
+                    end: i as u32 + 1,
+                });
+                last_key = key;
+            } else {
+                cells.last_mut().expect("a cell was pushed").end = i as u32 + 1;
+            }
+        }
+        Self { cells, lookup }
+    }
+
+    /// Number of occupied cells.
+    pub fn occupied_cells(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// Particle ranges of the (up to 27) occupied cells around cell coordinate `c`, in a fixed
+    /// order. Returns how many were written into `out`.
+    #[inline]
+    fn around(&self, c: IVec3, out: &mut [(u32, u32); 27]) -> usize {
+        let mut n = 0;
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    if let Some(&ci) = self.lookup.get(&morton(c + IVec3::new(dx, dy, dz))) {
+                        let cell = self.cells[ci as usize];
+                        out[n] = (cell.start, cell.end);
+                        n += 1;
+                    }
+                }
+            }
+        }
+        // Ranges sorted by start so that neighbours appear in increasing index order.
+        out[..n].sort_unstable();
+        n
+    }
+}
+
+/// Neighbour lists in CSR form, with the kernel gradient of every pair evaluated once per step.
+#[derive(Clone, Debug, Default)]
+pub struct NeighborList {
+    /// `offsets[i]..offsets[i + 1]` indexes the neighbours of query particle `i`.
+    pub offsets: Vec<u32>,
+    /// Neighbour indices (into the target set).
+    pub index: Vec<u32>,
+    /// grad_i W(x_i - x_j) per pair (1/m^4).
+    pub grad: Vec<Vec3>,
+}
+
+impl NeighborList {
+    /// Range of pair slots of query particle `i`.
+    #[inline(always)]
+    pub fn range(&self, i: usize) -> std::ops::Range<usize> {
+        self.offsets[i] as usize..self.offsets[i + 1] as usize
+    }
+
+    /// Neighbour indices of query particle `i`.
+    #[inline(always)]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.index[self.range(i)]
+    }
+
+    /// Total number of pairs.
+    pub fn pairs(&self) -> usize {
+        self.index.len()
+    }
+
+    /// Number of query particles.
+    pub fn len(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    /// True when there are no query particles.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Query cells handled by one parallel task.
+const CELLS_PER_TASK: usize = 16;
+
+/// For every point of `queries` (sorted, with grid `qgrid`) finds all points of `targets` (sorted,
+/// with grid `tgrid`) closer than the kernel support (strict `|x_ij|^2 < h^2`). With `same_set`
+/// the two sets are the same and a point is not its own neighbour.
+///
+/// The same pass returns, per query point, the kernel sum `sum_j weight_j W(|x_ij|)` (1/m^3 times
+/// the weight's unit; weight 1 when `weights` is `None`): the SPH density summation, done here
+/// because the pair distances are at hand.
+pub fn build(
+    kernel: &CubicSpline,
+    queries: &[Vec3],
+    qgrid: &Grid,
+    targets: &[Vec3],
+    tgrid: &Grid,
+    same_set: bool,
+    weights: Option<&[Real]>,
+) -> (NeighborList, Vec<Real>) {
+    let h2 = kernel.support() * kernel.support();
+    struct Part {
+        counts: Vec<u32>,
+        sums: Vec<Real>,
+        index: Vec<u32>,
+        grad: Vec<Vec3>,
+    }
+    let parts: Vec<Part> = qgrid
+        .cells
+        .par_chunks(CELLS_PER_TASK)
+        .map(|cells| {
+            let queries_here: usize = cells.iter().map(|c| (c.end - c.start) as usize).sum();
+            let mut part = Part {
+                counts: Vec::with_capacity(queries_here),
+                sums: Vec::with_capacity(queries_here),
+                index: Vec::with_capacity(queries_here * 40),
+                grad: Vec::with_capacity(queries_here * 40),
+            };
+            let mut ranges = [(0u32, 0u32); 27];
+            for cell in cells {
+                let n = tgrid.around(cell.coord, &mut ranges);
+                for i in cell.start as usize..cell.end as usize {
+                    let xi = queries[i];
+                    let before = part.index.len();
+                    let mut sum = 0.0;
+                    for &(s, e) in &ranges[..n] {
+                        for j in s as usize..e as usize {
+                            let d = xi - targets[j];
+                            let r2 = d.length_squared();
+                            if r2 < h2 && !(same_set && j == i) {
+                                let (w, g) = kernel.w_and_grad(d, r2.sqrt());
+                                part.index.push(j as u32);
+                                part.grad.push(g);
+                                sum += w * weights.map_or(1.0, |w| w[j]);
+                            }
+                        }
+                    }
+                    part.counts.push((part.index.len() - before) as u32);
+                    part.sums.push(sum);
+                }
+            }
+            part
+        })
+        .collect();
+
+    // Concatenate the parts in order, copying in parallel into disjoint slices.
+    let total: usize = parts.iter().map(|p| p.index.len()).sum();
+    let mut offsets = Vec::with_capacity(queries.len() + 1);
+    offsets.push(0u32);
+    let mut sums = Vec::with_capacity(queries.len());
+    for p in &parts {
+        for &c in &p.counts {
+            let last = *offsets.last().expect("starts with 0");
+            offsets.push(last + c);
+        }
+        sums.extend_from_slice(&p.sums);
+    }
+    let mut index = vec![0u32; total];
+    let mut grad = vec![Vec3::ZERO; total];
+    let mut index_slices = Vec::with_capacity(parts.len());
+    let mut grad_slices = Vec::with_capacity(parts.len());
+    let (mut ri, mut rg) = (index.as_mut_slice(), grad.as_mut_slice());
+    for p in &parts {
+        let (a, b) = ri.split_at_mut(p.index.len());
+        index_slices.push(a);
+        ri = b;
+        let (a, b) = rg.split_at_mut(p.grad.len());
+        grad_slices.push(a);
+        rg = b;
+    }
+    parts
+        .par_iter()
+        .zip(index_slices)
+        .zip(grad_slices)
+        .for_each(|((p, di), dg)| {
+            di.copy_from_slice(&p.index);
+            dg.copy_from_slice(&p.grad);
+        });
+    debug_assert_eq!(offsets.len(), queries.len() + 1);
+    (
+        NeighborList {
+            offsets,
+            index,
+            grad,
+        },
+        sums,
+    )
+}
+
+/// Grid and list for a point set against itself, for callers that do not keep a grid (setup,
+/// tests). `points` must be in z-order for the support radius of `kernel`.
+pub fn self_neighbors(kernel: &CubicSpline, points: &[Vec3]) -> NeighborList {
+    let grid = Grid::build(points, kernel.support());
+    build(kernel, points, &grid, points, &grid, true, None).0
+}

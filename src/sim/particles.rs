@@ -1,0 +1,58 @@
+//! Structure-of-arrays storage of the fluid particles' persistent state.
+//!
+//! Only what must survive from one step to the next lives here (and in the resume checkpoint);
+//! per-step temporaries belong to the stage that computes them.
+
+use crate::sim::neighbors::permute;
+use crate::{Real, Vec3};
+
+/// Persistent per-particle fluid state, one `Vec` per field.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Fluid {
+    /// Positions x (m).
+    pub x: Vec<Vec3>,
+    /// Velocities v (m/s).
+    pub v: Vec<Vec3>,
+    /// Pressure p of the last step (Pa), the IISPH warm start.
+    pub p: Vec<Real>,
+    /// Vorticity omega^{n-1} = curl v of the previous step (1/s), for the Rankine refinement.
+    pub omega_prev: Vec<Vec3>,
+}
+
+impl Fluid {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True when no particle is left.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Appends a particle at rest pressure and zero vorticity history.
+    pub fn push(&mut self, x: Vec3, v: Vec3) {
+        self.x.push(x);
+        self.v.push(v);
+        self.p.push(0.0);
+        self.omega_prev.push(Vec3::ZERO);
+    }
+
+    /// Reorders every field: particle `k` becomes old particle `perm[k]`.
+    pub fn permute(&mut self, perm: &[u32]) {
+        self.x = permute(&self.x, perm);
+        self.v = permute(&self.v, perm);
+        self.p = permute(&self.p, perm);
+        self.omega_prev = permute(&self.omega_prev, perm);
+    }
+
+    /// Keeps the particles for which `keep[i]` is true, in order. Returns how many were removed.
+    pub fn retain(&mut self, keep: &[bool]) -> usize {
+        let before = self.len();
+        let perm: Vec<u32> = (0..before as u32).filter(|&i| keep[i as usize]).collect();
+        if perm.len() != before {
+            self.permute(&perm);
+        }
+        before - perm.len()
+    }
+}

@@ -1,0 +1,249 @@
+//! Implicit incompressible SPH (Ihmsen, Cornelis, Solenthaler, Horvath, Teschner 2014), with
+//! Akinci 2012 boundaries, relaxed Jacobi, pressure clamping and a warm start.
+//!
+//! The pressure Poisson equation is solved in its "pressure acceleration" form:
+//!
+//!   a^p_i  = -sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) gradW_ij - sum_b Psi_b (p_i/rho_i^2) gradW_ib
+//!   (Ap)_i = dt^2 [ sum_j m_j (a^p_i - a^p_j) . gradW_ij + sum_b Psi_b a^p_i . gradW_ib ]
+//!   rho*_i = rho^adv_i + (Ap)_i                                  (predicted density, kg/m^3)
+//!   p_i   <- max(0, p_i + omega / a_ii (rho0 - rho*_i))           (relaxed Jacobi, clamped)
+//!
+//! with the diagonal (IISPH paper, Eq. 12 and Akinci's boundary term)
+//!
+//!   d_ii = -dt^2 sum_j m_j/rho_i^2 gradW_ij - dt^2 sum_b Psi_b/rho_i^2 gradW_ib
+//!   a_ii = sum_j m_j (d_ii - d_ji) . gradW_ij + sum_b Psi_b d_ii . gradW_ib,
+//!   d_ji = -dt^2 m_i/rho_i^2 gradW_ji
+//!
+//! and the advected density (IISPH Eq. 4, boundary velocity v_b for moving solids)
+//!
+//!   rho^adv_i = rho_i + dt sum_j m_j (v^adv_i - v^adv_j) . gradW_ij + dt sum_b Psi_b (v^adv_i - v_b) . gradW_ib.
+//!
+//! Convergence is tested on the **true** average compression over all fluid particles,
+//! mean_i max(0, rho*_i - rho0) / rho0, reduced deterministically; a particle with zero pressure
+//! counts too, so the solver cannot stop while some particles are still compressed. A second,
+//! optional test bounds the largest single compression (`solver.peak_density_error`), so that an
+//! impact on a few particles is resolved rather than averaged away.
+
+use crate::sim::boundary::BoundaryModel;
+use crate::sim::reduce::CHUNK;
+use crate::sim::Neighborhood;
+use crate::{Real, Vec3};
+use rayon::prelude::*;
+
+/// Solver parameters.
+#[derive(Clone, Copy, Debug)]
+pub struct IisphParams {
+    /// Rest density rho0 (kg/m^3).
+    pub rho0: Real,
+    /// Fluid particle mass m (kg).
+    pub mass: Real,
+    /// Convergence threshold on the average compression (fraction of rho0).
+    pub tolerance: f64,
+    /// Convergence threshold on the largest compression (fraction of rho0); 0 = off.
+    pub peak_tolerance: f64,
+    /// Minimum iterations.
+    pub min_iterations: u32,
+    /// Maximum iterations.
+    pub max_iterations: u32,
+    /// Relaxed Jacobi factor.
+    pub omega: Real,
+}
+
+/// What one pressure solve did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SolveStats {
+    /// Jacobi iterations performed.
+    pub iterations: u32,
+    /// Final predicted average compression (fraction of rho0).
+    pub avg_error: f64,
+    /// Final predicted maximum compression (fraction of rho0).
+    pub max_error: f64,
+}
+
+/// Scratch arrays of the solver, reused from step to step.
+#[derive(Clone, Debug, Default)]
+pub struct Iisph {
+    a_ii: Vec<Real>,
+    rho_adv: Vec<Real>,
+    p_over_rho2: Vec<Real>,
+    p_next: Vec<Real>,
+    /// Pressure acceleration a^p of the accepted pressure field (m/s^2).
+    pub a_p: Vec<Vec3>,
+}
+
+impl Iisph {
+    /// Solves for the pressure `p` (Pa, warm-started from the previous step's values) given the
+    /// densities `rho` and advected velocities `v_adv`; leaves the pressure acceleration in
+    /// `self.a_p`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve(
+        &mut self,
+        prm: &IisphParams,
+        nb: &Neighborhood,
+        bnd: &BoundaryModel,
+        rho: &[Real],
+        v_adv: &[Vec3],
+        p: &mut Vec<Real>,
+        dt: Real,
+    ) -> SolveStats {
+        let n = rho.len();
+        for a in [
+            &mut self.a_ii,
+            &mut self.rho_adv,
+            &mut self.p_over_rho2,
+            &mut self.p_next,
+        ] {
+            a.resize(n, 0.0);
+        }
+        self.a_p.resize(n, Vec3::ZERO);
+        self.predict(prm, nb, bnd, rho, v_adv, p, dt);
+
+        let mut stats = SolveStats::default();
+        loop {
+            self.pressure_acceleration(prm, nb, bnd, rho, p);
+            let (sum, max) = self.jacobi_update(prm, nb, bnd, p, dt);
+            stats.iterations += 1;
+            stats.avg_error = if n > 0 { sum / n as f64 } else { 0.0 };
+            stats.max_error = max;
+            let converged = stats.iterations >= prm.min_iterations
+                && stats.avg_error <= prm.tolerance
+                && (prm.peak_tolerance <= 0.0 || stats.max_error <= prm.peak_tolerance);
+            if converged || stats.iterations >= prm.max_iterations {
+                // `a_p` belongs to the current `p`, which is accepted as is.
+                return stats;
+            }
+            std::mem::swap(p, &mut self.p_next);
+        }
+    }
+
+    /// a_ii, rho^adv and the warm start p = 0.5 p_prev.
+    #[allow(clippy::too_many_arguments)]
+    fn predict(
+        &mut self,
+        prm: &IisphParams,
+        nb: &Neighborhood,
+        bnd: &BoundaryModel,
+        rho: &[Real],
+        v_adv: &[Vec3],
+        p: &mut [Real],
+        dt: Real,
+    ) {
+        let m = prm.mass;
+        let dt2 = dt * dt;
+        (&mut self.a_ii, &mut self.rho_adv, p)
+            .into_par_iter()
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(i, (a_ii, rho_adv, p_i))| {
+                let inv_rho2 = 1.0 / (rho[i] * rho[i]);
+                let fr = nb.fluid.range(i);
+                let br = nb.boundary.range(i);
+                let mut d_ii = Vec3::ZERO;
+                let mut div = 0.0;
+                for k in fr.clone() {
+                    let g = nb.fluid.grad[k];
+                    d_ii -= g * (m * inv_rho2);
+                    div += m * (v_adv[i] - v_adv[nb.fluid.index[k] as usize]).dot(g);
+                }
+                for k in br.clone() {
+                    let g = nb.boundary.grad[k];
+                    let b = nb.boundary.index[k] as usize;
+                    d_ii -= g * (bnd.psi[b] * inv_rho2);
+                    div += bnd.psi[b] * (v_adv[i] - bnd.v[b]).dot(g);
+                }
+                d_ii *= dt2;
+                let mut a = 0.0;
+                for k in fr {
+                    let g = nb.fluid.grad[k];
+                    let d_ji = g * (dt2 * m * inv_rho2);
+                    a += m * (d_ii - d_ji).dot(g);
+                }
+                for k in br {
+                    a += bnd.psi[nb.boundary.index[k] as usize] * d_ii.dot(nb.boundary.grad[k]);
+                }
+                *a_ii = a;
+                *rho_adv = rho[i] + dt * div;
+                *p_i *= 0.5;
+            });
+    }
+
+    /// a^p from the current pressure field.
+    fn pressure_acceleration(
+        &mut self,
+        prm: &IisphParams,
+        nb: &Neighborhood,
+        bnd: &BoundaryModel,
+        rho: &[Real],
+        p: &[Real],
+    ) {
+        let pr = &mut self.p_over_rho2;
+        pr.par_iter_mut()
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(i, q)| *q = p[i] / (rho[i] * rho[i]));
+        let pr = &self.p_over_rho2;
+        let m = prm.mass;
+        self.a_p
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(i, a)| {
+                let mut acc = Vec3::ZERO;
+                for k in nb.fluid.range(i) {
+                    acc -= nb.fluid.grad[k] * (m * (pr[i] + pr[nb.fluid.index[k] as usize]));
+                }
+                for k in nb.boundary.range(i) {
+                    acc -= nb.boundary.grad[k] * (bnd.psi[nb.boundary.index[k] as usize] * pr[i]);
+                }
+                *a = acc;
+            });
+    }
+
+    /// Predicted density of the current `p`, its compression statistics (sum, max over
+    /// particles, deterministic) and the next Jacobi iterate in `p_next`.
+    fn jacobi_update(
+        &mut self,
+        prm: &IisphParams,
+        nb: &Neighborhood,
+        bnd: &BoundaryModel,
+        p: &[Real],
+        dt: Real,
+    ) -> (f64, f64) {
+        let (a_p, a_ii, rho_adv) = (&self.a_p, &self.a_ii, &self.rho_adv);
+        let m = prm.mass;
+        let dt2 = dt * dt;
+        let rho0 = prm.rho0;
+        let partials: Vec<(f64, f64)> = self
+            .p_next
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .map(|(c, chunk)| {
+                let (mut sum, mut max) = (0.0f64, 0.0f64);
+                for (o, out) in chunk.iter_mut().enumerate() {
+                    let i = c * CHUNK + o;
+                    let ai = a_p[i];
+                    let mut ap = 0.0;
+                    for k in nb.fluid.range(i) {
+                        ap += m * (ai - a_p[nb.fluid.index[k] as usize]).dot(nb.fluid.grad[k]);
+                    }
+                    for k in nb.boundary.range(i) {
+                        ap += bnd.psi[nb.boundary.index[k] as usize] * ai.dot(nb.boundary.grad[k]);
+                    }
+                    let rho_star = rho_adv[i] + dt2 * ap;
+                    let err = ((rho_star - rho0) / rho0).max(0.0) as f64;
+                    sum += err;
+                    max = max.max(err);
+                    *out = if a_ii[i].abs() > 1.0e-30 {
+                        (p[i] + prm.omega / a_ii[i] * (rho0 - rho_star)).max(0.0)
+                    } else {
+                        0.0
+                    };
+                }
+                (sum, max)
+            })
+            .collect();
+        partials
+            .iter()
+            .fold((0.0, 0.0), |(s, m), &(ps, pm)| (s + ps, m.max(pm)))
+    }
+}

@@ -1,0 +1,63 @@
+//! Seeding fluid blocks on a cubic lattice of spacing 2r.
+//!
+//! A block's lattice starts one radius inside its minimum corner, so that a box of fluid holds
+//! exactly its volume (each particle owns a (2r)^3 cube). Sites closer than one radius to a solid
+//! surface, or inside a solid, are dropped: fluid declared flush against a wall starts one radius
+//! from it, and the boundary particles sit behind the surface at the calm distance (see
+//! `boundary::calm_wall_distance`), so the first step is at rest density. Sites already covered by
+//! an earlier block are skipped.
+
+use crate::scene::FluidBlock;
+use crate::sim::geometry::{fluid_distance, Shape};
+use crate::{vec3, Real, Vec3};
+
+/// Positions and velocities of the seeded particles, block by block.
+pub fn seed(blocks: &[FluidBlock], shapes: &[Shape], r: f64) -> (Vec<Vec3>, Vec<Vec3>, Vec<usize>) {
+    let mut x = Vec::new();
+    let mut v = Vec::new();
+    let mut per_block = Vec::with_capacity(blocks.len());
+    let d = 2.0 * r;
+    for (b, block) in blocks.iter().enumerate() {
+        let (min, max, vel) = match block {
+            FluidBlock::Box(f) => (f.min, f.max, f.velocity),
+            FluidBlock::Sphere(f) => (
+                f.center.map(|c| c - f.radius),
+                f.center.map(|c| c + f.radius),
+                f.velocity,
+            ),
+        };
+        let n = [0, 1, 2].map(|k| (((max[k] - min[k]) / d) + 1e-6).floor() as usize);
+        let before = x.len();
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    let p = [
+                        min[0] + r + d * i as f64,
+                        min[1] + r + d * j as f64,
+                        min[2] + r + d * k as f64,
+                    ];
+                    if !inside(block, p) || blocks[..b].iter().any(|e| inside(e, p)) {
+                        continue;
+                    }
+                    let pv = vec3(p);
+                    if fluid_distance(shapes, pv) < (r * (1.0 - 1e-6)) as Real {
+                        continue;
+                    }
+                    x.push(pv);
+                    v.push(vec3(vel));
+                }
+            }
+        }
+        per_block.push(x.len() - before);
+    }
+    (x, v, per_block)
+}
+
+fn inside(block: &FluidBlock, p: [f64; 3]) -> bool {
+    match block {
+        FluidBlock::Box(f) => (0..3).all(|k| p[k] >= f.min[k] && p[k] <= f.max[k]),
+        FluidBlock::Sphere(f) => {
+            (0..3).map(|k| (p[k] - f.center[k]).powi(2)).sum::<f64>() <= f.radius * f.radius
+        }
+    }
+}

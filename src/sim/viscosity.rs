@@ -1,0 +1,85 @@
+//! Viscosity.
+//!
+//! * Artificial viscosity (Monaghan 2005, Sect. 5.5) in its Laplacian form, the "standard"
+//!   viscosity of SPlisHSPlasH, with kinematic viscosity nu (m^2/s), d = 3:
+//!
+//!   a_i = 2 (d + 2) nu sum_j (m_j/rho_j) (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2) gradW_ij
+//!       + 2 (d + 2) nu_b sum_b (Psi_b/rho_i) (v_ib . x_ib) / (|x_ib|^2 + 0.01 h^2) gradW_ib
+//!
+//!   the second line being friction against solids (nu_b = 0: free slip).
+//! * XSPH velocity smoothing (Monaghan 1989): v_i <- v_i + eps sum_j (m_j/rho_j) (v_j - v_i) W_ij.
+
+use crate::sim::boundary::BoundaryModel;
+use crate::sim::kernel::CubicSpline;
+use crate::sim::Neighborhood;
+use crate::{Real, Vec3};
+use rayon::prelude::*;
+
+/// Artificial-viscosity acceleration of every fluid particle (m/s^2), added to `acc`.
+#[allow(clippy::too_many_arguments)]
+pub fn artificial(
+    nu: Real,
+    nu_boundary: Real,
+    h: Real,
+    mass: Real,
+    x: &[Vec3],
+    v: &[Vec3],
+    rho: &[Real],
+    nb: &Neighborhood,
+    bnd: &BoundaryModel,
+    acc: &mut [Vec3],
+) {
+    let eps = 0.01 * h * h;
+    let c = 10.0 * nu;
+    let cb = 10.0 * nu_boundary;
+    acc.par_iter_mut()
+        .enumerate()
+        .with_min_len(256)
+        .for_each(|(i, a)| {
+            let mut sum = Vec3::ZERO;
+            if c != 0.0 {
+                for k in nb.fluid.range(i) {
+                    let j = nb.fluid.index[k] as usize;
+                    let xij = x[i] - x[j];
+                    let vij = v[i] - v[j];
+                    sum += nb.fluid.grad[k]
+                        * (c * (mass / rho[j]) * vij.dot(xij) / (xij.length_squared() + eps));
+                }
+            }
+            if cb != 0.0 {
+                for k in nb.boundary.range(i) {
+                    let b = nb.boundary.index[k] as usize;
+                    let xib = x[i] - bnd.x[b];
+                    let vib = v[i] - bnd.v[b];
+                    sum += nb.boundary.grad[k]
+                        * (cb * (bnd.psi[b] / rho[i]) * vib.dot(xib)
+                            / (xib.length_squared() + eps));
+                }
+            }
+            *a += sum;
+        });
+}
+
+/// XSPH-smoothed velocities with coefficient `eps` (dimensionless).
+pub fn xsph(
+    eps: Real,
+    kernel: &CubicSpline,
+    mass: Real,
+    x: &[Vec3],
+    v: &[Vec3],
+    rho: &[Real],
+    nb: &Neighborhood,
+) -> Vec<Vec3> {
+    (0..x.len())
+        .into_par_iter()
+        .with_min_len(256)
+        .map(|i| {
+            let mut sum = Vec3::ZERO;
+            for &j in nb.fluid.of(i) {
+                let j = j as usize;
+                sum += (v[j] - v[i]) * ((mass / rho[j]) * kernel.w((x[i] - x[j]).length()));
+            }
+            v[i] + sum * eps
+        })
+        .collect()
+}
