@@ -1,1 +1,13 @@
+//! Physics and correctness tests of rankine, one module per claim. They run in release mode
+//! (`cargo test --release`): every simulation here is small enough for a 2-core machine.
 
+mod bad_input;
+mod common;
+mod determinism;
+mod energy;
+mod hydrostatic;
+mod kernel;
+mod martin_moyce;
+mod neighbors;
+mod rankine_profile;
+mod resume;

@@ -207,14 +207,18 @@ pub struct Turbulence {
     /// Kinematic viscosity nu (m^2/s) of the vortex core, Eq. (10). Default 0.05 (the paper's).
     #[serde(default = "defaults::nu")]
     pub nu: f64,
-    /// Which vorticity change dOmega is fed back (Alg. 1, line 3):
-    /// `"dissipated"`: only the magnitude the last step lost, along the current vorticity,
-    /// max(0, |omega^{n-1}| - |omega^n|) omega^n/|omega^n| (Fig. 8: "refine the dissipated
-    /// vorticity field"); `"restoring"`: the full vector omega^{n-1} - omega^n; `"literal"`: Eq. (7)
-    /// as printed, omega^n - omega^{n-1}. Default `"dissipated"`, the only one of the three that
-    /// stays stable in the reference dam break (BENCHMARKS.md).
+    /// Which vorticity change dOmega is fed back (Alg. 1, line 3): `"restoring"`, the vector
+    /// omega^{n-1} - omega^n (gives back what the step dissipated, Sect. 4.1); `"dissipated"`, only
+    /// the magnitude lost, max(0, |omega^{n-1}| - |omega^n|) along omega^n; `"literal"`, Eq. (7)
+    /// as printed, omega^n - omega^{n-1}. Default `"restoring"`.
     #[serde(default = "defaults::vorticity_change")]
     pub vorticity_change: VorticityChange,
+    /// Limit the kinetic energy the refinement adds to the rotational kinetic energy the particles
+    /// lost in the step (Omega = omega/2 on a particle of the simulation's spacing), the paper's
+    /// energy-conversion principle. Default true; false runs Algorithm 1 unbounded, which is
+    /// unstable in our measurements (BENCHMARKS.md).
+    #[serde(default = "defaults::yes")]
+    pub energy_budget: bool,
 }
 
 /// Turbulence models.
@@ -247,6 +251,7 @@ impl Default for Turbulence {
             alpha: defaults::alpha(),
             nu: defaults::nu(),
             vorticity_change: defaults::vorticity_change(),
+            energy_budget: true,
         }
     }
 }
@@ -459,7 +464,10 @@ mod defaults {
         0.05
     }
     pub fn vorticity_change() -> VorticityChange {
-        VorticityChange::Dissipated
+        VorticityChange::Restoring
+    }
+    pub fn yes() -> bool {
+        true
     }
     pub fn z_axis() -> [f64; 3] {
         [0.0, 0.0, 1.0]

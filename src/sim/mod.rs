@@ -24,7 +24,7 @@ use particles::Fluid;
 use pressure::iisph::{Iisph, IisphParams, SolveStats};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
-use turbulence::rankine::Rankine;
+use turbulence::rankine::{Rankine, RefineReport};
 
 /// Neighbour lists of the fluid particles, built once per step and shared by every pass.
 #[derive(Clone, Debug, Default)]
@@ -169,6 +169,7 @@ pub struct World {
     neighbors_fresh: bool,
     vorticity_fresh: bool,
     density_error: (f64, f64),
+    last_refinement: RefineReport,
     iisph: Iisph,
     times: StageTimes,
 }
@@ -264,6 +265,7 @@ impl World {
             neighbors_fresh: false,
             vorticity_fresh: false,
             density_error: (0.0, 0.0),
+            last_refinement: RefineReport::default(),
             iisph: Iisph::default(),
             times: StageTimes::default(),
         };
@@ -374,6 +376,23 @@ impl World {
         }
     }
 
+    /// Explicit viscosity stability limit 0.125 (2r)^2 / nu (s) of the artificial viscosity (and
+    /// boundary friction); infinite without viscosity.
+    pub fn viscous_dt_limit(&self) -> f64 {
+        let (model, coeff, nu_b) = self.params.viscosity;
+        let nu = if model == ViscosityModel::Artificial {
+            coeff.max(nu_b)
+        } else {
+            nu_b
+        } as f64;
+        let d = 2.0 * self.params.particle_radius as f64;
+        if nu > 0.0 {
+            0.125 * d * d / nu
+        } else {
+            f64::INFINITY
+        }
+    }
+
     /// Vorticity omega = curl v of the current state, Eq. (6).
     fn update_vorticity(&mut self) {
         if !self.vorticity_fresh {
@@ -398,7 +417,8 @@ impl World {
         self.update_vorticity();
         let t = Instant::now();
         let s = &mut self.state;
-        rankine.refine(
+        let (mass, spacing) = (self.params.mass, 2.0 * self.params.particle_radius);
+        let report = rankine.refine(
             &s.fluid.x,
             &mut s.fluid.v,
             &self.omega,
@@ -406,7 +426,10 @@ impl World {
             s.has_omega_prev,
             &self.nb,
             dt,
+            mass,
+            spacing,
         );
+        self.last_refinement = report;
         s.has_omega_prev = true;
         self.vorticity_fresh = false;
         self.times.turbulence += t.elapsed();
@@ -584,6 +607,11 @@ impl World {
     /// Kinetic energy of the fluid (J).
     pub fn kinetic_energy(&self) -> f64 {
         diagnostics::kinetic_energy(&self.state.fluid.v, self.params.mass)
+    }
+
+    /// What the Rankine refinement did in the last step (zeros without refinement).
+    pub fn last_refinement(&self) -> RefineReport {
+        self.last_refinement
     }
 
     /// Accumulated per-stage wall times.

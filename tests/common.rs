@@ -1,0 +1,88 @@
+//! Shared helpers: scenes from text, temporary folders, the rankine binary.
+
+use rankine::scene::Scene;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// A scene parsed from TOML text (panics with the error if it is invalid).
+pub fn scene(text: &str) -> Scene {
+    rankine::scene::parse(text, Path::new("test.toml")).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A shipped scene from `scenes/`.
+pub fn shipped(name: &str) -> Scene {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenes")
+        .join(name);
+    rankine::scene::load(&p).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Path of a shipped scene file.
+pub fn shipped_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenes")
+        .join(name)
+}
+
+/// Runs the `rankine` binary with `args`.
+pub fn rankine(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rankine"))
+        .args(args)
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("rankine runs")
+}
+
+/// A fresh temporary folder (removed when dropped).
+pub fn tempdir() -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix("rankine-test-")
+        .tempdir()
+        .expect("temp dir")
+}
+
+/// Writes `text` to `dir/name` and returns the path.
+pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("write test file");
+    p
+}
+
+/// The bytes of every frame file of a cache, in frame order.
+pub fn frame_bytes(cache: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut names: Vec<_> = std::fs::read_dir(cache.join("frames"))
+        .expect("frames folder")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".ply"))
+        .collect();
+    names.sort();
+    names
+        .into_iter()
+        .map(|n| {
+            (
+                n.clone(),
+                std::fs::read(cache.join("frames").join(&n)).expect("read frame"),
+            )
+        })
+        .collect()
+}
+
+/// `stats.csv` without the (non-reproducible) `wall_seconds` column.
+pub fn stats_without_wall(cache: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(cache.join("stats.csv")).expect("stats.csv");
+    let header: Vec<&str> = text.lines().next().expect("header").split(',').collect();
+    let wall = header
+        .iter()
+        .position(|&c| c == "wall_seconds")
+        .expect("wall_seconds column");
+    text.lines()
+        .map(|l| {
+            l.split(',')
+                .enumerate()
+                .filter(|&(k, _)| k != wall)
+                .map(|(_, v)| v)
+                .collect::<Vec<_>>()
+                .join(",")
+        })
+        .collect()
+}

@@ -1,0 +1,137 @@
+//! Neighbour search: identical to brute force.
+
+use rankine::sim::kernel::CubicSpline;
+use rankine::sim::neighbors::{self, Grid};
+use rankine::{Real, Vec3};
+use std::collections::BTreeSet;
+
+/// Points with clustered, uneven density (a splash-like mix), deterministic.
+fn random_points(n: usize, seed: u64) -> Vec<Vec3> {
+    let mut s = seed;
+    let mut next = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    (0..n)
+        .map(|i| {
+            let spread = if i % 3 == 0 { 0.05 } else { 0.4 };
+            Vec3::new(
+                (next() * spread) as Real,
+                (next() * spread - 0.2) as Real,
+                (next() * 0.3) as Real,
+            )
+        })
+        .collect()
+}
+
+fn brute(points: &[Vec3], targets: &[Vec3], h: Real, same: bool) -> Vec<BTreeSet<usize>> {
+    points
+        .iter()
+        .enumerate()
+        .map(|(i, &p)| {
+            targets
+                .iter()
+                .enumerate()
+                .filter(|&(j, &q)| !(same && i == j) && (p - q).length_squared() < h * h)
+                .map(|(j, _)| j)
+                .collect()
+        })
+        .collect()
+}
+
+/// Our lists, mapped back to the original (unsorted) indices.
+fn ours(k: &CubicSpline, points: &[Vec3], targets: &[Vec3], same: bool) -> Vec<BTreeSet<usize>> {
+    let h = k.support();
+    let pp = neighbors::z_order(points, h);
+    let tp = if same {
+        pp.clone()
+    } else {
+        neighbors::z_order(targets, h)
+    };
+    let ps = neighbors::permute(points, &pp);
+    let ts = neighbors::permute(targets, &tp);
+    let pg = Grid::build(&ps, h);
+    let tg = Grid::build(&ts, h);
+    let (list, sums) = neighbors::build(k, &ps, &pg, &ts, &tg, same, None);
+    let mut out = vec![BTreeSet::new(); points.len()];
+    for i in 0..ps.len() {
+        let mut w = 0.0;
+        for (slot, &j) in list.range(i).zip(list.of(i)) {
+            let d = ps[i] - ts[j as usize];
+            assert_eq!(
+                list.grad[slot],
+                k.w_and_grad(d, d.length()).1,
+                "stored gradient of pair ({i}, {j})"
+            );
+            w += k.w(d.length());
+        }
+        assert!(
+            (w - sums[i]).abs() <= 1e-4 * w.max(1.0),
+            "kernel sum of particle {i}"
+        );
+        out[pp[i] as usize] = list
+            .of(i)
+            .iter()
+            .map(|&j| tp[j as usize] as usize)
+            .collect();
+    }
+    out
+}
+
+#[test]
+fn fluid_fluid_lists_equal_brute_force_on_random_points() {
+    let k = CubicSpline::new(0.04);
+    let pts = random_points(3000, 0x9e3779b97f4a7c15);
+    assert_eq!(ours(&k, &pts, &pts, true), brute(&pts, &pts, 0.04, true));
+}
+
+#[test]
+fn fluid_boundary_lists_equal_brute_force() {
+    let k = CubicSpline::new(0.03);
+    let fluid = random_points(2000, 7);
+    let solid = random_points(1500, 11);
+    assert_eq!(
+        ours(&k, &fluid, &solid, false),
+        brute(&fluid, &solid, 0.03, false)
+    );
+}
+
+/// On an already z-sorted set the sort is the identity, and the lists still match brute force.
+#[test]
+fn z_sorted_set_is_stable_and_exact() {
+    let k = CubicSpline::new(0.04);
+    let pts = random_points(2500, 3);
+    let sorted = neighbors::permute(&pts, &neighbors::z_order(&pts, 0.04));
+    let again = neighbors::z_order(&sorted, 0.04);
+    assert!(
+        again.iter().enumerate().all(|(i, &p)| p as usize == i),
+        "re-sorting a sorted set moved particles"
+    );
+    assert_eq!(
+        ours(&k, &sorted, &sorted, true),
+        brute(&sorted, &sorted, 0.04, true)
+    );
+}
+
+/// Neighbours of a regular lattice: 26 within a support of two spacings (strict inequality
+/// excludes the 6 lattice points at exactly h).
+#[test]
+fn lattice_interior_has_26_neighbours() {
+    let s: Real = 0.02;
+    let mut pts = Vec::new();
+    for i in 0..9 {
+        for j in 0..9 {
+            for l in 0..9 {
+                pts.push(Vec3::new(i as Real * s, j as Real * s, l as Real * s));
+            }
+        }
+    }
+    // Just below two spacings, so that rounding cannot decide about the points at exactly 2s.
+    let h = 2.0 * s * 0.9999;
+    let k = CubicSpline::new(h);
+    let b = brute(&pts, &pts, h, true);
+    assert_eq!(b[4 * 81 + 4 * 9 + 4].len(), 26);
+    assert_eq!(ours(&k, &pts, &pts, true), b);
+}

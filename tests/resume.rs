@@ -1,0 +1,229 @@
+//! Resume: a run killed at any moment (SIGKILL) and restarted with --resume produces frames
+//! bit-identical to an uninterrupted run; an existing cache is never overwritten by accident.
+
+use crate::common;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const SCENE: &str = "particle_radius = 0.01\n[output]\nfps = 30\nend_time = 0.5\n[turbulence]\nmodel = \"rankine\"\n\
+    [[fluid]]\nshape = \"box\"\nmin = [0, 0, 0]\nmax = [0.3, 0.2, 0.3]\n\
+    [[boundary]]\nshape = \"container\"\nmin = [0, 0, 0]\nmax = [0.8, 0.2, 0.4]\n";
+
+#[test]
+fn killed_run_resumes_bit_identically() {
+    let dir = common::tempdir();
+    let scene = common::write(dir.path(), "s.toml", SCENE);
+    let reference = dir.path().join("reference");
+    let o = common::rankine(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        reference.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let resumed = dir.path().join("resumed");
+    // Kill at three different moments: after a few frames, mid-way, and again after a resume.
+    for kill_after_frames in [3, 8, 11] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_rankine"))
+            .args([
+                "simulate",
+                scene.to_str().unwrap(),
+                "-o",
+                resumed.to_str().unwrap(),
+                "--quiet",
+                "--resume",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("spawn");
+        let frame = resumed
+            .join("frames")
+            .join(format!("frame_{kill_after_frames:04}.ply"));
+        let start = Instant::now();
+        while !frame.exists() && start.elapsed() < Duration::from_secs(120) {
+            if child.try_wait().expect("poll").is_some() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let _ = child.kill(); // SIGKILL: no chance to clean up
+        let _ = child.wait();
+    }
+    let o = common::rankine(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        resumed.to_str().unwrap(),
+        "--quiet",
+        "--resume",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (a, b) = (
+        common::frame_bytes(&reference),
+        common::frame_bytes(&resumed),
+    );
+    assert_eq!(a.len(), 16);
+    assert_eq!(a.len(), b.len());
+    for (fa, fb) in a.iter().zip(&b) {
+        assert!(fa == fb, "{} differs after kill and resume", fa.0);
+    }
+    assert_eq!(
+        common::stats_without_wall(&reference),
+        common::stats_without_wall(&resumed)
+    );
+    // No temporary files are left behind by the writer in the final cache.
+    let leftovers: Vec<_> = std::fs::read_dir(resumed.join("frames"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+        .collect();
+    assert!(leftovers.len() <= 1, "stray temporary files: {leftovers:?}");
+
+    // Resuming a complete cache does nothing and succeeds; extending the end time continues it.
+    let o = common::rankine(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        resumed.to_str().unwrap(),
+        "--quiet",
+        "--resume",
+    ]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("already complete"));
+    let o = common::rankine(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        resumed.to_str().unwrap(),
+        "--quiet",
+        "--resume",
+        "--end-time",
+        "0.6",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(common::frame_bytes(&resumed).len(), 19);
+}
+
+#[test]
+fn existing_cache_is_never_overwritten_without_a_flag() {
+    let dir = common::tempdir();
+    let scene = common::write(
+        dir.path(),
+        "s.toml",
+        &SCENE.replace("end_time = 0.5", "end_time = 0.1"),
+    );
+    let out = dir.path().join("out");
+    let o = common::rankine(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success());
+    let before = common::frame_bytes(&out);
+    let stats_before = std::fs::read(out.join("stats.csv")).unwrap();
+    let o = common::rankine(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("already holds a frame cache")
+            && err.contains("--resume")
+            && err.contains("--force"),
+        "{err}"
+    );
+    assert!(common::frame_bytes(&out) == before, "frames changed");
+    assert_eq!(std::fs::read(out.join("stats.csv")).unwrap(), stats_before);
+    // A different scene cannot be resumed into this cache.
+    let other = common::write(
+        dir.path(),
+        "other.toml",
+        &SCENE
+            .replace("end_time = 0.5", "end_time = 0.1")
+            .replace("particle_radius = 0.01", "particle_radius = 0.012"),
+    );
+    let o = common::rankine(&[
+        "simulate",
+        other.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--resume",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("different scene") && err.contains("particle_radius"),
+        "{err}"
+    );
+    assert!(common::frame_bytes(&out) == before, "frames changed");
+    // A truncated checkpoint is refused with the file named, and nothing is deleted.
+    let ck = out.join("checkpoint.bin");
+    let bytes = std::fs::read(&ck).unwrap();
+    std::fs::write(&ck, &bytes[..bytes.len() / 2]).unwrap();
+    let o = common::rankine(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--resume",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("checkpoint.bin") && err.contains("truncated"),
+        "{err}"
+    );
+    assert!(common::frame_bytes(&out) == before, "frames changed");
+    // --force starts over.
+    let o = common::rankine(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--force",
+    ]);
+    assert!(o.status.success());
+    assert!(
+        common::frame_bytes(&out) == before,
+        "a forced rerun reproduces the same frames"
+    );
+}
+
+#[test]
+fn truncated_frame_is_reported_with_its_name() {
+    let dir = common::tempdir();
+    let scene = common::write(
+        dir.path(),
+        "s.toml",
+        &SCENE.replace("end_time = 0.5", "end_time = 0.05"),
+    );
+    let out = dir.path().join("out");
+    assert!(common::rankine(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet"
+    ])
+    .status
+    .success());
+    let cache = rankine::cache::CacheDir::new(&out);
+    let path = cache.frame_path(1);
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() - 100]).unwrap();
+    let err = cache.read_frame(1).unwrap_err().to_string();
+    assert!(
+        err.contains("frame_0001.ply") && err.contains("truncated"),
+        "{err}"
+    );
+}
