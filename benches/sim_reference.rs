@@ -1,1 +1,300 @@
-fn main() {}
+//! Reference-scene benchmark: rankine IISPH (with and without the Rankine refinement) against
+//! SPlisHSPlasH IISPH on the same dam break, alternating runs in one command.
+//!
+//!   cargo bench --bench sim_reference [-- --rounds N --end-time S --threads T --no-peer]
+//!
+//! Prints a table (median of the rounds) and writes every run to
+//! `target/bench/sim_reference.csv`. The peer runs from a Python virtual environment with
+//! `pysplishsplash` (created under `target/peers/venv` on first use, or `RANKINE_PEER_VENV`).
+//! Timing covers the stepping only (no setup, no output), wall clock, at the given thread count.
+
+use rankine::scene::TurbulenceModel;
+use rankine::sim::World;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+#[derive(Clone, Debug)]
+struct Run {
+    tool: String,
+    fluid: usize,
+    boundary: usize,
+    steps: u64,
+    wall: f64,
+    ns: f64,
+    iterations: f64,
+    avg_err: f64,
+    max_err: f64,
+    max_err_sampled: f64,
+    turbulence_s: f64,
+}
+
+struct Options {
+    rounds: usize,
+    end_time: f64,
+    threads: usize,
+    peer: bool,
+}
+
+fn options() -> Options {
+    let mut o = Options {
+        rounds: 2,
+        end_time: 1.0,
+        threads: 2,
+        peer: true,
+    };
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut i = 0;
+    while i < args.len() {
+        let val = |i: usize| {
+            args.get(i + 1)
+                .unwrap_or_else(|| panic!("{} needs a value", args[i]))
+                .clone()
+        };
+        match args[i].as_str() {
+            "--rounds" => {
+                o.rounds = val(i).parse().expect("--rounds N");
+                i += 1;
+            }
+            "--end-time" => {
+                o.end_time = val(i).parse().expect("--end-time S");
+                i += 1;
+            }
+            "--threads" => {
+                o.threads = val(i).parse().expect("--threads T");
+                i += 1;
+            }
+            "--no-peer" => o.peer = false,
+            _ => {} // cargo passes --bench and filters
+        }
+        i += 1;
+    }
+    o
+}
+
+fn ours(model: TurbulenceModel, end_time: f64) -> Run {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/dam_break.toml");
+    let mut scene = rankine::scene::load(&path).expect("reference scene");
+    scene.output.end_time = end_time;
+    scene.solver.dt = Some(0.001);
+    scene.solver.max_avg_density_error = 0.001;
+    scene.turbulence.model = model;
+    let mut world = World::new(&scene).expect("world");
+    let (mut steps, mut its, mut avg_sum, mut max_err, mut max_sampled) =
+        (0u64, 0u64, 0.0, 0.0f64, 0.0f64);
+    let t0 = Instant::now();
+    while world.time() < end_time - 1e-9 {
+        let rep = world
+            .step(end_time - world.time())
+            .expect("reference scene is stable");
+        steps += 1;
+        its += rep.solve.iterations as u64;
+        avg_sum += rep.avg_density_error;
+        max_err = max_err.max(rep.max_density_error);
+        if steps % 50 == 0 {
+            max_sampled = max_sampled.max(rep.max_density_error);
+        }
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let n = world.particle_count();
+    Run {
+        tool: format!(
+            "rankine IISPH{}",
+            if model == TurbulenceModel::Rankine {
+                " + Rankine"
+            } else {
+                ""
+            }
+        ),
+        fluid: n,
+        boundary: world.boundary.len(),
+        steps,
+        wall,
+        ns: wall * 1e9 / (steps as f64 * n as f64),
+        iterations: its as f64 / steps as f64,
+        avg_err: avg_sum / steps as f64,
+        max_err,
+        max_err_sampled: max_sampled,
+        turbulence_s: world.stage_times().turbulence.as_secs_f64(),
+    }
+}
+
+fn peer_venv() -> Option<PathBuf> {
+    let venv = std::env::var_os("RANKINE_PEER_VENV")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/peers/venv"));
+    let python = venv.join("bin/python");
+    if !python.exists() {
+        eprintln!("creating {} with pysplishsplash (PyPI) ...", venv.display());
+        let ok = Command::new("python3")
+            .args(["-m", "venv"])
+            .arg(&venv)
+            .status()
+            .is_ok_and(|s| s.success())
+            && Command::new(venv.join("bin/pip"))
+                .args(["install", "-q", "pysplishsplash", "numpy"])
+                .status()
+                .is_ok_and(|s| s.success());
+        if !ok {
+            eprintln!("peer unavailable: could not install pysplishsplash");
+            return None;
+        }
+    }
+    Some(python)
+}
+
+fn peer(python: &Path, end_time: f64, threads: usize) -> Option<Run> {
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/peers/splishsplash_reference.py");
+    let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/peers/run");
+    let gl = Command::new("sh")
+        .args([
+            "-c",
+            "ldconfig -p | awk '/libGLdispatch.so.0 /{print $NF; exit}'",
+        ])
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default();
+    let o = Command::new(python)
+        .arg(&script)
+        .arg(&out)
+        .args(["--end-time", &end_time.to_string()])
+        .env("OMP_NUM_THREADS", threads.to_string())
+        .env("LD_PRELOAD", gl)
+        .output()
+        .ok()?;
+    let text = String::from_utf8_lossy(&o.stdout);
+    let line = text.lines().find_map(|l| l.strip_prefix("RESULT "))?;
+    let num = |key: &str| -> f64 {
+        let at = line
+            .find(&format!("\"{key}\": "))
+            .unwrap_or_else(|| panic!("peer result lacks {key}"))
+            + key.len()
+            + 4;
+        line[at..]
+            .split([',', '}'])
+            .next()
+            .unwrap()
+            .trim()
+            .parse()
+            .expect("number")
+    };
+    Some(Run {
+        tool: "SPlisHSPlasH IISPH".into(),
+        fluid: num("fluid_particles") as usize,
+        boundary: num("boundary_particles") as usize,
+        steps: num("steps") as u64,
+        wall: num("wall_s"),
+        ns: num("ns_per_particle_step"),
+        iterations: num("iterations"),
+        avg_err: num("avg_density_error_sampled"),
+        max_err: f64::NAN,
+        max_err_sampled: num("max_density_error_sampled"),
+        turbulence_s: 0.0,
+    })
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[v.len() / 2]
+}
+
+fn main() {
+    let o = options();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(o.threads)
+        .build()
+        .expect("thread pool");
+    let python = if o.peer { peer_venv() } else { None };
+    let mut runs: Vec<Run> = Vec::new();
+    for round in 0..o.rounds {
+        eprintln!("round {}/{}", round + 1, o.rounds);
+        runs.push(pool.install(|| ours(TurbulenceModel::None, o.end_time)));
+        runs.push(pool.install(|| ours(TurbulenceModel::Rankine, o.end_time)));
+        if let Some(p) = &python {
+            match peer(p, o.end_time, o.threads) {
+                Some(r) => runs.push(r),
+                None => eprintln!("peer run failed"),
+            }
+        }
+    }
+    let csv = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench/sim_reference.csv");
+    std::fs::create_dir_all(csv.parent().unwrap()).unwrap();
+    let mut text = String::from("tool,threads,fluid_particles,boundary_particles,steps,wall_s,ns_per_particle_step,iterations,avg_density_error,max_density_error,max_density_error_every_50_steps,turbulence_s\n");
+    for r in &runs {
+        text.push_str(&format!(
+            "{},{},{},{},{},{:.3},{:.1},{:.3},{:.6},{:.6},{:.6},{:.3}\n",
+            r.tool,
+            o.threads,
+            r.fluid,
+            r.boundary,
+            r.steps,
+            r.wall,
+            r.ns,
+            r.iterations,
+            r.avg_err,
+            r.max_err,
+            r.max_err_sampled,
+            r.turbulence_s
+        ));
+    }
+    std::fs::write(&csv, text).unwrap();
+
+    println!(
+        "\nreference dam break, {} s simulated, fixed dt 1 ms, 0.1 % tolerance, {} threads, median of {} rounds",
+        o.end_time, o.threads, o.rounds
+    );
+    println!(
+        "{:<28} {:>8} {:>8} {:>6} {:>9} {:>10} {:>7} {:>9} {:>9} {:>9}",
+        "tool",
+        "fluid",
+        "boundary",
+        "steps",
+        "wall s",
+        "ns/p-step",
+        "iters",
+        "avg err",
+        "max err",
+        "max@50"
+    );
+    let tools: Vec<String> = runs.iter().fold(Vec::new(), |mut v, r| {
+        if !v.contains(&r.tool) {
+            v.push(r.tool.clone());
+        }
+        v
+    });
+    let mut med = std::collections::HashMap::new();
+    for t in &tools {
+        let rs: Vec<&Run> = runs.iter().filter(|r| &r.tool == t).collect();
+        let ns = median(rs.iter().map(|r| r.ns).collect());
+        med.insert(t.clone(), ns);
+        let r = rs[0];
+        println!(
+            "{:<28} {:>8} {:>8} {:>6} {:>9.2} {:>10.0} {:>7.2} {:>8.3}% {:>8.2}% {:>8.2}%",
+            t,
+            r.fluid,
+            r.boundary,
+            r.steps,
+            median(rs.iter().map(|r| r.wall).collect()),
+            ns,
+            median(rs.iter().map(|r| r.iterations).collect()),
+            100.0 * median(rs.iter().map(|r| r.avg_err).collect()),
+            100.0 * rs.iter().map(|r| r.max_err).fold(f64::NAN, f64::max),
+            100.0 * rs.iter().map(|r| r.max_err_sampled).fold(0.0, f64::max)
+        );
+    }
+    let (plain, refined) = (med["rankine IISPH"], med["rankine IISPH + Rankine"]);
+    println!(
+        "Rankine refinement adds {:+.1} % per step",
+        100.0 * (refined / plain - 1.0)
+    );
+    if let Some(p) = med.get("SPlisHSPlasH IISPH") {
+        println!(
+            "speed-up over SPlisHSPlasH IISPH: {:.2}x (plain), {:.2}x (with refinement)",
+            p / plain,
+            p / refined
+        );
+    }
+    println!("runs written to {}", csv.display());
+}

@@ -14,6 +14,9 @@
 //! * [`io`]: file formats (binary PLY point clouds).
 //! * [`simulate`]: the simulation stage end to end (scene -> cache), used by the CLI.
 
+// Casts between Real and f32/f64 are no-ops in one precision and needed in the other.
+#![allow(clippy::unnecessary_cast)]
+
 pub mod cache;
 pub mod io;
 pub mod scene;

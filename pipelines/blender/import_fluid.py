@@ -1,0 +1,658 @@
+"""Import a rankine surface mesh sequence into Blender as one animated object.
+
+The surface stage of rankine writes one mesh per frame, ``fluid_NNNN.ply``
+(binary little endian, see ``comment rankine ...`` header lines) or
+``fluid_NNNN.obj``, into one folder.  Topology changes every frame, so the
+sequence cannot be a shape-key animation.  This module turns such a folder
+into a single animated object:
+
+* Blender 4.5+/5.x: one object whose Geometry Nodes modifier loads the file
+  for the current scene frame with the "Import PLY"/"Import OBJ" node.  The
+  file path is computed from the scene frame inside the node tree, so the
+  animation survives save and reopen with no Python handler.
+* Older Blender (no import nodes): one object per frame, parented to an
+  empty, with constant ``hide_viewport``/``hide_render`` keyframes so that
+  exactly one of them is visible on each frame.
+
+The world of rankine is Z-up like Blender, so no axis conversion is applied.
+A frame missing inside the range shows the previous file; frames before the
+first or after the last file show the first or last file.
+
+Headless use::
+
+    blender -b --python pipelines/blender/import_fluid.py -- \\
+        MESH_DIR OUT.blend [--fps F] [--material | --no-material] [--relative]
+
+As a module (``bpy`` wheel or inside Blender)::
+
+    import import_fluid
+    obj = import_fluid.import_sequence("/path/to/meshes", "/tmp/out.blend")
+"""
+
+import argparse
+import os
+import re
+import sys
+from dataclasses import dataclass, field
+
+import bpy
+
+FILE_PATTERN = re.compile(r"^fluid_(\d+)\.(ply|obj)$")
+DEFAULT_FPS = 24.0
+OBJECT_NAME = "fluid"
+NODE_GROUP_NAME = "rankine_fluid_sequence"
+FOLDER_NODE_NAME = "Mesh folder"
+MATERIAL_NAME = "rankine_water"
+METHODS = ("auto", "geometry_nodes", "objects")
+
+_PLY_SCALAR_SIZES = {
+    "char": 1, "int8": 1, "uchar": 1, "uint8": 1,
+    "short": 2, "int16": 2, "ushort": 2, "uint16": 2,
+    "int": 4, "int32": 4, "uint": 4, "uint32": 4,
+    "float": 4, "float32": 4, "double": 8, "float64": 8,
+}
+_MAX_HEADER_BYTES = 64 * 1024
+_FPS_COMMENT = re.compile(r"rankine\s+fps\s+([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)")
+
+
+class FluidImportError(RuntimeError):
+    """Raised when a mesh sequence folder cannot be turned into an animation."""
+
+
+@dataclass
+class MeshSequence:
+    """The files of one mesh sequence, found in ``directory``.
+
+    ``frames`` maps each frame number to its file's absolute path;
+    ``digits`` is the zero-padded width of the frame number in the names
+    (as Rust's ``{:0digits}`` would write it); ``extension`` is ``ply`` or
+    ``obj``; ``vertex_counts`` holds the vertex count of each PLY header;
+    ``fps`` is the rate found in the ``rankine fps`` header comment, if any.
+    """
+
+    directory: str
+    extension: str
+    digits: int
+    frames: dict
+    vertex_counts: dict = field(default_factory=dict)
+    fps: float = None
+
+    @property
+    def first(self):
+        """First frame number of the sequence."""
+        return min(self.frames)
+
+    @property
+    def last(self):
+        """Last frame number of the sequence."""
+        return max(self.frames)
+
+    def gaps(self):
+        """Return the runs ``(start, end)`` of frames with no file, inclusive."""
+        runs = []
+        numbers = sorted(self.frames)
+        for before, after in zip(numbers, numbers[1:]):
+            if after - before > 1:
+                runs.append((before + 1, after - 1))
+        return runs
+
+
+def read_ply_header(path):
+    """Parse the header of a PLY file and check that its body is large enough.
+
+    Returns a dict with ``format``, ``comments`` (list of str), ``vertices``
+    and ``faces`` (element counts).  Raises :class:`FluidImportError` naming
+    the file when it is not a readable PLY mesh.
+    """
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(_MAX_HEADER_BYTES)
+        size = os.path.getsize(path)
+    except OSError as err:
+        raise FluidImportError(f"cannot read mesh file {path}: {err.strerror}") from err
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        raise FluidImportError(f"cannot read mesh file {path}: not a PLY file (no 'ply' ... 'end_header' header)")
+    newline = head.find(b"\n", end)
+    body_start = newline + 1 if newline >= 0 else len(head)
+    lines = head[:end].decode("ascii", errors="replace").splitlines()
+
+    info = {"format": None, "comments": [], "vertices": None, "faces": 0}
+    elements = []
+    for line in lines[1:]:
+        words = line.split()
+        if not words:
+            continue
+        if words[0] == "format" and len(words) >= 2:
+            info["format"] = words[1]
+        elif words[0] == "comment":
+            info["comments"].append(line.partition("comment")[2].strip())
+        elif words[0] == "element" and len(words) == 3 and words[2].isdigit():
+            elements.append({"name": words[1], "count": int(words[2]), "properties": []})
+        elif words[0] == "property" and elements:
+            elements[-1]["properties"].append(words[1:])
+    if info["format"] not in ("binary_little_endian", "binary_big_endian", "ascii"):
+        raise FluidImportError(f"cannot read mesh file {path}: unknown PLY format {info['format']!r}")
+
+    minimum_body = 0
+    for element in elements:
+        if element["name"] == "vertex":
+            info["vertices"] = element["count"]
+        elif element["name"] == "face":
+            info["faces"] = element["count"]
+        record = 0
+        for prop in element["properties"]:
+            if prop[0] == "list" and len(prop) >= 3:
+                count_size = _PLY_SCALAR_SIZES.get(prop[1], 1)
+                index_size = _PLY_SCALAR_SIZES.get(prop[2], 4)
+                record += count_size + 3 * index_size
+            else:
+                record += _PLY_SCALAR_SIZES.get(prop[0], 0)
+        minimum_body += record * element["count"]
+    if info["vertices"] is None:
+        raise FluidImportError(f"cannot read mesh file {path}: PLY header has no 'element vertex'")
+    if info["format"] != "ascii" and size - body_start < minimum_body:
+        raise FluidImportError(
+            f"cannot read mesh file {path}: file is truncated "
+            f"({size - body_start} data bytes, header needs at least {minimum_body})"
+        )
+    return info
+
+
+def _fps_from_comments(comments):
+    """Return the rate of the first ``rankine fps F`` comment, or None."""
+    for comment in comments:
+        match = _FPS_COMMENT.search(comment)
+        if match:
+            return float(match.group(1))
+    return None
+
+
+def _obj_comments(path):
+    """Check that an OBJ file is readable and return its leading ``#`` comments."""
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(_MAX_HEADER_BYTES)
+    except OSError as err:
+        raise FluidImportError(f"cannot read mesh file {path}: {err.strerror}") from err
+    comments = []
+    for line in head.decode("utf-8", errors="replace").splitlines():
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if not stripped.startswith("#"):
+            break
+        comments.append(stripped.lstrip("#").strip())
+    return comments
+
+
+def scan_sequence(mesh_dir):
+    """Find and check the ``fluid_NNNN.ply``/``.obj`` files of ``mesh_dir``.
+
+    PLY files are used when both kinds are present.  Every file's header is
+    read (only the header), so a bad file is reported before Blender is
+    touched.  Raises :class:`FluidImportError` naming the folder or file.
+    """
+    directory = os.path.abspath(os.path.expanduser(str(mesh_dir)))
+    if not os.path.exists(directory):
+        raise FluidImportError(f"mesh folder does not exist: {directory}")
+    if not os.path.isdir(directory):
+        raise FluidImportError(f"mesh folder is not a folder: {directory}")
+
+    found = {"ply": {}, "obj": {}}
+    for name in os.listdir(directory):
+        match = FILE_PATTERN.match(name)
+        if not match:
+            continue
+        digits, extension = match.groups()
+        frame = int(digits)
+        if frame in found[extension]:
+            other = os.path.basename(found[extension][frame][0])
+            raise FluidImportError(f"frame {frame} has two files in {directory}: {other} and {name}")
+        found[extension][frame] = (os.path.join(directory, name), digits)
+    extension = "ply" if found["ply"] else "obj"
+    files = found[extension]
+    if not files:
+        raise FluidImportError(f"no fluid_NNNN.ply or fluid_NNNN.obj files in mesh folder {directory}")
+
+    width = min(len(digits) for _, digits in files.values())
+    for frame, (path, digits) in files.items():
+        if digits != f"{frame:0{width}d}":
+            raise FluidImportError(
+                f"inconsistent frame number padding in {directory}: {os.path.basename(path)} "
+                f"(expected fluid_{frame:0{width}d}.{extension})"
+            )
+
+    sequence = MeshSequence(directory, extension, width, {f: p for f, (p, _) in files.items()})
+    for frame in sorted(sequence.frames):
+        path = sequence.frames[frame]
+        if extension == "ply":
+            header = read_ply_header(path)
+            sequence.vertex_counts[frame] = header["vertices"]
+            comments = header["comments"]
+        else:
+            comments = _obj_comments(path)
+        if sequence.fps is None:
+            sequence.fps = _fps_from_comments(comments)
+    return sequence
+
+
+def set_scene_timing(scene, first, last, fps):
+    """Set the frame range and the frame rate; fractional rates use ``fps_base``."""
+    if fps <= 0:
+        raise FluidImportError(f"frame rate must be positive, got {fps}")
+    scene.frame_start = first
+    scene.frame_end = last
+    scene.frame_current = first
+    whole = max(1, round(fps))
+    scene.render.fps = whole
+    scene.render.fps_base = whole / fps
+
+
+def make_water_material(name=MATERIAL_NAME):
+    """Create a clear, slightly blue water material (Principled BSDF)."""
+    material = bpy.data.materials.new(name)
+    if material.node_tree is None:
+        material.use_nodes = True
+    bsdf = next(node for node in material.node_tree.nodes if node.type == "BSDF_PRINCIPLED")
+    settings = {
+        "Base Color": (0.8, 0.93, 1.0, 1.0),
+        "Roughness": 0.05,
+        "IOR": 1.33,
+        "Transmission Weight": 1.0,
+        "Transmission": 1.0,
+    }
+    for socket_name, value in settings.items():
+        socket = bsdf.inputs.get(socket_name)
+        if socket is not None:
+            socket.default_value = value
+    material.diffuse_color = (0.6, 0.8, 1.0, 0.3)
+    return material
+
+
+def geometry_nodes_supported(extension):
+    """Return True when this Blender has the import node for ``extension``."""
+    return hasattr(bpy.types, f"GeometryNodeImport{extension.upper()}")
+
+
+def format_string_supported():
+    """Return True when this Blender has the Format String node (5.0+)."""
+    return hasattr(bpy.types, "FunctionNodeFormatString")
+
+
+class _TreeBuilder:
+    """Small helper that adds nodes to a tree in columns, left to right."""
+
+    def __init__(self, tree):
+        self.tree = tree
+        self.column = 0
+
+    def add(self, node_type, row=0, **properties):
+        """Add a node in the current column and set its RNA properties."""
+        node = self.tree.nodes.new(node_type)
+        for key, value in properties.items():
+            setattr(node, key, value)
+        node.location = (self.column * 220.0, -row * 180.0)
+        return node
+
+    def next_column(self):
+        """Move on to the next column."""
+        self.column += 1
+
+    def link(self, output, socket):
+        """Link an output socket to an input socket."""
+        self.tree.links.new(output, socket)
+
+
+def _build_file_frame(builder, sequence, frame_socket):
+    """Add nodes mapping the scene frame to the frame number of the file shown.
+
+    The frame is floored (sub-frames show the frame before), clamped to the
+    sequence, and every run of missing frames is mapped to the frame before it.
+    Returns the float socket carrying the file's frame number.
+    """
+    builder.next_column()
+    floor = builder.add("ShaderNodeMath", operation="FLOOR", label="Whole frame")
+    builder.link(frame_socket, floor.inputs[0])
+    builder.next_column()
+    clamp = builder.add("ShaderNodeClamp", label="Clamp to sequence")
+    clamp.inputs["Min"].default_value = sequence.first
+    clamp.inputs["Max"].default_value = sequence.last
+    builder.link(floor.outputs[0], clamp.inputs["Value"])
+    current = clamp.outputs["Result"]
+    for start, end in sequence.gaps():
+        builder.next_column()
+        inside = builder.add("FunctionNodeCompare", data_type="FLOAT", operation="EQUAL",
+                             label=f"Missing {start}-{end}")
+        inside.inputs["B"].default_value = (start + end) / 2.0
+        inside.inputs["Epsilon"].default_value = (end - start) / 2.0 + 0.25
+        builder.link(current, inside.inputs["A"])
+        hold = builder.add("GeometryNodeSwitch", row=1, input_type="FLOAT", label=f"Hold {start - 1}")
+        hold.inputs["True"].default_value = start - 1
+        builder.link(inside.outputs["Result"], hold.inputs["Switch"])
+        builder.link(current, hold.inputs["False"])
+        current = hold.outputs["Output"]
+    return current
+
+
+def _add_folder_node(builder, sequence, row):
+    """Add the String node holding the mesh folder (see :func:`set_mesh_folder`)."""
+    folder = builder.add("FunctionNodeInputString", row=row, label="Mesh folder")
+    folder.name = FOLDER_NODE_NAME
+    folder.string = os.path.join(sequence.directory, "")
+    return folder.outputs["String"]
+
+
+def set_mesh_folder(obj, folder):
+    """Point the Geometry Nodes object ``obj`` at another mesh folder.
+
+    ``folder`` may be absolute or ``//``-relative to the .blend file.
+    """
+    tree = obj.modifiers[0].node_group
+    tree.nodes[FOLDER_NODE_NAME].string = os.path.join(folder, "")
+
+
+def _build_path_with_format_string(builder, sequence, file_frame):
+    """Build the file path with one Format String node (Blender 5.0+)."""
+    folder = _add_folder_node(builder, sequence, row=1)
+    builder.next_column()
+    node = builder.add("FunctionNodeFormatString", label="File path")
+    node.format_items.new("STRING", "folder")
+    node.format_items.new("INT", "frame")
+    node.inputs["Format"].default_value = f"{{folder}}fluid_{{frame:0{sequence.digits}}}.{sequence.extension}"
+    builder.link(folder, node.inputs["folder"])
+    builder.link(file_frame, node.inputs["frame"])
+    return node.outputs["String"]
+
+
+def _build_path_with_join_strings(builder, sequence, file_frame):
+    """Build the file path with Value to String, Slice String and Join Strings.
+
+    Zero padding: ``frame + 10**digits`` is printed and its leading ``1`` is
+    sliced off; frames with more digits than the padding are printed as they are.
+    """
+    limit = 10 ** sequence.digits
+    builder.next_column()
+    shifted = builder.add("ShaderNodeMath", operation="ADD", label="Frame + 10^digits")
+    shifted.inputs[1].default_value = limit
+    builder.link(file_frame, shifted.inputs[0])
+    is_wide = builder.add("FunctionNodeCompare", row=1, data_type="FLOAT", operation="GREATER_EQUAL",
+                          label="Wider than padding")
+    is_wide.inputs["B"].default_value = limit
+    builder.link(file_frame, is_wide.inputs["A"])
+
+    builder.next_column()
+    shifted_text = builder.add("FunctionNodeValueToString")
+    shifted_text.inputs["Decimals"].default_value = 0
+    builder.link(shifted.outputs[0], shifted_text.inputs["Value"])
+    plain_text = builder.add("FunctionNodeValueToString", row=1)
+    plain_text.inputs["Decimals"].default_value = 0
+    builder.link(file_frame, plain_text.inputs["Value"])
+
+    builder.next_column()
+    padded = builder.add("FunctionNodeSliceString", label="Zero padded")
+    padded.inputs["Position"].default_value = 1
+    padded.inputs["Length"].default_value = sequence.digits
+    builder.link(shifted_text.outputs["String"], padded.inputs["String"])
+
+    builder.next_column()
+    number = builder.add("GeometryNodeSwitch", input_type="STRING", label="Frame text")
+    builder.link(is_wide.outputs["Result"], number.inputs["Switch"])
+    builder.link(padded.outputs["String"], number.inputs["False"])
+    builder.link(plain_text.outputs["String"], number.inputs["True"])
+    folder = _add_folder_node(builder, sequence, row=1)
+    prefix = builder.add("FunctionNodeInputString", row=2, label="Name prefix")
+    prefix.string = "fluid_"
+    suffix = builder.add("FunctionNodeInputString", row=3, label="Extension")
+    suffix.string = "." + sequence.extension
+
+    builder.next_column()
+    join = builder.add("GeometryNodeStringJoin", label="File path")
+    # A new link to a multi-input socket goes in front of the earlier ones,
+    # so the parts are linked last to first.
+    for part in (suffix.outputs["String"], number.outputs["Output"], prefix.outputs["String"], folder):
+        builder.link(part, join.inputs["Strings"])
+    return join.outputs["String"]
+
+
+def build_node_group(sequence, material):
+    """Build the Geometry Nodes group that loads the file of the current frame."""
+    tree = bpy.data.node_groups.new(NODE_GROUP_NAME, "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    builder = _TreeBuilder(tree)
+
+    time = builder.add("GeometryNodeInputSceneTime")
+    file_frame = _build_file_frame(builder, sequence, time.outputs["Frame"])
+    if format_string_supported():
+        path = _build_path_with_format_string(builder, sequence, file_frame)
+    else:
+        path = _build_path_with_join_strings(builder, sequence, file_frame)
+
+    builder.next_column()
+    loader = builder.add(f"GeometryNodeImport{sequence.extension.upper()}")
+    builder.link(path, loader.inputs["Path"])
+    geometry = loader.outputs[0]
+    if sequence.extension == "obj":
+        builder.next_column()
+        realize = builder.add("GeometryNodeRealizeInstances")
+        builder.link(geometry, realize.inputs["Geometry"])
+        geometry = realize.outputs["Geometry"]
+
+    builder.next_column()
+    smooth = builder.add("GeometryNodeSetShadeSmooth")
+    builder.link(geometry, smooth.inputs[0])
+    geometry = smooth.outputs[0]
+    if material is not None:
+        builder.next_column()
+        set_material = builder.add("GeometryNodeSetMaterial")
+        set_material.inputs["Material"].default_value = material
+        builder.link(geometry, set_material.inputs["Geometry"])
+        geometry = set_material.outputs["Geometry"]
+
+    builder.next_column()
+    output = builder.add("NodeGroupOutput")
+    builder.link(geometry, output.inputs[0])
+    return tree
+
+
+def build_geometry_nodes_object(sequence, scene, material):
+    """Create the object whose Geometry Nodes modifier plays the sequence."""
+    mesh = bpy.data.meshes.new(OBJECT_NAME)
+    obj = bpy.data.objects.new(OBJECT_NAME, mesh)
+    scene.collection.objects.link(obj)
+    if material is not None:
+        mesh.materials.append(material)
+    modifier = obj.modifiers.new("rankine fluid", "NODES")
+    modifier.node_group = build_node_group(sequence, material)
+    return obj
+
+
+def _import_file_as_objects(path, extension):
+    """Import one mesh file with Blender's operator and return the new objects."""
+    before = set(bpy.data.objects)
+    if extension == "ply" and hasattr(bpy.ops.wm, "ply_import"):
+        result = bpy.ops.wm.ply_import(filepath=path, forward_axis="Y", up_axis="Z")
+    elif extension == "ply":
+        result = bpy.ops.import_mesh.ply(filepath=path)
+    elif hasattr(bpy.ops.wm, "obj_import"):
+        result = bpy.ops.wm.obj_import(filepath=path, forward_axis="Y", up_axis="Z")
+    else:
+        result = bpy.ops.import_scene.obj(filepath=path, axis_forward="Y", axis_up="Z")
+    created = [obj for obj in bpy.data.objects if obj not in before]
+    if "FINISHED" not in result or not created:
+        raise FluidImportError(f"cannot read mesh file {path}: Blender's importer failed")
+    return created
+
+
+def object_fcurves(id_data):
+    """Return the F-curves of the action of ``id_data`` (layered or legacy actions)."""
+    animation = id_data.animation_data
+    if animation is None or animation.action is None:
+        return []
+    action = animation.action
+    try:
+        from bpy_extras.anim_utils import action_get_channelbag_for_slot
+    except ImportError:
+        return list(action.fcurves)
+    channelbag = action_get_channelbag_for_slot(action, animation.action_slot)
+    return list(channelbag.fcurves) if channelbag is not None else []
+
+
+def _key_visibility(obj, frame, hidden):
+    """Keyframe ``hide_viewport`` and ``hide_render`` of ``obj`` at ``frame``."""
+    obj.hide_viewport = hidden
+    obj.hide_render = hidden
+    obj.keyframe_insert("hide_viewport", frame=frame)
+    obj.keyframe_insert("hide_render", frame=frame)
+
+
+def build_object_per_frame(sequence, scene, material):
+    """Fallback: one object per file under an empty, keyed to show one per frame."""
+    root = bpy.data.objects.new(OBJECT_NAME, None)
+    scene.collection.objects.link(root)
+    numbers = sorted(sequence.frames)
+    for index, frame in enumerate(numbers):
+        following = numbers[index + 1] if index + 1 < len(numbers) else None
+        for obj in _import_file_as_objects(sequence.frames[frame], sequence.extension):
+            for collection in list(obj.users_collection):
+                collection.objects.unlink(obj)
+            scene.collection.objects.link(obj)
+            obj.name = f"{OBJECT_NAME}_{frame:0{sequence.digits}d}"
+            obj.parent = root
+            mesh = obj.data
+            if hasattr(mesh, "shade_smooth"):
+                mesh.shade_smooth()
+            else:
+                mesh.polygons.foreach_set("use_smooth", [True] * len(mesh.polygons))
+            if material is not None:
+                mesh.materials.clear()
+                mesh.materials.append(material)
+            if frame > sequence.first:
+                _key_visibility(obj, frame - 1, True)
+            _key_visibility(obj, frame, False)
+            if following is not None:
+                _key_visibility(obj, following, True)
+            for curve in object_fcurves(obj):
+                for point in curve.keyframe_points:
+                    point.interpolation = "CONSTANT"
+            shown = frame == sequence.first
+            obj.hide_viewport = not shown
+            obj.hide_render = not shown
+    return root
+
+
+def _check_first_frame(obj, sequence, scene):
+    """Evaluate the first frame and raise if the import node could not read it."""
+    scene.frame_set(sequence.first)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    evaluated = obj.evaluated_get(depsgraph)
+    modifier = obj.modifiers[0]
+    errors = [warning.message for warning in getattr(modifier, "node_warnings", [])
+              if warning.type == "ERROR"]
+    mesh = evaluated.to_mesh()
+    try:
+        count = len(mesh.vertices)
+    finally:
+        evaluated.to_mesh_clear()
+    expected = sequence.vertex_counts.get(sequence.first)
+    path = sequence.frames[sequence.first]
+    if errors or (expected is not None and count != expected):
+        detail = "; ".join(errors) or f"{count} vertices loaded, file header has {expected}"
+        raise FluidImportError(f"Blender could not load mesh file {path}: {detail}")
+
+
+def import_sequence(mesh_dir, out_blend=None, fps=None, *, material=True, relative=False,
+                    method="auto", scene=None):
+    """Import the mesh sequence in ``mesh_dir`` as one animated object.
+
+    ``out_blend``: save the .blend there when given.  ``fps``: frame rate
+    (default: the ``rankine fps`` header comment, else 24; fractional rates
+    such as 29.97 use ``render.fps_base``).  ``material``: give the surface a
+    water material.  ``relative``: write the mesh folder into the node tree
+    as a ``//`` path relative to ``out_blend`` (needs ``out_blend``), so the
+    .blend and the meshes can be moved together.  ``method``: ``auto``,
+    ``geometry_nodes`` or ``objects`` (one object per frame).  ``scene``:
+    target scene, default the context scene.
+
+    Returns the animated object: the Geometry Nodes object, or the empty that
+    parents the per-frame objects.  Raises :class:`FluidImportError`.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    out_path = os.path.abspath(os.path.expanduser(str(out_blend))) if out_blend else None
+    if relative and out_path is None:
+        raise FluidImportError("relative paths need an output .blend file (out_blend)")
+    sequence = scan_sequence(mesh_dir)
+    scene = scene or bpy.context.scene
+
+    if method == "auto":
+        method = "geometry_nodes" if geometry_nodes_supported(sequence.extension) else "objects"
+    if method == "geometry_nodes" and not geometry_nodes_supported(sequence.extension):
+        raise FluidImportError(
+            f"this Blender ({bpy.app.version_string}) has no Import {sequence.extension.upper()} node"
+        )
+
+    set_scene_timing(scene, sequence.first, sequence.last, fps or sequence.fps or DEFAULT_FPS)
+    water = make_water_material() if material else None
+    if method == "geometry_nodes":
+        obj = build_geometry_nodes_object(sequence, scene, water)
+    else:
+        obj = build_object_per_frame(sequence, scene, water)
+
+    if method == "geometry_nodes":
+        _check_first_frame(obj, sequence, scene)
+        if relative:
+            set_mesh_folder(obj, bpy.path.relpath(sequence.directory, start=os.path.dirname(out_path)))
+    if out_path is not None:
+        os.makedirs(os.path.dirname(out_path), exist_ok=True)
+        bpy.ops.wm.save_as_mainfile(filepath=out_path)
+    return obj
+
+
+def _remove_startup_meshes():
+    """Delete the mesh objects of Blender's startup scene (the default cube)."""
+    for obj in [obj for obj in bpy.data.objects if obj.type == "MESH"]:
+        bpy.data.objects.remove(obj)
+
+
+def parse_args(argv):
+    """Parse the command line arguments (those after ``--`` under Blender)."""
+    parser = argparse.ArgumentParser(
+        prog="blender -b --python import_fluid.py --",
+        description="Import a rankine fluid_NNNN.ply/.obj sequence as one animated object and save a .blend.",
+    )
+    parser.add_argument("mesh_dir", help="folder holding fluid_NNNN.ply or fluid_NNNN.obj files")
+    parser.add_argument("out_blend", help=".blend file to write")
+    parser.add_argument("--fps", type=float, default=None,
+                        help="frame rate (default: 'comment rankine fps' of the files, else 24)")
+    parser.add_argument("--material", action=argparse.BooleanOptionalAction, default=True,
+                        help="apply the water material (default: yes)")
+    parser.add_argument("--relative", action="store_true",
+                        help="store the mesh folder relative to the .blend file")
+    parser.add_argument("--method", choices=METHODS, default="auto",
+                        help="geometry_nodes (Blender 4.5+), objects (one object per frame), or auto")
+    return parser.parse_args(argv)
+
+
+def main(argv=None):
+    """Command line entry point; returns the process exit code.
+
+    When Blender started from its startup file (no .blend given on its
+    command line), the default cube is removed first.
+    """
+    if argv is None:
+        argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+    args = parse_args(argv)
+    if not bpy.data.filepath:
+        _remove_startup_meshes()
+    try:
+        import_sequence(args.mesh_dir, args.out_blend, args.fps, material=args.material,
+                        relative=args.relative, method=args.method)
+    except FluidImportError as err:
+        print(f"import_fluid: error: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

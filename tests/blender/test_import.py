@@ -1,0 +1,579 @@
+"""Real-client test of pipelines/blender/import_fluid.py against Blender as a module (bpy).
+
+Writes small sequences of closed meshes whose topology changes every frame
+(icospheres and UV spheres of different resolution, moving and growing), in
+rankine's binary PLY format and as OBJ, imports them with import_fluid, and
+checks every frame of the evaluated object against the files: vertex and face
+counts, vertex positions (Z-up, no axis conversion), face corners, outward
+face normals and shading normals taken from the files.  Also checks the scene frame range and rate, save and
+reopen without scripts, relative paths, held frames for gaps, the
+one-object-per-frame fallback, the command line and the error messages.
+
+Run with the venv of tests/blender/run.sh:  python tests/blender/test_import.py
+The last line printed is ``N passed, M failed``; the exit code is 1 on failure.
+"""
+
+import contextlib
+import io
+import math
+import os
+import shutil
+import struct
+import sys
+import tempfile
+import traceback
+
+import bpy
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.join(REPO, "pipelines", "blender"))
+
+import import_fluid  # noqa: E402  (needs the path above)
+
+TOLERANCE = 1e-6
+NORMAL_TOLERANCE = 1e-3
+FIRST_FRAME = 3
+HEADER_FPS = 25
+
+
+# ---------------------------------------------------------------- mesh making
+
+def _sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _normalized(a):
+    length = math.sqrt(_dot(a, a))
+    return (a[0] / length, a[1] / length, a[2] / length)
+
+
+def _newell_normal(points):
+    """Unnormalized normal of a polygon by Newell's method (counter-clockwise positive)."""
+    nx = ny = nz = 0.0
+    for i, p in enumerate(points):
+        q = points[(i + 1) % len(points)]
+        nx += (p[1] - q[1]) * (p[2] + q[2])
+        ny += (p[2] - q[2]) * (p[0] + q[0])
+        nz += (p[0] - q[0]) * (p[1] + q[1])
+    return (nx, ny, nz)
+
+
+def _place(unit_vertices, faces, center, radius):
+    """Scale and move a unit sphere, and wind every face counter-clockwise seen from outside."""
+    vertices = [tuple(c + radius * u for c, u in zip(center, v)) for v in unit_vertices]
+    wound = []
+    for face in faces:
+        points = [vertices[i] for i in face]
+        middle = tuple(sum(p[k] for p in points) / len(points) for k in range(3))
+        if _dot(_newell_normal(points), _sub(middle, center)) < 0:
+            face = tuple(reversed(face))
+        wound.append(tuple(face))
+    return vertices, wound
+
+
+def icosphere(subdivisions):
+    """Unit icosphere: 12 vertices and 20 faces, each subdivision quadruples the faces."""
+    t = (1.0 + math.sqrt(5.0)) / 2.0
+    vertices = [_normalized(v) for v in [
+        (-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0),
+        (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
+        (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1),
+    ]]
+    faces = [
+        (0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11),
+        (1, 5, 9), (5, 11, 4), (11, 10, 2), (10, 7, 6), (7, 1, 8),
+        (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9),
+        (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1),
+    ]
+    for _ in range(subdivisions):
+        midpoints = {}
+
+        def midpoint(a, b):
+            key = (min(a, b), max(a, b))
+            if key not in midpoints:
+                va, vb = vertices[a], vertices[b]
+                vertices.append(_normalized(tuple((x + y) / 2 for x, y in zip(va, vb))))
+                midpoints[key] = len(vertices) - 1
+            return midpoints[key]
+
+        refined = []
+        for a, b, c in faces:
+            ab, bc, ca = midpoint(a, b), midpoint(b, c), midpoint(c, a)
+            refined += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        faces = refined
+    return vertices, faces
+
+
+def uv_sphere(segments, rings):
+    """Unit UV sphere with triangles at the poles and quads between."""
+    vertices = [(0.0, 0.0, 1.0)]
+    for ring in range(1, rings):
+        theta = math.pi * ring / rings
+        for segment in range(segments):
+            phi = 2.0 * math.pi * segment / segments
+            vertices.append((math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi), math.cos(theta)))
+    vertices.append((0.0, 0.0, -1.0))
+    bottom = len(vertices) - 1
+
+    def ring_vertex(ring, segment):
+        return 1 + (ring - 1) * segments + segment % segments
+
+    faces = [(0, ring_vertex(1, s), ring_vertex(1, s + 1)) for s in range(segments)]
+    for ring in range(1, rings - 1):
+        for s in range(segments):
+            faces.append((ring_vertex(ring, s), ring_vertex(ring + 1, s),
+                          ring_vertex(ring + 1, s + 1), ring_vertex(ring, s + 1)))
+    faces += [(bottom, ring_vertex(rings - 1, s + 1), ring_vertex(rings - 1, s)) for s in range(segments)]
+    return vertices, faces
+
+
+SHAPES = [
+    lambda: icosphere(0),
+    lambda: uv_sphere(8, 5),
+    lambda: icosphere(1),
+    lambda: uv_sphere(12, 7),
+    lambda: icosphere(2),
+]
+
+
+class Frame:
+    """One frame of a test sequence as written to disk (float32-rounded positions)."""
+
+    def __init__(self, number, shape_index):
+        self.number = number
+        self.center = (0.1 * shape_index - 0.3, 0.2 - 0.05 * shape_index, 0.5 + 0.1 * shape_index)
+        self.radius = 0.4 + 0.05 * shape_index
+        unit, faces = SHAPES[shape_index % len(SHAPES)]()
+        vertices, self.faces = _place(unit, faces, self.center, self.radius)
+        self.vertices = [struct.unpack("<3f", struct.pack("<3f", *v)) for v in vertices]
+        self.normals = [_normalized(_sub(v, self.center)) for v in vertices]
+
+
+def write_ply(path, frame, fps=HEADER_FPS, normals=True):
+    """Write ``frame`` exactly as rankine does: binary little endian PLY, normals optional."""
+    normal_properties = ["property float nx", "property float ny", "property float nz"] if normals else []
+    header = [
+        "ply",
+        "format binary_little_endian 1.0",
+        "comment rankine format 1",
+        f"comment rankine frame {frame.number}",
+        f"comment rankine time {frame.number / fps:.9f}",
+        f"comment rankine fps {fps}",
+        f"element vertex {len(frame.vertices)}",
+        "property float x", "property float y", "property float z",
+        *normal_properties,
+        f"element face {len(frame.faces)}",
+        "property list uchar uint vertex_indices",
+        "end_header",
+    ]
+    with open(path, "wb") as handle:
+        handle.write(("\n".join(header) + "\n").encode("ascii"))
+        for vertex, normal in zip(frame.vertices, frame.normals):
+            handle.write(struct.pack("<3f", *vertex))
+            if normals:
+                handle.write(struct.pack("<3f", *normal))
+        for face in frame.faces:
+            handle.write(struct.pack(f"<B{len(face)}I", len(face), *face))
+
+
+def write_obj(path, frame, fps=HEADER_FPS):
+    """Write ``frame`` as an OBJ file with v, vn and f v//vn lines."""
+    lines = ["# rankine format 1", f"# rankine frame {frame.number}", f"# rankine fps {fps}"]
+    lines += ["v {:.9g} {:.9g} {:.9g}".format(*v) for v in frame.vertices]
+    lines += ["vn {:.9g} {:.9g} {:.9g}".format(*n) for n in frame.normals]
+    lines += ["f " + " ".join(f"{i + 1}//{i + 1}" for i in face) for face in frame.faces]
+    with open(path, "w", encoding="ascii") as handle:
+        handle.write("\n".join(lines) + "\n")
+
+
+def make_sequence(folder, numbers, extension="ply", digits=4, normals=True):
+    """Write one frame file per number into ``folder``; return {number: Frame}."""
+    os.makedirs(folder, exist_ok=True)
+    frames = {}
+    for index, number in enumerate(numbers):
+        frames[number] = Frame(number, index)
+        path = os.path.join(folder, f"fluid_{number:0{digits}d}.{extension}")
+        if extension == "ply":
+            write_ply(path, frames[number], normals=normals)
+        else:
+            write_obj(path, frames[number])
+    return frames
+
+
+# ---------------------------------------------------------------- evaluation
+
+class MeshData:
+    """Plain copy of an evaluated mesh: positions, faces, face and corner normals, centers."""
+
+    def __init__(self, mesh, matrix):
+        self.vertices = [tuple(matrix @ v.co) for v in mesh.vertices]
+        self.faces = [tuple(p.vertices) for p in mesh.polygons]
+        rotation = matrix.to_3x3()
+        self.normals = [tuple(rotation @ p.normal) for p in mesh.polygons]
+        self.centers = [tuple(matrix @ p.center) for p in mesh.polygons]
+        self.corner_normals = [(loop.vertex_index, tuple(rotation @ normal.vector))
+                               for loop, normal in zip(mesh.loops, mesh.corner_normals)]
+        self.materials = [m.name for m in mesh.materials if m is not None]
+        self.smooth = all(p.use_smooth for p in mesh.polygons)
+
+
+def evaluated_mesh(obj, frame):
+    """Set the scene frame and return the evaluated mesh of ``obj`` as MeshData."""
+    bpy.context.scene.frame_set(frame)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    try:
+        return MeshData(mesh, evaluated.matrix_world)
+    finally:
+        evaluated.to_mesh_clear()
+
+
+def visible_child_mesh(root, frame):
+    """For the per-frame fallback: the mesh of the one child visible on ``frame``."""
+    bpy.context.scene.frame_set(frame)
+    shown = [c for c in root.children if not c.hide_viewport]
+    rendered = [c for c in root.children if not c.hide_render]
+    assert len(shown) == 1, f"frame {frame}: {len(shown)} children visible in the viewport, want 1"
+    assert rendered == shown, f"frame {frame}: render visibility {rendered} differs from viewport {shown}"
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    evaluated = shown[0].evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    try:
+        return MeshData(mesh, evaluated.matrix_world)
+    finally:
+        evaluated.to_mesh_clear()
+
+
+def check_frame(data, frame, shown_frame=None, check_corners=True, file_normals=True):
+    """Assert that ``data`` (evaluated at scene frame ``shown_frame``) equals ``frame``'s file.
+
+    ``file_normals``: the file has vertex normals, which must be the shading normals.
+    """
+    at = shown_frame if shown_frame is not None else frame.number
+    where = f"scene frame {at} (file frame {frame.number})"
+    assert len(data.vertices) == len(frame.vertices), (
+        f"{where}: {len(data.vertices)} vertices, file has {len(frame.vertices)}")
+    assert len(data.faces) == len(frame.faces), f"{where}: {len(data.faces)} faces, file has {len(frame.faces)}"
+    for index, (got, want) in enumerate(zip(data.vertices, frame.vertices)):
+        error = max(abs(g - w) for g, w in zip(got, want))
+        assert error <= TOLERANCE, f"{where}: vertex {index} at {got}, file has {want} (axis conversion?)"
+    if check_corners:
+        assert data.faces == frame.faces, f"{where}: face corners differ from the file"
+    for index, (normal, center) in enumerate(zip(data.normals, data.centers)):
+        outward = _dot(normal, _sub(center, frame.center))
+        assert outward > 0, f"{where}: face {index} normal {normal} points inward"
+    for corner, (vertex, normal) in enumerate(data.corner_normals if file_normals else []):
+        error = max(abs(g - w) for g, w in zip(normal, frame.normals[vertex]))
+        assert error <= NORMAL_TOLERANCE, (
+            f"{where}: corner {corner} shading normal {normal}, file normal {frame.normals[vertex]}")
+
+
+def reset_blender():
+    """Start from an empty factory scene."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def assert_raises_import_error(call, *fragments):
+    """Assert that ``call()`` raises FluidImportError whose message holds every fragment."""
+    try:
+        call()
+    except import_fluid.FluidImportError as err:
+        message = str(err)
+        for fragment in fragments:
+            assert fragment in message, f"error message {message!r} does not name {fragment!r}"
+        return message
+    raise AssertionError(f"no FluidImportError raised (expected one naming {fragments})")
+
+
+# ---------------------------------------------------------------- tests
+
+class Workspace:
+    """Temporary folder shared by the tests."""
+
+    root = None
+
+    @classmethod
+    def path(cls, *parts):
+        return os.path.join(cls.root, *parts)
+
+
+def _ply_numbers():
+    return list(range(FIRST_FRAME, FIRST_FRAME + len(SHAPES)))
+
+
+def test_ply_every_frame_matches_file():
+    reset_blender()
+    frames = make_sequence(Workspace.path("ply_all"), _ply_numbers())
+    obj = import_fluid.import_sequence(Workspace.path("ply_all"))
+    assert obj.type == "MESH" and obj.modifiers[0].type == "NODES", "expected a Geometry Nodes object"
+    counts = set()
+    for number, frame in frames.items():
+        data = evaluated_mesh(obj, number)
+        check_frame(data, frame)
+        assert data.materials == [import_fluid.MATERIAL_NAME], f"frame {number}: materials {data.materials}"
+        assert data.smooth, f"frame {number}: not shaded smooth"
+        counts.add((len(data.vertices), len(data.faces)))
+    assert len(counts) == len(frames), "the test sequence should change topology every frame"
+    bsdf = bpy.data.materials[import_fluid.MATERIAL_NAME].node_tree.nodes["Principled BSDF"]
+    want = {"Transmission Weight": 1.0, "IOR": 1.33, "Roughness": 0.05}
+    for name, value in want.items():
+        got = bsdf.inputs[name].default_value
+        assert abs(got - value) < 1e-6, f"water material {name} is {got}, want {value}"
+    red, green, blue, _ = bsdf.inputs["Base Color"].default_value
+    assert blue > red and blue >= green, f"water base color {(red, green, blue)} is not bluish"
+
+
+def test_ply_without_normals():
+    reset_blender()
+    frames = make_sequence(Workspace.path("ply_no_normals"), _ply_numbers(), normals=False)
+    obj = import_fluid.import_sequence(Workspace.path("ply_no_normals"))
+    for number, frame in frames.items():
+        data = evaluated_mesh(obj, number)
+        check_frame(data, frame, file_normals=False)
+        assert data.smooth, f"frame {number}: not shaded smooth"
+
+
+def test_scene_range_and_fps_from_header():
+    reset_blender()
+    make_sequence(Workspace.path("ply_range"), _ply_numbers())
+    import_fluid.import_sequence(Workspace.path("ply_range"))
+    scene = bpy.context.scene
+    want = (FIRST_FRAME, FIRST_FRAME + len(SHAPES) - 1)
+    assert (scene.frame_start, scene.frame_end) == want, f"frame range {scene.frame_start}-{scene.frame_end}, want {want}"
+    rate = scene.render.fps / scene.render.fps_base
+    assert abs(rate - HEADER_FPS) < 1e-6, f"frame rate {rate}, header says {HEADER_FPS}"
+    assert scene.frame_current == FIRST_FRAME, f"current frame {scene.frame_current}"
+
+
+def test_fractional_fps_argument():
+    reset_blender()
+    make_sequence(Workspace.path("ply_fps"), _ply_numbers()[:2])
+    import_fluid.import_sequence(Workspace.path("ply_fps"), fps=29.97)
+    render = bpy.context.scene.render
+    rate = render.fps / render.fps_base
+    assert render.fps == 30 and abs(rate - 29.97) < 1e-5, f"fps {render.fps} / base {render.fps_base} = {rate}"
+
+
+def test_obj_every_frame_matches_file():
+    reset_blender()
+    frames = make_sequence(Workspace.path("obj_all"), _ply_numbers(), extension="obj")
+    obj = import_fluid.import_sequence(Workspace.path("obj_all"))
+    for number, frame in frames.items():
+        check_frame(evaluated_mesh(obj, number), frame)
+    rate = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    assert abs(rate - HEADER_FPS) < 1e-6, f"OBJ frame rate {rate}, comment says {HEADER_FPS}"
+
+
+def _reopen_and_check(blend, frames, numbers):
+    """Open ``blend`` afresh and check the object named fluid on ``numbers``."""
+    reset_blender()
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    handlers = bpy.app.handlers.frame_change_pre[:] + bpy.app.handlers.frame_change_post[:]
+    assert not handlers, f"frame change handlers after reopening: {handlers}"
+    assert not bpy.data.texts, f"text blocks in the .blend: {[t.name for t in bpy.data.texts]}"
+    obj = bpy.data.objects[import_fluid.OBJECT_NAME]
+    for number in numbers:
+        check_frame(evaluated_mesh(obj, number), frames[number])
+    return obj
+
+
+def test_reopen_without_scripts():
+    reset_blender()
+    frames = make_sequence(Workspace.path("ply_reopen"), _ply_numbers())
+    blend = Workspace.path("reopen", "fluid.blend")
+    import_fluid.import_sequence(Workspace.path("ply_reopen"), out_blend=blend)
+    assert os.path.isfile(blend), f"{blend} was not written"
+    _reopen_and_check(blend, frames, [FIRST_FRAME + 1, FIRST_FRAME + 4])
+    scene = bpy.context.scene
+    assert (scene.frame_start, scene.frame_end) == (FIRST_FRAME, FIRST_FRAME + 4), "frame range lost on reopen"
+
+
+def test_relative_paths_survive_moving_the_project():
+    reset_blender()
+    project = Workspace.path("project_a")
+    frames = make_sequence(os.path.join(project, "meshes"), _ply_numbers())
+    blend = os.path.join(project, "scene", "fluid.blend")
+    import_fluid.import_sequence(os.path.join(project, "meshes"), out_blend=blend, relative=True)
+    moved = Workspace.path("project_b")
+    reset_blender()
+    shutil.move(project, moved)
+    _reopen_and_check(os.path.join(moved, "scene", "fluid.blend"), frames, [FIRST_FRAME, FIRST_FRAME + 3])
+
+
+def test_missing_frame_holds_previous_and_range_is_clamped():
+    reset_blender()
+    numbers = [10, 11, 14, 16]
+    frames = make_sequence(Workspace.path("ply_gaps"), numbers)
+    obj = import_fluid.import_sequence(Workspace.path("ply_gaps"))
+    shown = {8: 10, 10: 10, 11: 11, 12: 11, 13: 11, 14: 14, 15: 14, 16: 16, 20: 16}
+    for scene_frame, file_frame in shown.items():
+        check_frame(evaluated_mesh(obj, scene_frame), frames[file_frame], shown_frame=scene_frame)
+    assert (bpy.context.scene.frame_start, bpy.context.scene.frame_end) == (10, 16), "frame range"
+
+
+def _check_padding_crossing(format_string):
+    """Frames 9998-10001 named with 4-digit padding, with either path builder, saved and reopened."""
+    reset_blender()
+    numbers = [9998, 9999, 10000, 10001]
+    folder = Workspace.path(f"ply_wide_{format_string}")
+    frames = make_sequence(folder, numbers)
+    blend = Workspace.path(f"wide_{format_string}.blend")
+    saved = import_fluid.format_string_supported
+    import_fluid.format_string_supported = lambda: format_string
+    try:
+        obj = import_fluid.import_sequence(folder, out_blend=blend)
+    finally:
+        import_fluid.format_string_supported = saved
+    node_types = {node.bl_idname for node in obj.modifiers[0].node_group.nodes}
+    uses_format = "FunctionNodeFormatString" in node_types
+    assert uses_format == format_string, f"path built with the wrong nodes: {sorted(node_types)}"
+    for number, frame in frames.items():
+        check_frame(evaluated_mesh(obj, number), frame)
+    _reopen_and_check(blend, frames, [9999, 10001])
+
+
+def test_format_string_path_across_padding_width():
+    _check_padding_crossing(True)
+
+
+def test_join_strings_path_for_blender_4():
+    _check_padding_crossing(False)
+
+
+def test_object_per_frame_fallback():
+    reset_blender()
+    numbers = [3, 4, 6, 7]
+    frames = make_sequence(Workspace.path("ply_objects"), numbers)
+    blend = Workspace.path("objects.blend")
+    root = import_fluid.import_sequence(Workspace.path("ply_objects"), out_blend=blend, method="objects")
+    assert root.type == "EMPTY" and len(root.children) == len(numbers), "expected an empty with one child per file"
+    for child in root.children:
+        for curve in import_fluid.object_fcurves(child):
+            kinds = {point.interpolation for point in curve.keyframe_points}
+            assert kinds == {"CONSTANT"}, f"{child.name} {curve.data_path} interpolation {kinds}"
+    shown = {3: 3, 4: 4, 5: 4, 6: 6, 7: 7, 9: 7}
+    for scene_frame, file_frame in shown.items():
+        check_frame(visible_child_mesh(root, scene_frame), frames[file_frame], shown_frame=scene_frame)
+    reset_blender()
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    root = bpy.data.objects[import_fluid.OBJECT_NAME]
+    for scene_frame in (5, 7):
+        check_frame(visible_child_mesh(root, scene_frame), frames[shown[scene_frame]], shown_frame=scene_frame)
+
+
+def test_error_missing_folder():
+    reset_blender()
+    folder = Workspace.path("does_not_exist")
+    assert_raises_import_error(lambda: import_fluid.import_sequence(folder), "does not exist", folder)
+
+
+def test_error_folder_without_meshes():
+    reset_blender()
+    folder = Workspace.path("no_meshes")
+    os.makedirs(folder)
+    with open(os.path.join(folder, "notes.txt"), "w", encoding="ascii") as handle:
+        handle.write("not a mesh\n")
+    assert_raises_import_error(lambda: import_fluid.import_sequence(folder), "no fluid_NNNN.ply", folder)
+
+
+def test_error_unreadable_files():
+    reset_blender()
+    folder = Workspace.path("ply_bad_header")
+    make_sequence(folder, [1, 2])
+    bad = os.path.join(folder, "fluid_0002.ply")
+    with open(bad, "wb") as handle:
+        handle.write(b"this is not a ply file\n")
+    assert_raises_import_error(lambda: import_fluid.import_sequence(folder), "cannot read mesh file", bad)
+
+    folder = Workspace.path("ply_truncated")
+    make_sequence(folder, [1, 2])
+    cut = os.path.join(folder, "fluid_0001.ply")
+    with open(cut, "rb") as handle:
+        data = handle.read()
+    with open(cut, "wb") as handle:
+        handle.write(data[: len(data) // 2])
+    assert_raises_import_error(lambda: import_fluid.import_sequence(folder), "truncated", cut)
+
+    folder = Workspace.path("ply_no_positions")
+    os.makedirs(folder)
+    odd = os.path.join(folder, "fluid_0001.ply")
+    header = ("ply\nformat binary_little_endian 1.0\nelement vertex 3\n"
+              "property float a\nproperty float b\nproperty float c\n"
+              "element face 1\nproperty list uchar uint vertex_indices\nend_header\n")
+    with open(odd, "wb") as handle:
+        handle.write(header.encode("ascii") + struct.pack("<9f", *range(9)) + struct.pack("<B3I", 3, 0, 1, 2))
+    blend = os.path.join(folder, "never.blend")
+    assert_raises_import_error(lambda: import_fluid.import_sequence(folder, out_blend=blend),
+                               "Blender could not load mesh file", odd)
+    assert not os.path.exists(blend), "a .blend was written although the import failed"
+
+
+def test_command_line():
+    reset_blender()
+    frames = make_sequence(Workspace.path("ply_cli"), _ply_numbers())
+    blend = Workspace.path("cli", "out.blend")
+    code = import_fluid.main([Workspace.path("ply_cli"), blend, "--fps", "30", "--no-material"])
+    assert code == 0, f"main() returned {code}"
+    reset_blender()
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    render = bpy.context.scene.render
+    assert render.fps / render.fps_base == 30, f"--fps 30 gave {render.fps / render.fps_base}"
+    data = evaluated_mesh(bpy.data.objects[import_fluid.OBJECT_NAME], FIRST_FRAME + 2)
+    check_frame(data, frames[FIRST_FRAME + 2])
+    assert data.materials == [], f"--no-material still set {data.materials}"
+
+    missing = Workspace.path("cli_missing")
+    errors = io.StringIO()
+    with contextlib.redirect_stderr(errors):
+        code = import_fluid.main([missing, Workspace.path("cli", "never.blend")])
+    assert code == 1, f"main() on a missing folder returned {code}"
+    assert missing in errors.getvalue(), f"stderr does not name the folder: {errors.getvalue()!r}"
+
+
+TESTS = [
+    test_ply_every_frame_matches_file,
+    test_ply_without_normals,
+    test_scene_range_and_fps_from_header,
+    test_fractional_fps_argument,
+    test_obj_every_frame_matches_file,
+    test_reopen_without_scripts,
+    test_relative_paths_survive_moving_the_project,
+    test_missing_frame_holds_previous_and_range_is_clamped,
+    test_format_string_path_across_padding_width,
+    test_join_strings_path_for_blender_4,
+    test_object_per_frame_fallback,
+    test_error_missing_folder,
+    test_error_folder_without_meshes,
+    test_error_unreadable_files,
+    test_command_line,
+]
+
+
+def main():
+    """Run every test, print one line per test and the closing count; return the exit code."""
+    passed = failed = 0
+    with tempfile.TemporaryDirectory(prefix="rankine-blender-") as root:
+        Workspace.root = root
+        for test in TESTS:
+            try:
+                test()
+            except Exception as err:  # noqa: BLE001  (a failing test must not stop the others)
+                failed += 1
+                print(f"FAIL {test.__name__}: {err}", flush=True)
+                traceback.print_exc(file=sys.stdout)
+            else:
+                passed += 1
+                print(f"PASS {test.__name__}", flush=True)
+        reset_blender()
+    print(f"bpy {bpy.app.version_string}", flush=True)
+    print(f"{passed} passed, {failed} failed", flush=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
