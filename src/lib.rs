@@ -19,9 +19,12 @@
 
 pub mod cache;
 pub mod io;
+pub mod meshing;
+pub mod pipeline;
 pub mod scene;
 pub mod sim;
 pub mod simulate;
+pub mod surface;
 
 /// Floating-point type of the particle state. `f32` by default (SIMD `Vec3A`, half the memory
 /// traffic); build with `--features f64` for double precision. Reductions that steer the run
@@ -32,6 +35,12 @@ pub type Real = f32;
 /// 3-vector of [`Real`]: `glam::Vec3A` (16-byte aligned, SIMD) in single precision.
 #[cfg(not(feature = "f64"))]
 pub type Vec3 = glam::Vec3A;
+/// 3x3 matrix of [`Real`] (`glam::Mat3A` in single precision).
+#[cfg(not(feature = "f64"))]
+pub type Mat3 = glam::Mat3A;
+/// 3x3 matrix of [`Real`] (double-precision build).
+#[cfg(feature = "f64")]
+pub type Mat3 = glam::DMat3;
 /// Floating-point type of the particle state (double-precision build).
 #[cfg(feature = "f64")]
 pub type Real = f64;

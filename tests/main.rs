@@ -8,6 +8,8 @@ mod energy;
 mod hydrostatic;
 mod kernel;
 mod martin_moyce;
+mod mesh_cli;
 mod neighbors;
 mod rankine_profile;
 mod resume;
+mod surface;

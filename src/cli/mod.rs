@@ -1,5 +1,7 @@
 //! Command-line parsing and dispatch; one module per subcommand.
 
+mod mesh;
+mod run;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -20,6 +22,10 @@ struct Cli {
 enum Command {
     /// Simulate a scene into a frame cache (DIR/frames/frame_NNNN.ply, DIR/stats.csv).
     Simulate(simulate::Args),
+    /// Mesh particle frames (a cache or a PLY sequence) into OUT/fluid_NNNN.ply|obj.
+    Mesh(mesh::Args),
+    /// Simulate then mesh a shot (the built-in default shot without an argument).
+    Run(run::Args),
 }
 
 /// Parses the arguments, runs the command, prints errors with their causes.
@@ -31,6 +37,8 @@ pub fn main() -> ExitCode {
         .init();
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(args),
+        Command::Mesh(args) => mesh::run(args),
+        Command::Run(args) => run::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

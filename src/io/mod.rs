@@ -1,3 +1,4 @@
 //! File formats.
 
+pub mod obj;
 pub mod ply;

@@ -146,3 +146,154 @@ pub fn read_particles<R: BufRead>(input: R) -> std::io::Result<PointCloud> {
         has,
     })
 }
+
+/// A mesh vertex as a PLY element: x y z and optional nx ny nz (float).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MeshVertex(pub [f32; 6]);
+
+impl PropertyAccess for MeshVertex {
+    fn new() -> Self {
+        Self::default()
+    }
+    fn set_float(&mut self, name: &str, value: f32) -> PropertyAccessResult {
+        match ["x", "y", "z", "nx", "ny", "nz"]
+            .iter()
+            .position(|&n| n == name)
+        {
+            Some(k) => {
+                self.0[k] = value;
+                PropertyAccessResult::Set
+            }
+            None => PropertyAccessResult::Ignored,
+        }
+    }
+    fn set_double(&mut self, name: &str, value: f64) -> PropertyAccessResult {
+        self.set_float(name, value as f32)
+    }
+    fn get_float(&self, name: &str) -> Option<f32> {
+        ["x", "y", "z", "nx", "ny", "nz"]
+            .iter()
+            .position(|&n| n == name)
+            .map(|k| self.0[k])
+    }
+}
+
+/// A triangle as a PLY `face` element with `list uchar uint vertex_indices` (what Blender reads).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MeshFace(pub Vec<u32>);
+
+impl PropertyAccess for MeshFace {
+    fn new() -> Self {
+        Self::default()
+    }
+    fn set_list_uint(&mut self, name: &str, value: Vec<u32>) -> PropertyAccessResult {
+        if name == "vertex_indices" {
+            self.0 = value;
+            PropertyAccessResult::Set
+        } else {
+            PropertyAccessResult::Ignored
+        }
+    }
+    fn set_list_int(&mut self, name: &str, value: Vec<i32>) -> PropertyAccessResult {
+        self.set_list_uint(name, value.into_iter().map(|v| v as u32).collect())
+    }
+    fn get_list_uint(&self, name: &str) -> Option<&[u32]> {
+        (name == "vertex_indices").then_some(self.0.as_slice())
+    }
+}
+
+/// Writes a triangle mesh as binary little-endian PLY: vertex `x y z [nx ny nz]`, face
+/// `list uchar uint vertex_indices`, with the given header comments.
+pub fn write_mesh<W: Write>(
+    out: &mut W,
+    comments: &[String],
+    mesh: &crate::surface::mesh::Mesh,
+) -> std::io::Result<()> {
+    let with_normals = !mesh.normals.is_empty();
+    let mut header = Header::new();
+    header.encoding = Encoding::BinaryLittleEndian;
+    header.comments = comments.to_vec();
+    let mut vertex = ElementDef::new("vertex".to_string());
+    let names: &[&str] = if with_normals {
+        &["x", "y", "z", "nx", "ny", "nz"]
+    } else {
+        &["x", "y", "z"]
+    };
+    for name in names {
+        vertex.properties.add(PropertyDef::new(
+            name.to_string(),
+            PropertyType::Scalar(ScalarType::Float),
+        ));
+    }
+    vertex.count = mesh.vertices.len();
+    let mut face = ElementDef::new("face".to_string());
+    face.properties.add(PropertyDef::new(
+        "vertex_indices".to_string(),
+        PropertyType::List(ScalarType::UChar, ScalarType::UInt),
+    ));
+    face.count = mesh.triangles.len();
+    header.elements.add(vertex.clone());
+    header.elements.add(face.clone());
+    let vertices: Vec<MeshVertex> = (0..mesh.vertices.len())
+        .map(|i| {
+            let p = mesh.vertices[i];
+            let n = if with_normals {
+                mesh.normals[i]
+            } else {
+                [0.0; 3]
+            };
+            MeshVertex([p[0], p[1], p[2], n[0], n[1], n[2]])
+        })
+        .collect();
+    let faces: Vec<MeshFace> = mesh
+        .triangles
+        .iter()
+        .map(|t| MeshFace(t.to_vec()))
+        .collect();
+    Writer::<MeshVertex>::new().write_header(out, &header)?;
+    Writer::<MeshVertex>::new().write_payload_of_element(out, &vertices, &vertex, &header)?;
+    Writer::<MeshFace>::new().write_payload_of_element(out, &faces, &face, &header)?;
+    Ok(())
+}
+
+/// Reads a triangle mesh PLY (vertex x y z [nx ny nz], face vertex_indices).
+pub fn read_mesh<R: BufRead>(input: R) -> std::io::Result<crate::surface::mesh::Mesh> {
+    let mut reader = Reader::new(input);
+    let vp = Parser::<MeshVertex>::new();
+    let header = vp.read_header(&mut reader)?;
+    let mut mesh = crate::surface::mesh::Mesh::default();
+    for (name, def) in &header.elements {
+        match name.as_str() {
+            "vertex" => {
+                let has_normals = def.properties.contains_key("nx");
+                for v in vp.read_payload_for_element(&mut reader, def, &header)? {
+                    mesh.vertices.push([v.0[0], v.0[1], v.0[2]]);
+                    if has_normals {
+                        mesh.normals.push([v.0[3], v.0[4], v.0[5]]);
+                    }
+                }
+            }
+            "face" => {
+                for f in
+                    Parser::<MeshFace>::new().read_payload_for_element(&mut reader, def, &header)?
+                {
+                    if f.0.len() != 3 {
+                        return Err(std::io::Error::new(
+                            std::io::ErrorKind::InvalidData,
+                            "only triangle faces are supported",
+                        ));
+                    }
+                    mesh.triangles.push([f.0[0], f.0[1], f.0[2]]);
+                }
+            }
+            _ => {
+                Parser::<ply_rs_bw::ply::DefaultElement>::new().read_payload_for_element(
+                    &mut reader,
+                    def,
+                    &header,
+                )?;
+            }
+        }
+    }
+    Ok(mesh)
+}

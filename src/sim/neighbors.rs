@@ -77,6 +77,7 @@ struct Cell {
 /// Compact cell grid over a point set that is already in z-order (see [`z_order`]).
 #[derive(Clone, Debug, Default)]
 pub struct Grid {
+    inv_cell: Real,
     cells: Vec<Cell>,
     lookup: FxHashMap<u64, u32>,
 }
@@ -107,7 +108,35 @@ impl Grid {
                 cells.last_mut().expect("a cell was pushed").end = i as u32 + 1;
             }
         }
-        Self { cells, lookup }
+        Self {
+            inv_cell,
+            cells,
+            lookup,
+        }
+    }
+
+    /// Calls `f(j, x - targets[j], |x - targets[j]|^2)` for every point `targets[j]` (the sorted
+    /// set this grid was built on) closer than `sqrt(radius2)` to `x`, in index order within each
+    /// cell; `radius2` must not exceed the squared cell size.
+    #[inline]
+    pub fn visit(
+        &self,
+        targets: &[Vec3],
+        x: Vec3,
+        radius2: Real,
+        mut f: impl FnMut(usize, Vec3, Real),
+    ) {
+        let mut ranges = [(0u32, 0u32); 27];
+        let n = self.around(cell_of(x, self.inv_cell), &mut ranges);
+        for &(s, e) in &ranges[..n] {
+            for j in s as usize..e as usize {
+                let d = x - targets[j];
+                let r2 = d.length_squared();
+                if r2 < radius2 {
+                    f(j, d, r2);
+                }
+            }
+        }
     }
 
     /// Number of occupied cells.

@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # Run the Blender import test (tests/blender/test_import.py) against bpy 5.0.1.
-# Creates or reuses a venv at ${RANKINE_BPY_VENV:-/work/main/target/bpy-venv}
+# Creates or reuses a venv at ${RANKINE_BPY_VENV:-<repo>/target/bpy-venv}
 # and installs the bpy wheel from PyPI into it when it is missing.
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
-venv="${RANKINE_BPY_VENV:-/work/main/target/bpy-venv}"
+venv="${RANKINE_BPY_VENV:-$here/../../target/bpy-venv}"
 bpy_version="5.0.1"
 
 if [[ ! -x "$venv/bin/python" ]]; then

@@ -1,0 +1,134 @@
+//! `rankine mesh CACHE_DIR|"PATTERN_{}.ply" -o OUT [...]`
+
+use indicatif::{ProgressBar, ProgressStyle};
+use rankine::meshing::{self, Format, Input, MeshJob};
+use rankine::pipeline::Kernel;
+use rankine::surface::SurfaceParams;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// A rankine cache folder, or a PLY point-cloud pattern with {} for the frame number.
+    input: String,
+    /// Output folder for fluid_NNNN.ply|obj.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Mesh format.
+    #[arg(long, value_enum, default_value_t = Format::Ply)]
+    format: Format,
+    /// Inclusive frame range A..B (or a single frame N).
+    #[arg(long, value_parser = parse_frames)]
+    frames: Option<(u64, u64)>,
+    /// Kernel.
+    #[arg(long, value_enum, default_value_t = Kernel::Anisotropic)]
+    kernel: Kernel,
+    /// Particle radius (m); required for PLY patterns, read from the cache otherwise.
+    #[arg(long)]
+    particle_radius: Option<f64>,
+    /// Marching-cubes cube size in particle radii.
+    #[arg(long, default_value_t = SurfaceParams::default().cube_size)]
+    cube_size: f64,
+    /// Smoothing length in particle radii (kernel support = 2x).
+    #[arg(long, default_value_t = SurfaceParams::default().smoothing_length)]
+    smoothing_length: f64,
+    /// Iso value (default: calibrated so that a flat surface lies where the fluid ends).
+    #[arg(long)]
+    iso: Option<f64>,
+    /// Write vertex normals (from the field gradient).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    normals: bool,
+    /// Taubin smoothing iterations.
+    #[arg(long, default_value_t = 0)]
+    smoothing_iterations: usize,
+    /// Remove connected components with fewer triangles than this.
+    #[arg(long, default_value_t = 0)]
+    min_component_triangles: usize,
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Rewrite meshes that already exist.
+    #[arg(long)]
+    force: bool,
+    /// Hide the progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn parse_frames(s: &str) -> Result<(u64, u64), String> {
+    let bad = || format!("`{s}` is not a frame range: use A..B (inclusive) or N");
+    match s.split_once("..") {
+        Some((a, b)) => {
+            let (a, b) = (
+                a.trim().parse().map_err(|_| bad())?,
+                b.trim().parse().map_err(|_| bad())?,
+            );
+            if a > b {
+                return Err(format!("frame range {s} is empty (start after end)"));
+            }
+            Ok((a, b))
+        }
+        None => s.trim().parse().map(|n| (n, n)).map_err(|_| bad()),
+    }
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    super::init_threads(args.threads)?;
+    let job = MeshJob {
+        input: Input::parse(&args.input)?,
+        output: args.output.clone(),
+        format: args.format,
+        frames: args.frames,
+        params: SurfaceParams {
+            particle_radius: args.particle_radius.unwrap_or(0.0),
+            smoothing_length: args.smoothing_length,
+            cube_size: args.cube_size,
+            iso: args.iso,
+            anisotropic: args.kernel == Kernel::Anisotropic,
+            normals: args.normals,
+            smoothing_iterations: args.smoothing_iterations,
+            min_component_triangles: args.min_component_triangles,
+            ..SurfaceParams::default()
+        },
+        force: args.force,
+    };
+    mesh_job(&job, args.quiet)
+}
+
+/// Runs a meshing job with a progress bar and a summary line (shared with `rankine run`).
+pub fn mesh_job(job: &MeshJob, quiet: bool) -> anyhow::Result<()> {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(0)
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30.green/blue} mesh {pos}/{len}  {msg}  [{elapsed_precise} < {eta_precise}]",
+        )
+        .expect("template"),
+    );
+    let s = meshing::run(job, &mut |p| {
+        bar.set_length(p.total as u64);
+        bar.set_position(p.done as u64);
+        bar.set_message(if p.skipped {
+            format!("frame {} exists, skipped", p.frame)
+        } else {
+            format!("frame {}: {} triangles", p.frame, p.triangles)
+        });
+    })?;
+    bar.finish_and_clear();
+    println!(
+        "{}: {} meshes written, {} skipped (existing), {} triangles, {:.1} s (kernels {:.1} s, field {:.1} s, contour {:.1} s), iso {:.3}, r {} m",
+        job.output.display(),
+        s.written,
+        s.skipped,
+        s.triangles,
+        s.wall.as_secs_f64(),
+        s.stages.kernels.as_secs_f64(),
+        s.stages.field.as_secs_f64(),
+        s.stages.contour.as_secs_f64(),
+        s.iso,
+        s.particle_radius
+    );
+    Ok(())
+}

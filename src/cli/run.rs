@@ -1,0 +1,82 @@
+//! `rankine run [PIPELINE.toml]`: simulate, then mesh. Without an argument it runs the built-in
+//! default shot into ./out/default/.
+
+use anyhow::Context;
+use rankine::meshing::{Input, MeshJob};
+use rankine::pipeline::{self, Pipeline};
+use rankine::simulate::{self, Mode};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Pipeline file (pipelines/*.toml); the built-in default shot when omitted.
+    pipeline: Option<PathBuf>,
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Delete the shot's cache and meshes and start over.
+    #[arg(long)]
+    force: bool,
+    /// Hide the progress bars.
+    #[arg(long)]
+    quiet: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    super::init_threads(args.threads)?;
+    let (pipe, scene, scene_path) = match &args.pipeline {
+        Some(p) => {
+            let pipe = Pipeline::load(p)?;
+            let scene_path = p.parent().unwrap_or(Path::new(".")).join(&pipe.scene);
+            let scene = rankine::scene::load(&scene_path)?;
+            (pipe, scene, scene_path)
+        }
+        None => {
+            let pipe = Pipeline::parse(
+                pipeline::DEFAULT_PIPELINE,
+                Path::new("pipelines/default.toml (built in)"),
+            )?;
+            let scene_path = PathBuf::from("scenes/default_shot.toml (built in)");
+            let mut scene = rankine::scene::parse(pipeline::DEFAULT_SCENE, &scene_path)?;
+            scene.name = "default_shot".into();
+            (pipe, scene, scene_path)
+        }
+    };
+    let cache = pipe.output.join("cache");
+    let meshes = pipe.output.join("meshes");
+    let mode = if args.force {
+        Mode::Force
+    } else {
+        Mode::Resume
+    };
+    println!("shot {}: simulating into {}", scene.name, cache.display());
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(scene.last_frame())
+    };
+    let s = simulate::run(&scene, &scene_path, &cache, mode, &mut |p| {
+        bar.set_position(p.frame);
+        bar.set_message(format!("t = {:.2} s", p.time));
+    })
+    .with_context(|| format!("simulating {}", scene_path.display()))?;
+    bar.finish_and_clear();
+    println!(
+        "{}: frames 0..={} ({} steps this run, {:.1} s)",
+        cache.display(),
+        s.last_frame,
+        s.steps,
+        s.wall.as_secs_f64()
+    );
+    let job = MeshJob {
+        input: Input::Cache(cache),
+        output: meshes,
+        format: pipe.mesh.format,
+        frames: None,
+        params: pipe.mesh.params(0.0),
+        force: args.force,
+    };
+    super::mesh::mesh_job(&job, args.quiet)?;
+    println!("import into Blender: blender -b --python pipelines/blender/import_fluid.py -- {} shot.blend", job.output.display());
+    Ok(())
+}

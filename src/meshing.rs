@@ -1,0 +1,297 @@
+//! The surface stage end to end: particle frames (a rankine cache or any PLY sequence) -> meshes
+//! `OUT/fluid_NNNN.ply|obj`, written atomically, skipping meshes already on disk.
+
+use crate::cache::{self, CacheDir, CacheError};
+use crate::io::{obj, ply};
+use crate::surface::{self, SurfaceParams, SurfaceStats};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Output mesh format.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum Format {
+    /// Binary little-endian PLY.
+    Ply,
+    /// Wavefront OBJ.
+    Obj,
+}
+
+impl Format {
+    fn ext(self) -> &'static str {
+        match self {
+            Format::Ply => "ply",
+            Format::Obj => "obj",
+        }
+    }
+}
+
+/// Where the particle frames come from.
+#[derive(Clone, Debug)]
+pub enum Input {
+    /// A rankine frame cache folder.
+    Cache(PathBuf),
+    /// A file pattern with `{}` standing for the frame number, e.g. `sim/fluid_{}.ply`.
+    Pattern(String),
+}
+
+impl Input {
+    /// A folder is a cache; anything with `{}` is a pattern.
+    pub fn parse(s: &str) -> Result<Self, MeshError> {
+        if s.contains("{}") {
+            Ok(Input::Pattern(s.to_string()))
+        } else if Path::new(s).join("frames").is_dir() {
+            Ok(Input::Cache(PathBuf::from(s)))
+        } else {
+            Err(MeshError::Input {
+                what: s.to_string(),
+                message: "is neither a rankine cache folder (with frames/) nor a file pattern with `{}`".into(),
+                fix: "pass the folder `rankine simulate -o` wrote, or a pattern like \"frames/particles_{}.ply\"".into(),
+            })
+        }
+    }
+}
+
+/// A problem of the surface stage, naming what and how to fix it.
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    /// Bad input.
+    #[error("{what}: {message}. Fix: {fix}")]
+    Input {
+        /// File, folder or parameter.
+        what: String,
+        /// What is wrong.
+        message: String,
+        /// How to fix it.
+        fix: String,
+    },
+    /// Reading a frame or the cache failed.
+    #[error(transparent)]
+    Cache(#[from] CacheError),
+    /// Writing a mesh failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// Output file.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+}
+
+/// One meshing job.
+#[derive(Clone, Debug)]
+pub struct MeshJob {
+    /// Particle frames.
+    pub input: Input,
+    /// Output folder.
+    pub output: PathBuf,
+    /// Mesh format.
+    pub format: Format,
+    /// Inclusive frame range to mesh (all when `None`).
+    pub frames: Option<(u64, u64)>,
+    /// Reconstruction parameters; `particle_radius` <= 0 means "read it from the cache".
+    pub params: SurfaceParams,
+    /// Rewrite meshes that exist.
+    pub force: bool,
+}
+
+/// Progress after each frame.
+#[derive(Clone, Copy, Debug)]
+pub struct MeshProgress {
+    /// Frame just handled.
+    pub frame: u64,
+    /// Frames handled so far and in all.
+    pub done: usize,
+    /// Frames to handle.
+    pub total: usize,
+    /// Triangles of the frame (0 when skipped).
+    pub triangles: usize,
+    /// Whether it was skipped (mesh already on disk).
+    pub skipped: bool,
+}
+
+/// What a job did.
+#[derive(Clone, Debug, Default)]
+pub struct MeshSummary {
+    /// Meshes written.
+    pub written: usize,
+    /// Meshes skipped because they exist.
+    pub skipped: usize,
+    /// Triangles written.
+    pub triangles: usize,
+    /// Wall time.
+    pub wall: Duration,
+    /// Summed stage times.
+    pub stages: SurfaceStats,
+    /// Iso value used.
+    pub iso: f64,
+    /// Particle radius used (m).
+    pub particle_radius: f64,
+}
+
+/// Frame numbers and files of the input, sorted.
+pub fn input_frames(input: &Input) -> Result<Vec<(u64, PathBuf)>, MeshError> {
+    match input {
+        Input::Cache(dir) => {
+            let c = CacheDir::new(dir);
+            Ok(c.frames()?
+                .into_iter()
+                .map(|f| (f, c.frame_path(f)))
+                .collect())
+        }
+        Input::Pattern(p) => {
+            let path = Path::new(p);
+            let dir = path
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
+            let name = path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let (prefix, suffix) = name.split_once("{}").ok_or_else(|| MeshError::Input {
+                what: p.clone(),
+                message: "the `{}` must be in the file name".into(),
+                fix: "put the frame number placeholder in the file name, e.g. dir/fluid_{}.ply"
+                    .into(),
+            })?;
+            let entries = std::fs::read_dir(dir).map_err(|e| MeshError::Input {
+                what: dir.display().to_string(),
+                message: format!("cannot list the folder ({e})"),
+                fix: "check the pattern's folder".into(),
+            })?;
+            let mut out = Vec::new();
+            for e in entries.flatten() {
+                let n = e.file_name().to_string_lossy().into_owned();
+                if let Some(mid) = n.strip_prefix(prefix).and_then(|r| r.strip_suffix(suffix)) {
+                    if let Ok(f) = mid.parse::<u64>() {
+                        out.push((f, e.path()));
+                    }
+                }
+            }
+            out.sort();
+            Ok(out)
+        }
+    }
+}
+
+/// Runs the job.
+pub fn run(
+    job: &MeshJob,
+    progress: &mut dyn FnMut(&MeshProgress),
+) -> Result<MeshSummary, MeshError> {
+    let start = Instant::now();
+    let mut params = job.params.clone();
+    let mut fps = None;
+    if let Input::Cache(dir) = &job.input {
+        if let Some(scene) = CacheDir::new(dir).read_scene()? {
+            if params.particle_radius <= 0.0 {
+                params.particle_radius = scene.particle_radius;
+            }
+            fps = Some(scene.output.fps);
+        }
+    }
+    if params.particle_radius <= 0.0 {
+        return Err(MeshError::Input {
+            what: "--particle-radius".into(),
+            message: "is required for PLY sequences that are not a rankine cache".into(),
+            fix: "pass --particle-radius R (metres)".into(),
+        });
+    }
+    params
+        .validate()
+        .map_err(|(what, message)| MeshError::Input {
+            what: format!("--{what}"),
+            message,
+            fix: "see `rankine mesh --help` for the ranges".into(),
+        })?;
+    let mut frames = input_frames(&job.input)?;
+    if let Some((a, b)) = job.frames {
+        frames.retain(|(f, _)| (a..=b).contains(f));
+    }
+    if frames.is_empty() {
+        return Err(MeshError::Input {
+            what: match &job.input {
+                Input::Cache(d) => d.display().to_string(),
+                Input::Pattern(p) => p.clone(),
+            },
+            message: "has no particle frames (in the requested range)".into(),
+            fix: "check the path, the pattern or --frames".into(),
+        });
+    }
+    std::fs::create_dir_all(&job.output).map_err(|source| MeshError::Io {
+        path: job.output.clone(),
+        source,
+    })?;
+    params.iso = Some(params.iso_value());
+    let mut summary = MeshSummary {
+        iso: params.iso.unwrap_or_default(),
+        particle_radius: params.particle_radius,
+        ..Default::default()
+    };
+    let total = frames.len();
+    for (done, (frame, path)) in frames.into_iter().enumerate() {
+        let out = job
+            .output
+            .join(format!("fluid_{frame:04}.{}", job.format.ext()));
+        if out.exists() && !job.force {
+            summary.skipped += 1;
+            progress(&MeshProgress {
+                frame,
+                done: done + 1,
+                total,
+                triangles: 0,
+                skipped: true,
+            });
+            continue;
+        }
+        let cloud = cache::read_point_cloud(&path)?;
+        let (mesh, stats) = surface::reconstruct(&cloud.positions(), &params);
+        let mut comments = vec![
+            "rankine format 1".to_string(),
+            format!("rankine frame {frame}"),
+        ];
+        if let Some(t) = cloud.meta("time") {
+            comments.push(format!("rankine time {t}"));
+        }
+        if let Some(f) = fps
+            .map(|f| f.to_string())
+            .or_else(|| cloud.meta("fps").map(str::to_owned))
+        {
+            comments.push(format!("rankine fps {f}"));
+        }
+        comments.push(format!(
+            "rankine particle_radius {}",
+            params.particle_radius
+        ));
+        let result = cache::atomic::write(&out, |w| match job.format {
+            Format::Ply => ply::write_mesh(w, &comments, &mesh),
+            Format::Obj => obj::write_mesh(w, &comments, &mesh),
+        });
+        result.map_err(|source| MeshError::Io {
+            path: out.clone(),
+            source,
+        })?;
+        summary.written += 1;
+        summary.triangles += mesh.triangles.len();
+        let s = &mut summary.stages;
+        s.particles += stats.particles;
+        s.blocks = s.blocks.max(stats.blocks);
+        s.field_bytes = s.field_bytes.max(stats.field_bytes);
+        s.kernels += stats.kernels;
+        s.field += stats.field;
+        s.contour += stats.contour;
+        s.post += stats.post;
+        progress(&MeshProgress {
+            frame,
+            done: done + 1,
+            total,
+            triangles: mesh.triangles.len(),
+            skipped: false,
+        });
+    }
+    summary.wall = start.elapsed();
+    Ok(summary)
+}

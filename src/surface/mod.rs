@@ -1,0 +1,221 @@
+//! The surface stage: particles -> anisotropic (or isotropic) kernels -> scalar field on a sparse
+//! grid -> marching cubes -> a closed, oriented triangle mesh.
+
+pub mod anisotropy;
+pub mod eigen;
+pub mod field;
+pub mod marching_cubes;
+pub mod mesh;
+
+use crate::sim::neighbors;
+use crate::{Real, Vec3};
+use mesh::Mesh;
+use std::time::{Duration, Instant};
+
+/// Reconstruction parameters; lengths in multiples of the particle radius r where noted.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SurfaceParams {
+    /// Particle radius r (m).
+    pub particle_radius: f64,
+    /// Smoothing length in multiples of r; the kernel support is twice the smoothing length.
+    /// Default 2 (support 4r, as the simulation).
+    pub smoothing_length: f64,
+    /// Marching-cubes cube size in multiples of r. Default 0.5.
+    pub cube_size: f64,
+    /// Iso value of the field, which is about 1 inside the fluid and 0 outside. Default `None`:
+    /// calibrated so that the flat surface of a particle lattice lies one particle radius above
+    /// its top layer (where the fluid volume ends), for the chosen kernel.
+    pub iso: Option<f64>,
+    /// Anisotropic kernels (Yu & Turk 2013); false for isotropic spheres. Default true.
+    pub anisotropic: bool,
+    /// Kernel-centre smoothing lambda (0..1). Default 0.9.
+    pub lambda: f64,
+    /// Largest ratio between the kernel's longest and shortest axis, k_r. Default 4.
+    pub k_r: f64,
+    /// Kernel scale of particles with fewer than `n_eps` neighbours, k_n. Default 0.5.
+    pub k_n: f64,
+    /// Neighbour count below which a particle gets the isotropic kernel k_n I. Default 25.
+    pub n_eps: usize,
+    /// Radius of the neighbourhood for the weighted PCA, in multiples of the kernel support.
+    /// Default 1.5.
+    pub anisotropy_radius: f64,
+    /// Compute vertex normals from the field gradient. Default true.
+    pub normals: bool,
+    /// Taubin smoothing iterations. Default 0 (off).
+    pub smoothing_iterations: usize,
+    /// Remove connected components with fewer triangles than this. Default 0 (keep all).
+    pub min_component_triangles: usize,
+}
+
+impl Default for SurfaceParams {
+    fn default() -> Self {
+        Self {
+            particle_radius: 0.01,
+            smoothing_length: 2.0,
+            cube_size: 0.5,
+            iso: None,
+            anisotropic: true,
+            lambda: 0.9,
+            k_r: 4.0,
+            k_n: 0.5,
+            n_eps: 25,
+            anisotropy_radius: 1.5,
+            normals: true,
+            smoothing_iterations: 0,
+            min_component_triangles: 0,
+        }
+    }
+}
+
+impl SurfaceParams {
+    /// Kernel support radius h = 2 smoothing_length r (m).
+    pub fn support_radius(&self) -> f64 {
+        2.0 * self.smoothing_length * self.particle_radius
+    }
+
+    /// Cube size c (m).
+    pub fn cube(&self) -> f64 {
+        self.cube_size * self.particle_radius
+    }
+
+    /// PCA neighbourhood radius (m).
+    pub fn anisotropy_radius(&self) -> f64 {
+        self.anisotropy_radius * self.support_radius()
+    }
+
+    /// The iso value in use: the given one or the flat-surface calibration.
+    pub fn iso_value(&self) -> f64 {
+        self.iso.unwrap_or_else(|| calibrate_iso(self))
+    }
+
+    /// Checks the parameters, returning (parameter, problem) for the first bad one.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err((name.to_string(), format!("must be positive, got {v}")))
+            }
+        };
+        pos("particle-radius", self.particle_radius)?;
+        pos("smoothing-length", self.smoothing_length)?;
+        pos("cube-size", self.cube_size)?;
+        if let Some(iso) = self.iso {
+            if !(iso.is_finite() && iso > 0.0 && iso < 1.0) {
+                return Err((
+                    "iso".into(),
+                    format!("must lie in (0, 1) (the field is ~1 inside the fluid), got {iso}"),
+                ));
+            }
+        }
+        if self.cube_size > 4.0 * self.smoothing_length {
+            return Err((
+                "cube-size".into(),
+                format!(
+                    "{} r is coarser than the kernel support; use at most the smoothing length",
+                    self.cube_size
+                ),
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.lambda)
+            || self.k_r < 1.0
+            || !(self.k_n > 0.0)
+            || self.anisotropy_radius < 1.0
+        {
+            return Err((
+                "anisotropy".into(),
+                "lambda in 0..1, k_r >= 1, k_n > 0, radius >= 1 support".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The field value one particle radius above the top layer of a flat lattice slab of spacing 2r,
+/// evaluated exactly (not on the grid) with the kernels of `p`: the iso value at which a flat
+/// fluid surface is reconstructed where the fluid volume ends.
+pub fn calibrate_iso(p: &SurfaceParams) -> f64 {
+    let d = 2.0 * p.particle_radius;
+    let reach = (p.anisotropy_radius().max(p.support_radius()) / d).ceil() as i32 + 2;
+    let mut pts = Vec::new();
+    for i in -reach..=reach {
+        for j in -reach..=reach {
+            for k in -2 * reach..=0 {
+                pts.push(Vec3::new(i as Real, j as Real, k as Real) * d as Real);
+            }
+        }
+    }
+    let cell = p.anisotropy_radius().max(p.support_radius()) as Real;
+    let pts = neighbors::permute(&pts, &neighbors::z_order(&pts, cell));
+    let k = anisotropy::kernels(&pts, p);
+    let probe = Vec3::new(0.0, 0.0, p.particle_radius as Real);
+    let inv_h = 1.0 / p.support_radius() as Real;
+    (0..pts.len())
+        .map(|j| {
+            let r = probe - k.center[j];
+            let q = match &k.g {
+                Some(g) => (g[j] * r).length(),
+                None => r.length() * inv_h,
+            };
+            (k.volume[j] * k.det[j] * anisotropy::unit_cubic(q)) as f64
+        })
+        .sum()
+}
+
+/// Wall time per stage and sizes of one reconstruction.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SurfaceStats {
+    /// Particles in.
+    pub particles: usize,
+    /// Sparse grid blocks allocated.
+    pub blocks: usize,
+    /// Bytes of the field.
+    pub field_bytes: usize,
+    /// Kernel construction (neighbours, PCA).
+    pub kernels: Duration,
+    /// Field sampling.
+    pub field: Duration,
+    /// Marching cubes and mesh assembly.
+    pub contour: Duration,
+    /// Smoothing and cleanup.
+    pub post: Duration,
+}
+
+/// Reconstructs the surface of the particles at `positions` (m).
+pub fn reconstruct(positions: &[[f32; 3]], p: &SurfaceParams) -> (Mesh, SurfaceStats) {
+    let mut stats = SurfaceStats {
+        particles: positions.len(),
+        ..Default::default()
+    };
+    if positions.is_empty() {
+        return (Mesh::default(), stats);
+    }
+    let t = Instant::now();
+    let pts: Vec<Vec3> = positions
+        .iter()
+        .map(|x| Vec3::new(x[0] as Real, x[1] as Real, x[2] as Real))
+        .collect();
+    let cell = p.anisotropy_radius().max(p.support_radius()) as Real;
+    let pts = neighbors::permute(&pts, &neighbors::z_order(&pts, cell));
+    let kernels = anisotropy::kernels(&pts, p);
+    stats.kernels = t.elapsed();
+
+    let t = Instant::now();
+    let field = field::sample(&kernels, p.cube() as Real);
+    drop(kernels);
+    stats.blocks = field.blocks.len();
+    stats.field_bytes = field.memory();
+    stats.field = t.elapsed();
+
+    let t = Instant::now();
+    let iso = p.iso_value() as Real;
+    let blocks = marching_cubes::contour(&field, iso);
+    let mut mesh = mesh::assemble(&field, iso, blocks, p.normals);
+    stats.contour = t.elapsed();
+
+    let t = Instant::now();
+    mesh.remove_small_components(p.min_component_triangles);
+    mesh.taubin_smooth(p.smoothing_iterations);
+    stats.post = t.elapsed();
+    (mesh, stats)
+}

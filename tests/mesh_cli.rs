@@ -1,0 +1,167 @@
+//! `rankine mesh` and `rankine run` end to end: a cache and a PLY pattern as input, frame chunks,
+//! skipping existing meshes, clear errors.
+
+use crate::common;
+
+const SCENE: &str = "particle_radius = 0.01\n[output]\nfps = 20\nend_time = 0.2\n\
+    [[fluid]]\nshape = \"box\"\nmin = [0, 0, 0]\nmax = [0.2, 0.2, 0.2]\n\
+    [[boundary]]\nshape = \"container\"\nmin = [0, 0, 0]\nmax = [0.4, 0.2, 0.3]\n";
+
+#[test]
+fn meshes_a_cache_in_chunks_and_skips_existing_meshes() {
+    let dir = common::tempdir();
+    let scene = common::write(dir.path(), "s.toml", SCENE);
+    let cache = dir.path().join("cache");
+    assert!(common::rankine(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        cache.to_str().unwrap(),
+        "--quiet"
+    ])
+    .status
+    .success());
+    let (c, whole, chunks) = (
+        cache.to_str().unwrap(),
+        dir.path().join("whole"),
+        dir.path().join("chunks"),
+    );
+    let o = common::rankine(&["mesh", c, "-o", whole.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for range in ["0..1", "2..3", "4"] {
+        let o = common::rankine(&[
+            "mesh",
+            c,
+            "-o",
+            chunks.to_str().unwrap(),
+            "--frames",
+            range,
+            "--quiet",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let read = |d: &std::path::Path| {
+        let mut v: Vec<_> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        v.sort();
+        v.into_iter()
+            .map(|p| {
+                (
+                    p.file_name().unwrap().to_owned(),
+                    std::fs::read(&p).unwrap(),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    let (a, b) = (read(&whole), read(&chunks));
+    assert_eq!(a.len(), 5);
+    assert!(a == b, "chunked meshing differs from one run");
+    for (_, bytes) in &a {
+        let mesh = rankine::io::ply::read_mesh(std::io::Cursor::new(bytes)).unwrap();
+        assert!(mesh.check().is_watertight());
+    }
+    // A second run skips everything; --force rewrites.
+    let o = common::rankine(&["mesh", c, "-o", whole.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("0 meshes written, 5 skipped"));
+    let o = common::rankine(&[
+        "mesh",
+        c,
+        "-o",
+        whole.to_str().unwrap(),
+        "--force",
+        "--format",
+        "obj",
+        "--kernel",
+        "isotropic",
+    ]);
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("5 meshes written"));
+    assert!(whole.join("fluid_0004.obj").exists());
+}
+
+#[test]
+fn meshes_a_ply_pattern_and_reports_bad_input() {
+    let dir = common::tempdir();
+    let scene = common::write(
+        dir.path(),
+        "s.toml",
+        &SCENE.replace("end_time = 0.2", "end_time = 0.05"),
+    );
+    let cache = dir.path().join("cache");
+    assert!(common::rankine(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        cache.to_str().unwrap(),
+        "--quiet"
+    ])
+    .status
+    .success());
+    // Another simulator's sequence: same PLY files under other names.
+    let seq = dir.path().join("seq");
+    std::fs::create_dir(&seq).unwrap();
+    for f in 0..2 {
+        std::fs::copy(
+            cache.join(format!("frames/frame_{f:04}.ply")),
+            seq.join(format!("particles_{f}.ply")),
+        )
+        .unwrap();
+    }
+    let pattern = format!("{}/particles_{{}}.ply", seq.display());
+    let out = dir.path().join("m");
+    let o = common::rankine(&["mesh", &pattern, "-o", out.to_str().unwrap(), "--quiet"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("--particle-radius"),
+        "{err}"
+    );
+    let o = common::rankine(&[
+        "mesh",
+        &pattern,
+        "-o",
+        out.to_str().unwrap(),
+        "--particle-radius",
+        "0.01",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("fluid_0000.ply").exists() && out.join("fluid_0001.ply").exists());
+    // A truncated frame names the file.
+    let bytes = std::fs::read(seq.join("particles_1.ply")).unwrap();
+    std::fs::write(seq.join("particles_1.ply"), &bytes[..bytes.len() / 2]).unwrap();
+    let o = common::rankine(&[
+        "mesh",
+        &pattern,
+        "-o",
+        dir.path().join("m2").to_str().unwrap(),
+        "--particle-radius",
+        "0.01",
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("particles_1.ply") && err.contains("truncated"),
+        "{err}"
+    );
+    // Not a cache and not a pattern; impossible parameters.
+    let o = common::rankine(&[
+        "mesh",
+        dir.path().to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        !o.status.success()
+            && String::from_utf8_lossy(&o.stderr).contains("neither a rankine cache")
+    );
+    let o = common::rankine(&[
+        "mesh",
+        cache.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--cube-size=-1",
+    ]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("cube-size"));
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("panicked"));
+}
