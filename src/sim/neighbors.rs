@@ -139,6 +139,27 @@ impl Grid {
         }
     }
 
+    /// Calls `f(start, end)` for the particle range of every occupied cell that intersects the
+    /// axis-aligned box `lo..hi` (m), in z-order of the cells.
+    pub fn visit_box(&self, lo: Vec3, hi: Vec3, mut f: impl FnMut(usize, usize)) {
+        let (a, b) = (cell_of(lo, self.inv_cell), cell_of(hi, self.inv_cell));
+        let mut found: Vec<(u32, u32)> = Vec::new();
+        for z in a.z..=b.z {
+            for y in a.y..=b.y {
+                for x in a.x..=b.x {
+                    if let Some(&ci) = self.lookup.get(&morton(IVec3::new(x, y, z))) {
+                        let c = self.cells[ci as usize];
+                        found.push((c.start, c.end));
+                    }
+                }
+            }
+        }
+        found.sort_unstable();
+        for (s, e) in found {
+            f(s as usize, e as usize);
+        }
+    }
+
     /// Number of occupied cells.
     pub fn occupied_cells(&self) -> usize {
         self.cells.len()

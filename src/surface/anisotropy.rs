@@ -49,6 +49,11 @@ pub struct Kernels {
     pub det: Vec<Real>,
     /// Half extent of each kernel's support along x, y, z (m).
     pub extent: Vec<Vec3>,
+    /// Whether each particle lies near the surface: fewer neighbours within the kernel support
+    /// than 95 % of a full lattice neighbourhood (on a lattice: the top two layers). A vertex that
+    /// no surface particle's kernel reaches is more than one support radius from every surface
+    /// particle, hence deep inside the fluid, so the field need not be sampled there.
+    pub surface: Vec<bool>,
 }
 
 /// Weighted covariance of a neighbourhood and its weighted mean, relative to `center`.
@@ -67,6 +72,22 @@ fn covariance(points: &[Vec3], grid: &Grid, x: Vec3, ra: Real) -> (DVec3, DMat3,
     let mean = sx / sw;
     let cov = sxx * (1.0 / sw) - DMat3::from_cols(mean * mean.x, mean * mean.y, mean * mean.z);
     (mean, cov, sw, n)
+}
+
+/// Number of lattice sites of spacing `spacing` within radius `ra` of a site (self included).
+pub fn bulk_count(spacing: f64, ra: f64) -> usize {
+    let n = (ra / spacing).ceil() as i64;
+    let mut c = 0;
+    for i in -n..=n {
+        for j in -n..=n {
+            for k in -n..=n {
+                if (((i * i + j * j + k * k) as f64) * spacing * spacing) < ra * ra {
+                    c += 1;
+                }
+            }
+        }
+    }
+    c
 }
 
 /// k_s: the inverse largest covariance eigenvalue of a full lattice neighbourhood of spacing
@@ -117,15 +138,19 @@ pub fn kernels(points: &[Vec3], p: &SurfaceParams) -> Kernels {
     let ra = p.anisotropy_radius() as Real;
     let cell = ra.max(h);
     let grid = Grid::build(points, cell);
-    let volume: Vec<Real> = points
+    let full = 0.95 * bulk_count(2.0 * p.particle_radius, h as f64) as f64;
+    let (volume, surface): (Vec<Real>, Vec<bool>) = points
         .par_iter()
         .with_min_len(256)
         .map(|&x| {
-            let mut s = 0.0;
-            grid.visit(points, x, h * h, |_, _, r2| s += iso.w(r2.sqrt()));
-            1.0 / s.max(iso.w_zero())
+            let (mut s, mut n) = (0.0, 0usize);
+            grid.visit(points, x, h * h, |_, _, r2| {
+                n += 1;
+                s += iso.w(r2.sqrt());
+            });
+            (1.0 / s.max(iso.w_zero()), (n as f64) < full)
         })
-        .collect();
+        .unzip();
     if !p.anisotropic {
         let e = Vec3::splat(h);
         return Kernels {
@@ -134,6 +159,7 @@ pub fn kernels(points: &[Vec3], p: &SurfaceParams) -> Kernels {
             g: None,
             det: vec![1.0 / (h * h * h); points.len()],
             extent: vec![e; points.len()],
+            surface,
         };
     }
     let ks = bulk_scale(2.0 * p.particle_radius, ra as f64);
@@ -182,6 +208,7 @@ pub fn kernels(points: &[Vec3], p: &SurfaceParams) -> Kernels {
         .collect();
     let mut k = Kernels {
         volume,
+        surface,
         ..Default::default()
     };
     let mut gs = Vec::with_capacity(per.len());

@@ -1,22 +1,27 @@
-//! The scalar field phi(x) = sum_j V_j W(x - x_bar_j, G_j) on a sparse grid.
+//! The scalar field phi(x) = sum_j V_j W(x - x_bar_j, G_j) on a sparse, narrow-band grid.
 //!
-//! The grid is a set of dense blocks of 8^3 vertices (cube size c), allocated only where some
-//! particle's kernel support reaches (plus one cube), so memory and time follow the particles,
-//! never the domain's bounding box: a thin sheet across a big tank allocates a sheet of blocks.
-//! Vertices outside every block have phi = 0. Each block gathers the particles whose support
-//! overlaps it (found by sorting (block, particle) pairs), in particle order, so the field is
-//! identical at any thread count.
+//! The grid is a set of dense blocks of 8^3 vertices (cube size c). Only **surface blocks**, those
+//! reached by the kernel (plus one cube) of a particle near the surface, are sampled; blocks
+//! reached only by interior particles are recorded as inside (phi = 1, the bulk value) without
+//! storage, and every other vertex has phi = 0. Memory and time follow the fluid surface and the
+//! particle count, never the domain's bounding box. Each surface block gathers the particles whose
+//! support overlaps it through a cell grid of the kernel centres, in z-order, so the field is
+//! identical at any thread count. Within a block, each particle's ellipsoid is scanned row by
+//! row over the exact x interval where |G r| < 1.
 
+use crate::sim::neighbors::{self, Grid};
 use crate::surface::anisotropy::{unit_cubic, Kernels};
 use crate::{Real, Vec3};
 use glam::IVec3;
 use rayon::prelude::*;
-use rustc_hash::FxHashMap;
+use rustc_hash::{FxHashMap, FxHashSet};
 
 /// Vertices per block edge.
 pub const B: i32 = 8;
 /// Vertices per block.
 pub const BLOCK_LEN: usize = (B * B * B) as usize;
+/// Field value of vertices in interior blocks (the bulk value of the normalised field).
+pub const INSIDE: Real = 1.0;
 
 /// The sampled field.
 pub struct Field {
@@ -24,15 +29,16 @@ pub struct Field {
     pub origin: Vec3,
     /// Cube size c (m).
     pub cube: Real,
-    /// Block coordinates, sorted.
+    /// Coordinates of the sampled (surface) blocks, sorted.
     pub blocks: Vec<IVec3>,
     /// Field values, `BLOCK_LEN` per block, x fastest.
     pub values: Vec<Real>,
     index: FxHashMap<IVec3, u32>,
+    interior: FxHashSet<IVec3>,
 }
 
 impl Field {
-    /// Field value at global vertex `v` (0 outside every block).
+    /// Field value at global vertex `v`.
     #[inline]
     pub fn at(&self, v: IVec3) -> Real {
         let b = v.div_euclid(IVec3::splat(B));
@@ -41,6 +47,7 @@ impl Field {
                 let l = v - b * B;
                 self.values[k as usize * BLOCK_LEN + (l.x + B * (l.y + B * l.z)) as usize]
             }
+            None if self.interior.contains(&b) => INSIDE,
             None => 0.0,
         }
     }
@@ -51,14 +58,20 @@ impl Field {
         self.origin + Vec3::new(v.x as Real, v.y as Real, v.z as Real) * self.cube
     }
 
-    /// Values of block `k`.
+    /// Values of sampled block `k`.
     pub fn block(&self, k: usize) -> &[Real] {
         &self.values[k * BLOCK_LEN..(k + 1) * BLOCK_LEN]
     }
 
+    /// Number of interior (unsampled, inside) blocks.
+    pub fn interior_blocks(&self) -> usize {
+        self.interior.len()
+    }
+
     /// Bytes held by the field.
     pub fn memory(&self) -> usize {
-        self.values.len() * std::mem::size_of::<Real>() + self.blocks.len() * 32
+        self.values.len() * std::mem::size_of::<Real>()
+            + (self.blocks.len() + self.interior.len()) * 32
     }
 
     /// Central-difference gradient of phi at vertex `v` (1/m).
@@ -78,6 +91,14 @@ fn vertex_range(k: &Kernels, j: usize, origin: Vec3, cube: Real) -> (IVec3, IVec
     )
 }
 
+/// Blocks overlapped by a vertex range.
+fn blocks_of((a, b): (IVec3, IVec3)) -> impl Iterator<Item = Key> {
+    let (ba, bb) = (a.div_euclid(IVec3::splat(B)), b.div_euclid(IVec3::splat(B)));
+    (ba.z..=bb.z).flat_map(move |z| {
+        (ba.y..=bb.y).flat_map(move |y| (ba.x..=bb.x).map(move |x| Key(z, y, x)))
+    })
+}
+
 /// Samples the field of `kernels` on a grid of cube size `cube` (m).
 pub fn sample(k: &Kernels, cube: Real) -> Field {
     let n = k.center.len();
@@ -86,73 +107,73 @@ pub fn sample(k: &Kernels, cube: Real) -> Field {
         .fold(Vec3::splat(Real::MAX), |a, b| a.min(b));
     // Align the grid to multiples of the cube size so that the same particles give the same grid.
     let origin = (lo / cube).floor() * cube - Vec3::splat(2.0 * B as Real * cube);
-    // (block, particle) pairs for every block a kernel reaches.
-    let mut pairs: Vec<(IVec3Key, u32)> = (0..n)
-        .into_par_iter()
-        .flat_map_iter(|j| {
-            let (a, b) = vertex_range(k, j, origin, cube);
-            let (ba, bb) = (a.div_euclid(IVec3::splat(B)), b.div_euclid(IVec3::splat(B)));
-            let mut out = Vec::new();
-            for z in ba.z..=bb.z {
-                for y in ba.y..=bb.y {
-                    for x in ba.x..=bb.x {
-                        out.push((IVec3Key::new(IVec3::new(x, y, z)), j as u32));
-                    }
+    let range = |j: usize| vertex_range(k, j, origin, cube);
+    // Kernel centres in z-order on a grid whose cell holds the largest support, for block queries.
+    let reach = (0..n)
+        .map(|j| k.extent[j].max_element())
+        .fold(cube, Real::max)
+        + 2.0 * cube;
+    let order = neighbors::z_order(&k.center, reach);
+    let centers = neighbors::permute(&k.center, &order);
+    let grid = Grid::build(&centers, reach);
+    let block_box = |b: IVec3| {
+        let lo = origin + Vec3::new((b.x * B) as Real, (b.y * B) as Real, (b.z * B) as Real) * cube;
+        (
+            lo - Vec3::splat(reach),
+            lo + Vec3::splat((B - 1) as Real * cube + reach),
+        )
+    };
+    // Particles whose vertex range overlaps block `b`, in z-order, through `f`.
+    let overlapping = |b: IVec3, f: &mut dyn FnMut(usize)| {
+        let (blo, bhi) = (b * B, b * B + IVec3::splat(B - 1));
+        let (qlo, qhi) = block_box(b);
+        grid.visit_box(qlo, qhi, |s, e| {
+            for &j in &order[s..e] {
+                let (a, c) = range(j as usize);
+                if a.cmple(bhi).all() && c.cmpge(blo).all() {
+                    f(j as usize);
                 }
             }
-            out
+        });
+    };
+    let mut surface_blocks: Vec<Key> = (0..n)
+        .into_par_iter()
+        .filter(|&j| k.surface[j])
+        .flat_map_iter(|j| blocks_of(range(j)))
+        .collect();
+    surface_blocks.par_sort_unstable();
+    surface_blocks.dedup();
+    // The shell of blocks around the sampled ones is inside when an (interior) kernel reaches it,
+    // else outside; blocks further away are never looked up.
+    let mut shell: Vec<Key> = surface_blocks
+        .par_iter()
+        .flat_map_iter(|b| {
+            let c = b.get();
+            (-1..=1).flat_map(move |z| {
+                (-1..=1).flat_map(move |y| (-1..=1).map(move |x| Key::of(c + IVec3::new(x, y, z))))
+            })
         })
+        .filter(|b| surface_blocks.binary_search(b).is_err())
         .collect();
-    pairs.par_sort_unstable();
-    let mut starts = Vec::new();
-    for (i, p) in pairs.iter().enumerate() {
-        if i == 0 || pairs[i - 1].0 != p.0 {
-            starts.push(i);
-        }
-    }
-    starts.push(pairs.len());
-    let blocks: Vec<IVec3> = starts[..starts.len() - 1]
-        .iter()
-        .map(|&s| pairs[s].0.get())
+    shell.par_sort_unstable();
+    shell.dedup();
+    let interior: FxHashSet<IVec3> = shell
+        .par_iter()
+        .filter(|b| {
+            let mut hit = false;
+            overlapping(b.get(), &mut |_| hit = true);
+            hit
+        })
+        .map(|b| b.get())
         .collect();
+    let blocks: Vec<IVec3> = surface_blocks.iter().map(|b| b.get()).collect();
     let mut values = vec![0.0 as Real; blocks.len() * BLOCK_LEN];
     values
         .par_chunks_mut(BLOCK_LEN)
         .enumerate()
         .for_each(|(bi, out)| {
             let base = blocks[bi] * B;
-            for &(_, j) in &pairs[starts[bi]..starts[bi + 1]] {
-                let j = j as usize;
-                let (a, b) = vertex_range(k, j, origin, cube);
-                let (a, b) = (
-                    (a - base).max(IVec3::ZERO),
-                    (b - base).min(IVec3::splat(B - 1)),
-                );
-                let c = k.center[j];
-                let scale = k.volume[j] * k.det[j];
-                let inv_h = k.det[j].cbrt();
-                for z in a.z..=b.z {
-                    for y in a.y..=b.y {
-                        let row = (B * (y + B * z)) as usize;
-                        for x in a.x..=b.x {
-                            let p = origin
-                                + Vec3::new(
-                                    (base.x + x) as Real,
-                                    (base.y + y) as Real,
-                                    (base.z + z) as Real,
-                                ) * cube;
-                            let r = p - c;
-                            let q = match &k.g {
-                                Some(g) => (g[j] * r).length(),
-                                None => r.length() * inv_h,
-                            };
-                            if q < 1.0 {
-                                out[row + x as usize] += scale * unit_cubic(q);
-                            }
-                        }
-                    }
-                }
-            }
+            overlapping(blocks[bi], &mut |j| splat(k, j, origin, cube, base, out));
         });
     let index = blocks
         .iter()
@@ -165,16 +186,63 @@ pub fn sample(k: &Kernels, cube: Real) -> Field {
         blocks,
         values,
         index,
+        interior,
     }
 }
 
-/// A block coordinate ordered in z-order-like fashion (z, y, x) for sorting.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-struct IVec3Key(i32, i32, i32);
+/// Adds kernel `j` to the block at vertex `base`: for every (y, z) row, only the x interval inside
+/// the ellipsoid |G r| < 1 is evaluated, with |G r|^2 = |a + x b|^2 a quadratic in x.
+fn splat(k: &Kernels, j: usize, origin: Vec3, cube: Real, base: IVec3, out: &mut [Real]) {
+    let (a, b) = vertex_range(k, j, origin, cube);
+    let (a, b) = (
+        (a - base).max(IVec3::ZERO),
+        (b - base).min(IVec3::splat(B - 1)),
+    );
+    if a.x > b.x || a.y > b.y || a.z > b.z {
+        return;
+    }
+    let c = k.center[j];
+    let scale = k.volume[j] * k.det[j];
+    let inv_h = k.det[j].cbrt();
+    let gx = |v: Vec3| match &k.g {
+        Some(g) => g[j] * v,
+        None => v * inv_h,
+    };
+    let step = gx(Vec3::new(cube, 0.0, 0.0));
+    let bb = step.length_squared();
+    for z in a.z..=b.z {
+        for y in a.y..=b.y {
+            let row = (B * (y + B * z)) as usize;
+            // r(x) = p(x = 0) - c; G r = a0 + x step.
+            let p0 = origin
+                + Vec3::new(base.x as Real, (base.y + y) as Real, (base.z + z) as Real) * cube;
+            let a0 = gx(p0 - c);
+            let (ab, aa) = (a0.dot(step), a0.length_squared());
+            let disc = ab * ab - bb * (aa - 1.0);
+            if disc <= 0.0 {
+                continue;
+            }
+            let root = disc.sqrt();
+            let x_lo = (((-ab - root) / bb).ceil() as i32).max(a.x);
+            let x_hi = (((-ab + root) / bb).floor() as i32).min(b.x);
+            for x in x_lo..=x_hi {
+                let xf = x as Real;
+                let q2 = aa + xf * (2.0 * ab + xf * bb);
+                if q2 < 1.0 {
+                    out[row + x as usize] += scale * unit_cubic(q2.max(0.0).sqrt());
+                }
+            }
+        }
+    }
+}
 
-impl IVec3Key {
-    fn new(v: IVec3) -> Self {
-        Self(v.z, v.y, v.x)
+/// A block coordinate ordered (z, y, x) for sorting.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+struct Key(i32, i32, i32);
+
+impl Key {
+    fn of(v: IVec3) -> Self {
+        Key(v.z, v.y, v.x)
     }
     fn get(self) -> IVec3 {
         IVec3::new(self.2, self.1, self.0)

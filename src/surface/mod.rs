@@ -202,6 +202,13 @@ pub fn reconstruct(positions: &[[f32; 3]], p: &SurfaceParams) -> (Mesh, SurfaceS
 
     let t = Instant::now();
     let field = field::sample(&kernels, p.cube() as Real);
+    log::debug!(
+        "{} of {} particles near the surface; {} sampled blocks, {} interior blocks",
+        kernels.surface.iter().filter(|&&s| s).count(),
+        kernels.surface.len(),
+        field.blocks.len(),
+        field.interior_blocks()
+    );
     drop(kernels);
     stats.blocks = field.blocks.len();
     stats.field_bytes = field.memory();
