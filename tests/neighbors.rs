@@ -54,7 +54,7 @@ fn ours(k: &CubicSpline, points: &[Vec3], targets: &[Vec3], same: bool) -> Vec<B
     let ts = neighbors::permute(targets, &tp);
     let pg = Grid::build(&ps, h);
     let tg = Grid::build(&ts, h);
-    let (list, sums) = neighbors::build(k, &ps, &pg, &ts, &tg, same, None);
+    let (list, sums, _) = neighbors::build(k, &ps, &pg, &ts, &tg, same, None, None);
     let mut out = vec![BTreeSet::new(); points.len()];
     for i in 0..ps.len() {
         let mut w = 0.0;

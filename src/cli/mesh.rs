@@ -35,7 +35,7 @@ pub struct Args {
     #[arg(long)]
     iso: Option<f64>,
     /// Write vertex normals (from the field gradient).
-    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    #[arg(long)]
     normals: bool,
     /// Taubin smoothing iterations.
     #[arg(long, default_value_t = 0)]

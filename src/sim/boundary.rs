@@ -50,7 +50,7 @@ impl BoundaryModel {
         let x = neighbors::permute(&x, &perm);
         let body = neighbors::permute(&body, &perm);
         let grid = Grid::build(&x, kernel.support());
-        let (list, _) = neighbors::build(kernel, &x, &grid, &x, &grid, true, None);
+        let (list, _, _) = neighbors::build(kernel, &x, &grid, &x, &grid, true, None, None);
         let psi = (0..x.len())
             .into_par_iter()
             .map(|b| {

@@ -313,9 +313,11 @@ impl World {
         }
         let grid = Grid::build(&fluid.x, h);
         let k = &self.params.kernel;
-        let (fluid_list, w_fluid) =
-            neighbors::build(k, &fluid.x, &grid, &fluid.x, &grid, true, None);
-        let (boundary_list, w_boundary) = neighbors::build(
+        // With the Rankine refinement the curl sum of Eq. (6) rides along in the same pass.
+        let velocities = self.params.rankine.map(|_| fluid.v.as_slice());
+        let (fluid_list, w_fluid, curl) =
+            neighbors::build(k, &fluid.x, &grid, &fluid.x, &grid, true, None, velocities);
+        let (boundary_list, w_boundary, _) = neighbors::build(
             k,
             &fluid.x,
             &grid,
@@ -323,6 +325,7 @@ impl World {
             &self.boundary.grid,
             false,
             Some(&self.boundary.psi),
+            None,
         );
         self.nb = Neighborhood {
             fluid: fluid_list,
@@ -335,7 +338,14 @@ impl World {
             .map(|(&wf, &wb)| m * (w0 + wf) + wb)
             .collect();
         self.neighbors_fresh = true;
-        self.vorticity_fresh = false;
+        self.vorticity_fresh = !curl.is_empty();
+        if self.vorticity_fresh {
+            self.omega = curl
+                .iter()
+                .zip(&self.rho)
+                .map(|(&c, &rho)| c * (m / rho))
+                .collect();
+        }
         self.density_error = diagnostics::density_error(&self.rho, self.params.rho0);
         self.times.neighbors += t.elapsed();
         let limit = self.params.max_density_ratio;

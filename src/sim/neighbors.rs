@@ -236,7 +236,9 @@ const CELLS_PER_TASK: usize = 16;
 ///
 /// The same pass returns, per query point, the kernel sum `sum_j weight_j W(|x_ij|)` (1/m^3 times
 /// the weight's unit; weight 1 when `weights` is `None`): the SPH density summation, done here
-/// because the pair distances are at hand.
+/// because the pair distances are at hand; and, when `velocities` are given, the curl sum
+/// `sum_j (v_i - v_j) x gradW_ij` (1/(m^3 s)) of Eq. (6) of the Rankine paper, which saves the
+/// refinement a pass over all pairs.
 pub fn build(
     kernel: &CubicSpline,
     queries: &[Vec3],
@@ -245,11 +247,13 @@ pub fn build(
     tgrid: &Grid,
     same_set: bool,
     weights: Option<&[Real]>,
-) -> (NeighborList, Vec<Real>) {
+    velocities: Option<&[Vec3]>,
+) -> (NeighborList, Vec<Real>, Vec<Vec3>) {
     let h2 = kernel.support() * kernel.support();
     struct Part {
         counts: Vec<u32>,
         sums: Vec<Real>,
+        curls: Vec<Vec3>,
         index: Vec<u32>,
         grad: Vec<Vec3>,
     }
@@ -261,6 +265,11 @@ pub fn build(
             let mut part = Part {
                 counts: Vec::with_capacity(queries_here),
                 sums: Vec::with_capacity(queries_here),
+                curls: Vec::with_capacity(if velocities.is_some() {
+                    queries_here
+                } else {
+                    0
+                }),
                 index: Vec::with_capacity(queries_here * 40),
                 grad: Vec::with_capacity(queries_here * 40),
             };
@@ -271,6 +280,7 @@ pub fn build(
                     let xi = queries[i];
                     let before = part.index.len();
                     let mut sum = 0.0;
+                    let mut curl = Vec3::ZERO;
                     for &(s, e) in &ranges[..n] {
                         for j in s as usize..e as usize {
                             let d = xi - targets[j];
@@ -280,11 +290,17 @@ pub fn build(
                                 part.index.push(j as u32);
                                 part.grad.push(g);
                                 sum += w * weights.map_or(1.0, |w| w[j]);
+                                if let Some(v) = velocities {
+                                    curl += (v[i] - v[j]).cross(g);
+                                }
                             }
                         }
                     }
                     part.counts.push((part.index.len() - before) as u32);
                     part.sums.push(sum);
+                    if velocities.is_some() {
+                        part.curls.push(curl);
+                    }
                 }
             }
             part
@@ -296,7 +312,13 @@ pub fn build(
     let mut offsets = Vec::with_capacity(queries.len() + 1);
     offsets.push(0u32);
     let mut sums = Vec::with_capacity(queries.len());
+    let mut curls = Vec::with_capacity(if velocities.is_some() {
+        queries.len()
+    } else {
+        0
+    });
     for p in &parts {
+        curls.extend_from_slice(&p.curls);
         for &c in &p.counts {
             let last = *offsets.last().expect("starts with 0");
             offsets.push(last + c);
@@ -332,6 +354,7 @@ pub fn build(
             grad,
         },
         sums,
+        curls,
     )
 }
 
@@ -339,5 +362,5 @@ pub fn build(
 /// tests). `points` must be in z-order for the support radius of `kernel`.
 pub fn self_neighbors(kernel: &CubicSpline, points: &[Vec3]) -> NeighborList {
     let grid = Grid::build(points, kernel.support());
-    build(kernel, points, &grid, points, &grid, true, None).0
+    build(kernel, points, &grid, points, &grid, true, None, None).0
 }
