@@ -26,4 +26,28 @@ if ! "$venv/bin/python" -c "import importlib.metadata as m, sys; sys.exit(m.vers
     "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "bpy==$bpy_version"
 fi
 
-exec "$venv/bin/python" "$here/test_import.py" "$@"
+# A real sequence from rankine itself, when the binary is built (cargo test --release builds it).
+rankine="$here/../../target/release/rankine"
+if [[ -x "$rankine" && -z "${RANKINE_MESH_DIR:-}" ]]; then
+    work="$(mktemp -d)"
+    trap 'rm -rf "$work"' EXIT
+    cat > "$work/scene.toml" <<'SCENE'
+particle_radius = 0.01
+[output]
+fps = 20
+end_time = 0.3
+[[fluid]]
+shape = "box"
+min = [0, 0, 0]
+max = [0.2, 0.2, 0.3]
+[[boundary]]
+shape = "container"
+min = [0, 0, 0]
+max = [0.5, 0.2, 0.4]
+SCENE
+    "$rankine" simulate "$work/scene.toml" -o "$work/cache" --quiet
+    "$rankine" mesh "$work/cache" -o "$work/meshes" --normals --quiet
+    export RANKINE_MESH_DIR="$work/meshes"
+fi
+
+"$venv/bin/python" "$here/test_import.py" "$@"

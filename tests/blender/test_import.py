@@ -535,6 +535,56 @@ def test_command_line():
     assert missing in errors.getvalue(), f"stderr does not name the folder: {errors.getvalue()!r}"
 
 
+def _read_rankine_ply(path):
+    """Vertices (x, y, z) and triangles of a binary PLY written by `rankine mesh`."""
+    with open(path, "rb") as f:
+        data = f.read()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    header = data[:end].decode("ascii").splitlines()
+    nv = int(next(l for l in header if l.startswith("element vertex")).split()[2])
+    nf = int(next(l for l in header if l.startswith("element face")).split()[2])
+    props = [l.split()[2] for l in header if l.startswith("property float")]
+    stride = 4 * len(props)
+    vertices = [struct.unpack_from("<3f", data, end + i * stride) for i in range(nv)]
+    at = end + nv * stride
+    faces = []
+    for _ in range(nf):
+        assert data[at] == 3, f"{path}: non-triangle face"
+        faces.append(struct.unpack_from("<3I", data, at + 1))
+        at += 13
+    return vertices, faces
+
+
+def test_rankine_meshes():
+    """A sequence written by `rankine mesh` itself (RANKINE_MESH_DIR, made by run.sh): every frame
+    imports with the file's vertex and face counts and positions, faces wound outward."""
+    folder = os.environ.get("RANKINE_MESH_DIR")
+    if not folder:
+        raise SkipTest("RANKINE_MESH_DIR not set (run.sh sets it when target/release/rankine exists)")
+    reset_blender()
+    obj = import_fluid.import_sequence(folder)
+    files = sorted(f for f in os.listdir(folder) if f.startswith("fluid_") and f.endswith(".ply"))
+    assert files, f"no meshes in {folder}"
+    for name in files:
+        number = int(name[len("fluid_"):-len(".ply")])
+        vertices, faces = _read_rankine_ply(os.path.join(folder, name))
+        data = evaluated_mesh(obj, number)
+        assert len(data.vertices) == len(vertices), f"{name}: {len(data.vertices)} vertices in Blender, {len(vertices)} in the file"
+        assert len(data.faces) == len(faces), f"{name}: {len(data.faces)} faces in Blender, {len(faces)} in the file"
+        for got, want in zip(data.vertices, vertices):
+            assert max(abs(g - w) for g, w in zip(got, want)) <= TOLERANCE, f"{name}: vertex moved (axis conversion?)"
+        # Closed and outward: the signed volume from Blender's faces is positive.
+        volume = 0.0
+        for face in data.faces:
+            a, b, c = (data.vertices[i] for i in face[:3])
+            volume += (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])) / 6.0
+        assert volume > 0, f"{name}: faces wound inward (volume {volume})"
+
+
+class SkipTest(Exception):
+    """A test that cannot run in this environment."""
+
+
 TESTS = [
     test_ply_every_frame_matches_file,
     test_ply_without_normals,
@@ -551,6 +601,7 @@ TESTS = [
     test_error_folder_without_meshes,
     test_error_unreadable_files,
     test_command_line,
+    test_rankine_meshes,
 ]
 
 
@@ -562,6 +613,9 @@ def main():
         for test in TESTS:
             try:
                 test()
+            except SkipTest as why:
+                print(f"SKIP {test.__name__}: {why}", flush=True)
+                continue
             except Exception as err:  # noqa: BLE001  (a failing test must not stop the others)
                 failed += 1
                 print(f"FAIL {test.__name__}: {err}", flush=True)
