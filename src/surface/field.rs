@@ -107,7 +107,11 @@ pub fn sample(k: &Kernels, cube: Real) -> Field {
         .fold(Vec3::splat(Real::MAX), |a, b| a.min(b));
     // Align the grid to multiples of the cube size so that the same particles give the same grid.
     let origin = (lo / cube).floor() * cube - Vec3::splat(2.0 * B as Real * cube);
-    let range = |j: usize| vertex_range(k, j, origin, cube);
+    let ranges: Vec<(IVec3, IVec3)> = (0..n)
+        .into_par_iter()
+        .map(|j| vertex_range(k, j, origin, cube))
+        .collect();
+    let range = |j: usize| ranges[j];
     // Kernel centres in z-order on a grid whose cell holds the largest support, for block queries.
     let reach = (0..n)
         .map(|j| k.extent[j].max_element())
@@ -129,7 +133,7 @@ pub fn sample(k: &Kernels, cube: Real) -> Field {
         let (qlo, qhi) = block_box(b);
         grid.visit_box(qlo, qhi, |s, e| {
             for &j in &order[s..e] {
-                let (a, c) = range(j as usize);
+                let (a, c) = ranges[j as usize];
                 if a.cmple(bhi).all() && c.cmpge(blo).all() {
                     f(j as usize);
                 }
@@ -173,7 +177,9 @@ pub fn sample(k: &Kernels, cube: Real) -> Field {
         .enumerate()
         .for_each(|(bi, out)| {
             let base = blocks[bi] * B;
-            overlapping(blocks[bi], &mut |j| splat(k, j, origin, cube, base, out));
+            overlapping(blocks[bi], &mut |j| {
+                splat(k, j, ranges[j], origin, cube, base, out)
+            });
         });
     let index = blocks
         .iter()
@@ -192,8 +198,15 @@ pub fn sample(k: &Kernels, cube: Real) -> Field {
 
 /// Adds kernel `j` to the block at vertex `base`: for every (y, z) row, only the x interval inside
 /// the ellipsoid |G r| < 1 is evaluated, with |G r|^2 = |a + x b|^2 a quadratic in x.
-fn splat(k: &Kernels, j: usize, origin: Vec3, cube: Real, base: IVec3, out: &mut [Real]) {
-    let (a, b) = vertex_range(k, j, origin, cube);
+fn splat(
+    k: &Kernels,
+    j: usize,
+    (a, b): (IVec3, IVec3),
+    origin: Vec3,
+    cube: Real,
+    base: IVec3,
+    out: &mut [Real],
+) {
     let (a, b) = (
         (a - base).max(IVec3::ZERO),
         (b - base).min(IVec3::splat(B - 1)),
@@ -209,22 +222,23 @@ fn splat(k: &Kernels, j: usize, origin: Vec3, cube: Real, base: IVec3, out: &mut
         None => v * inv_h,
     };
     let step = gx(Vec3::new(cube, 0.0, 0.0));
+    let (dy, dz) = (gx(Vec3::new(0.0, cube, 0.0)), gx(Vec3::new(0.0, 0.0, cube)));
+    // G r at vertex (0, 0, 0) of the block; G r is linear in the vertex index.
+    let corner = gx(origin + Vec3::new(base.x as Real, base.y as Real, base.z as Real) * cube - c);
     let bb = step.length_squared();
+    let inv_bb = 1.0 / bb;
     for z in a.z..=b.z {
         for y in a.y..=b.y {
             let row = (B * (y + B * z)) as usize;
-            // r(x) = p(x = 0) - c; G r = a0 + x step.
-            let p0 = origin
-                + Vec3::new(base.x as Real, (base.y + y) as Real, (base.z + z) as Real) * cube;
-            let a0 = gx(p0 - c);
+            let a0 = corner + dy * y as Real + dz * z as Real;
             let (ab, aa) = (a0.dot(step), a0.length_squared());
             let disc = ab * ab - bb * (aa - 1.0);
             if disc <= 0.0 {
                 continue;
             }
             let root = disc.sqrt();
-            let x_lo = (((-ab - root) / bb).ceil() as i32).max(a.x);
-            let x_hi = (((-ab + root) / bb).floor() as i32).min(b.x);
+            let x_lo = (((-ab - root) * inv_bb).ceil() as i32).max(a.x);
+            let x_hi = (((-ab + root) * inv_bb).floor() as i32).min(b.x);
             for x in x_lo..=x_hi {
                 let xf = x as Real;
                 let q2 = aa + xf * (2.0 * ab + xf * bb);
