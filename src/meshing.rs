@@ -177,6 +177,36 @@ pub fn input_frames(input: &Input) -> Result<Vec<(u64, PathBuf)>, MeshError> {
     }
 }
 
+/// Positions must be finite and span fewer than 2^20 grid cubes per axis (the grid's key range).
+fn check_positions(p: &[[f32; 3]], path: &Path, cube: f64) -> Result<(), MeshError> {
+    let bad = |message: String, fix: &str| MeshError::Input {
+        what: path.display().to_string(),
+        message,
+        fix: fix.into(),
+    };
+    if let Some(i) = p.iter().position(|x| x.iter().any(|c| !c.is_finite())) {
+        return Err(bad(
+            format!("particle {i} has a non-finite position"),
+            "remove NaN/inf particles from the frame",
+        ));
+    }
+    for k in 0..3 {
+        let (lo, hi) = p
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x[k]), b.max(x[k])));
+        if p.len() > 0 && ((hi - lo) as f64 / cube) >= (1u64 << 20) as f64 - 64.0 {
+            return Err(bad(
+                format!(
+                    "the particles span {:.1} m along axis {k}, more than 2^20 cubes of {cube} m",
+                    hi - lo
+                ),
+                "drop stray particles far from the fluid, or raise --cube-size",
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Runs the job.
 pub fn run(
     job: &MeshJob,
@@ -248,6 +278,7 @@ pub fn run(
             continue;
         }
         let cloud = cache::read_point_cloud(&path)?;
+        check_positions(&cloud.positions(), &path, params.cube())?;
         let (mesh, stats) = surface::reconstruct(&cloud.positions(), &params);
         let mut comments = vec![
             "rankine format 1".to_string(),

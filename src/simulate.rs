@@ -310,14 +310,29 @@ fn open_cache(
     if mode != Mode::Resume {
         return Ok(None);
     }
-    if let Some(recorded) = cache.read_scene()? {
-        if let Some(detail) = scene_difference(&recorded, scene) {
-            return Err(CacheError::SceneChanged {
-                dir: cache.root().to_path_buf(),
-                detail,
-            });
+    match cache.read_scene()? {
+        Some(recorded) => {
+            if let Some(detail) = scene_difference(&recorded, scene) {
+                return Err(CacheError::SceneChanged {
+                    dir: cache.root().to_path_buf(),
+                    detail,
+                });
+            }
         }
+        // Frames or a checkpoint without the scene they came from: nothing proves that resuming
+        // (or recomputing them) matches, so refuse rather than overwrite.
+        None if populated => {
+            return Err(CacheError::Corrupt {
+                path: cache.scene_path(),
+                message: "is missing, so the frames in this folder cannot be matched to the scene"
+                    .into(),
+                fix: "run with --force to start over, or write to another output folder".into(),
+            })
+        }
+        None => {}
     }
+    // Without a checkpoint (killed before the first frame completed) the same scene is simply
+    // recomputed: its frames come out bit-identical to what is on disk.
     let Some(ck) = cache.read_checkpoint()? else {
         return Ok(None);
     };

@@ -77,3 +77,40 @@ fn unstable_run_stops_clearly_and_keeps_good_frames() {
         );
     }
 }
+
+/// The adaptive step respects the explicit-viscosity limit 0.125 (2r)^2 / nu: with nu = 0.1 m^2/s
+/// at r = 1 cm that is 0.5 ms, four times below the default largest step.
+#[test]
+fn adaptive_step_respects_the_viscous_limit() {
+    let dir = common::tempdir();
+    let scene = common::write(
+        dir.path(),
+        "viscous.toml",
+        &SCENE
+            .replace(
+                "[turbulence]",
+                "[viscosity]\ncoefficient = 0.1\n[turbulence]",
+            )
+            .replace("end_time = 0.3", "end_time = 0.1"),
+    );
+    let out = dir.path().join("out");
+    let o = common::rankine(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stats = std::fs::read_to_string(out.join("stats.csv")).unwrap();
+    let header: Vec<&str> = stats.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|&c| c == "dt_max").unwrap();
+    let limit = 0.125 * 0.02f64.powi(2) / 0.1;
+    for line in stats.lines().skip(2) {
+        let dt: f64 = line.split(',').nth(col).unwrap().parse().unwrap();
+        assert!(
+            dt <= limit * (1.0 + 1e-6),
+            "dt {dt} above the viscous limit {limit}"
+        );
+    }
+}

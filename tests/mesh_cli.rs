@@ -144,6 +144,28 @@ fn meshes_a_ply_pattern_and_reports_bad_input() {
         !o.status.success() && err.contains("particles_1.ply") && err.contains("truncated"),
         "{err}"
     );
+    // A frame with a non-finite position is refused with the file named.
+    let nan = dir.path().join("nan");
+    std::fs::create_dir(&nan).unwrap();
+    let mut f = std::io::BufWriter::new(std::fs::File::create(nan.join("p_0.ply")).unwrap());
+    let mut v = [0.0f32; 11];
+    v[0] = f32::NAN;
+    rankine::io::ply::write_particles(&mut f, &[], &[rankine::io::ply::ParticleVertex(v)]).unwrap();
+    drop(f);
+    let o = common::rankine(&[
+        "mesh",
+        &format!("{}/p_{{}}.ply", nan.display()),
+        "-o",
+        dir.path().join("m3").to_str().unwrap(),
+        "--particle-radius",
+        "0.01",
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("p_0.ply") && err.contains("non-finite"),
+        "{err}"
+    );
     // Not a cache and not a pattern; impossible parameters.
     let o = common::rankine(&[
         "mesh",

@@ -183,6 +183,24 @@ fn existing_cache_is_never_overwritten_without_a_flag() {
         "{err}"
     );
     assert!(common::frame_bytes(&out) == before, "frames changed");
+    // Frames without the scene they came from are not touched by --resume either.
+    std::fs::write(&ck, &bytes).unwrap();
+    std::fs::rename(out.join("scene.toml"), out.join("scene.toml.bak")).unwrap();
+    let o = common::rankine(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--resume",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("scene.toml") && err.contains("--force"),
+        "{err}"
+    );
+    assert!(common::frame_bytes(&out) == before, "frames changed");
+    std::fs::rename(out.join("scene.toml.bak"), out.join("scene.toml")).unwrap();
     // --force starts over.
     let o = common::rankine(&[
         "simulate",

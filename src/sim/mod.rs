@@ -75,6 +75,9 @@ pub enum BuildError {
         /// 2r (m).
         diameter: f64,
     },
+    /// The initial state already violates the density guard.
+    #[error("the initial state is rejected: {0}")]
+    InitialDensity(Unstable),
     /// Fluid outside the domain.
     #[error("{count} fluid particles are seeded outside the domain {min:?}..{max:?}. Fix: enlarge `domain` or move the fluid blocks inside it")]
     OutsideDomain {
@@ -269,10 +272,9 @@ impl World {
             iisph: Iisph::default(),
             times: StageTimes::default(),
         };
-        // A freshly seeded lattice cannot be unstable; the check still runs in update_neighborhood.
         world
             .update_neighborhood()
-            .map_err(|e| unreachable_build(&e))?;
+            .map_err(BuildError::InitialDensity)?;
         Ok(world)
     }
 
@@ -371,11 +373,12 @@ impl World {
         let (cfl, dt_min, dt_max, fixed) = self.params.cfl;
         let dt = fixed.unwrap_or_else(|| {
             let vmax = diagnostics::max_speed(&self.state.fluid.v);
-            if vmax > 0.0 {
-                (cfl * 2.0 * self.params.particle_radius as f64 / vmax).clamp(dt_min, dt_max)
+            let cfl_dt = if vmax > 0.0 {
+                cfl * 2.0 * self.params.particle_radius as f64 / vmax
             } else {
                 dt_max
-            }
+            };
+            cfl_dt.min(self.viscous_dt_limit()).clamp(dt_min, dt_max)
         });
         if max_dt <= dt * (1.0 + 1e-6) {
             max_dt
@@ -637,16 +640,6 @@ impl World {
     /// Current densities (kg/m^3).
     pub fn densities(&self) -> &[Real] {
         &self.rho
-    }
-}
-
-fn unreachable_build(e: &Unstable) -> BuildError {
-    // Only the density guard can fire on a new world: fluid seeded overlapping a solid is
-    // prevented by the seeding rule, so this reports a degenerate scene as an empty block.
-    log::error!("initial state rejected: {e}");
-    BuildError::EmptyBlock {
-        block: 0,
-        diameter: 0.0,
     }
 }
 

@@ -50,9 +50,9 @@ pub struct Kernels {
     /// Half extent of each kernel's support along x, y, z (m).
     pub extent: Vec<Vec3>,
     /// Whether each particle lies near the surface: fewer neighbours within the kernel support
-    /// than 95 % of a full lattice neighbourhood (on a lattice: the top two layers). A vertex that
-    /// no surface particle's kernel reaches is more than one support radius from every surface
-    /// particle, hence deep inside the fluid, so the field need not be sampled there.
+    /// than 95 % of a full lattice neighbourhood (the top layer or two). Blocks reached only by
+    /// other particles' kernels are taken as inside the fluid; `field::sample` verifies that
+    /// against the sampled blocks around them and samples any it cannot confirm.
     pub surface: Vec<bool>,
 }
 
@@ -138,8 +138,7 @@ pub fn kernels(points: &[Vec3], p: &SurfaceParams) -> Kernels {
     let ra = p.anisotropy_radius() as Real;
     let cell = ra.max(h);
     let grid = Grid::build(points, cell);
-    let full = 0.95 * bulk_count(2.0 * p.particle_radius, h as f64) as f64;
-    let (volume, surface): (Vec<Real>, Vec<bool>) = points
+    let (volume, counts): (Vec<Real>, Vec<usize>) = points
         .par_iter()
         .with_min_len(256)
         .map(|&x| {
@@ -148,9 +147,13 @@ pub fn kernels(points: &[Vec3], p: &SurfaceParams) -> Kernels {
                 n += 1;
                 s += iso.w(r2.sqrt());
             });
-            (1.0 / s.max(iso.w_zero()), (n as f64) < full)
+            (1.0 / s.max(iso.w_zero()), n)
         })
         .unzip();
+    // 95 % of a full lattice neighbourhood flags the top layer or two; whatever this misses is
+    // caught by the verification of the inside blocks in `field::sample`.
+    let full = 0.95 * bulk_count(2.0 * p.particle_radius, h as f64) as f64;
+    let surface: Vec<bool> = counts.iter().map(|&n| (n as f64) < full).collect();
     if !p.anisotropic {
         let e = Vec3::splat(h);
         return Kernels {

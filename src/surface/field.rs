@@ -99,8 +99,8 @@ fn blocks_of((a, b): (IVec3, IVec3)) -> impl Iterator<Item = Key> {
     })
 }
 
-/// Samples the field of `kernels` on a grid of cube size `cube` (m).
-pub fn sample(k: &Kernels, cube: Real) -> Field {
+/// Samples the field of `kernels` on a grid of cube size `cube` (m) for contouring at `iso`.
+pub fn sample(k: &Kernels, cube: Real, iso: Real) -> Field {
     let n = k.center.len();
     let lo = (0..n)
         .map(|j| k.center[j] - k.extent[j])
@@ -170,30 +170,114 @@ pub fn sample(k: &Kernels, cube: Real) -> Field {
         })
         .map(|b| b.get())
         .collect();
-    let blocks: Vec<IVec3> = surface_blocks.iter().map(|b| b.get()).collect();
+    let mut blocks: Vec<IVec3> = surface_blocks.iter().map(|b| b.get()).collect();
+    let sample_block = |b: IVec3, out: &mut [Real]| {
+        let base = b * B;
+        overlapping(b, &mut |j| splat(k, j, ranges[j], origin, cube, base, out));
+    };
     let mut values = vec![0.0 as Real; blocks.len() * BLOCK_LEN];
     values
         .par_chunks_mut(BLOCK_LEN)
         .enumerate()
-        .for_each(|(bi, out)| {
-            let base = blocks[bi] * B;
-            overlapping(blocks[bi], &mut |j| {
-                splat(k, j, ranges[j], origin, cube, base, out)
-            });
-        });
-    let index = blocks
-        .iter()
-        .enumerate()
-        .map(|(i, &b)| (b, i as u32))
-        .collect();
-    Field {
+        .for_each(|(bi, out)| sample_block(blocks[bi], out));
+    let mut field = Field {
         origin,
         cube,
-        blocks,
+        index: blocks
+            .iter()
+            .enumerate()
+            .map(|(i, &b)| (b, i as u32))
+            .collect(),
+        blocks: Vec::new(),
         values,
-        index,
         interior,
+    };
+    // Verify the "inside" blocks: a sampled vertex next to one must be inside too (> iso), else
+    // the block is sampled after all, and its untouched neighbours join the shell. Repeats until
+    // every inside block is confirmed by all its sampled neighbours.
+    loop {
+        let mut promote: Vec<IVec3> = field
+            .interior
+            .par_iter()
+            .filter(|&&b| !confirmed_inside(&field, b, iso))
+            .copied()
+            .collect();
+        if promote.is_empty() {
+            break;
+        }
+        promote.sort_by_key(|b| Key::of(*b));
+        log::debug!(
+            "narrow band: sampling {} blocks that could not be confirmed inside",
+            promote.len()
+        );
+        let fresh: Vec<Vec<Real>> = promote
+            .par_iter()
+            .map(|&b| {
+                let mut out = vec![0.0 as Real; BLOCK_LEN];
+                sample_block(b, &mut out);
+                out
+            })
+            .collect();
+        for (b, vals) in promote.iter().zip(fresh) {
+            field.interior.remove(b);
+            field.index.insert(*b, blocks.len() as u32);
+            blocks.push(*b);
+            field.values.extend_from_slice(&vals);
+        }
+        for &b in &promote {
+            for d in neighbours26() {
+                let nb = b + d;
+                if field.index.contains_key(&nb) || field.interior.contains(&nb) {
+                    continue;
+                }
+                let mut hit = false;
+                overlapping(nb, &mut |_| hit = true);
+                if hit {
+                    field.interior.insert(nb);
+                }
+            }
+        }
     }
+    field.blocks = blocks;
+    field
+}
+
+/// The 26 neighbour offsets of a block.
+fn neighbours26() -> impl Iterator<Item = IVec3> {
+    (-1..=1)
+        .flat_map(|z| (-1..=1).flat_map(move |y| (-1..=1).map(move |x| IVec3::new(x, y, z))))
+        .filter(|d| *d != IVec3::ZERO)
+}
+
+/// An inside block is confirmed when every sampled vertex adjacent to it exceeds `iso`.
+fn confirmed_inside(f: &Field, b: IVec3, iso: Real) -> bool {
+    for d in neighbours26() {
+        let Some(&k) = f.index.get(&(b + d)) else {
+            continue;
+        };
+        let vals = &f.values[k as usize * BLOCK_LEN..(k as usize + 1) * BLOCK_LEN];
+        // Vertices of the neighbour that touch block b: local coordinate 0 where the neighbour
+        // lies on the + side, B - 1 on the - side, any along axes where d = 0.
+        let span = |c: i32| {
+            if c > 0 {
+                0..=0
+            } else if c < 0 {
+                B - 1..=B - 1
+            } else {
+                0..=B - 1
+            }
+        };
+        for z in span(d.z) {
+            for y in span(d.y) {
+                for x in span(d.x) {
+                    if vals[(x + B * (y + B * z)) as usize] <= iso {
+                        return false;
+                    }
+                }
+            }
+        }
+    }
+    true
 }
 
 /// Adds kernel `j` to the block at vertex `base`: for every (y, z) row, only the x interval inside

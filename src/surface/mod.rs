@@ -201,7 +201,8 @@ pub fn reconstruct(positions: &[[f32; 3]], p: &SurfaceParams) -> (Mesh, SurfaceS
     stats.kernels = t.elapsed();
 
     let t = Instant::now();
-    let field = field::sample(&kernels, p.cube() as Real);
+    let iso = p.iso_value() as Real;
+    let field = field::sample(&kernels, p.cube() as Real, iso);
     log::debug!(
         "{} of {} particles near the surface; {} sampled blocks, {} interior blocks",
         kernels.surface.iter().filter(|&&s| s).count(),
@@ -215,7 +216,6 @@ pub fn reconstruct(positions: &[[f32; 3]], p: &SurfaceParams) -> (Mesh, SurfaceS
     stats.field = t.elapsed();
 
     let t = Instant::now();
-    let iso = p.iso_value() as Real;
     let blocks = marching_cubes::contour(&field, iso);
     let mut mesh = mesh::assemble(&field, iso, blocks, p.normals);
     stats.contour = t.elapsed();
