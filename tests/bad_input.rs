@@ -23,13 +23,7 @@ fn every_bad_scene_is_rejected_with_a_clear_error() {
             .and_then(|l| l.strip_prefix("# expect: "))
             .unwrap_or_else(|| panic!("{} lacks an expect line", path.display()));
         let cache = out.path().join(path.file_stem().unwrap());
-        let o = common::rankine(&[
-            "simulate",
-            path.to_str().unwrap(),
-            "-o",
-            cache.to_str().unwrap(),
-            "--quiet",
-        ]);
+        let o = common::simulate(&path, &cache, &[]);
         let err = String::from_utf8_lossy(&o.stderr);
         let name = path.file_name().unwrap().to_string_lossy();
         assert!(!o.status.success(), "{name} was accepted");

@@ -33,6 +33,19 @@ pub fn rankine(args: &[&str]) -> Output {
         .expect("rankine runs")
 }
 
+/// `rankine simulate SCENE -o OUT --quiet EXTRA...`.
+pub fn simulate(scene: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    rankine(&args)
+}
+
 /// A fresh temporary folder (removed when dropped).
 pub fn tempdir() -> tempfile::TempDir {
     tempfile::Builder::new()

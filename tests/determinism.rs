@@ -49,13 +49,7 @@ fn unstable_run_stops_clearly_and_keeps_good_frames() {
         &SCENE.replace("[turbulence]", "[solver]\ndt = 0.04\n[turbulence]"),
     );
     let out = dir.path().join("out");
-    let o = common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let o = common::simulate(&scene, &out, &[]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "an unstable run must fail");
     assert!(
@@ -94,13 +88,7 @@ fn adaptive_step_respects_the_viscous_limit() {
             .replace("end_time = 0.3", "end_time = 0.1"),
     );
     let out = dir.path().join("out");
-    let o = common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let o = common::simulate(&scene, &out, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stats = std::fs::read_to_string(out.join("stats.csv")).unwrap();
     let header: Vec<&str> = stats.lines().next().unwrap().split(',').collect();

@@ -12,15 +12,7 @@ fn meshes_a_cache_in_chunks_and_skips_existing_meshes() {
     let dir = common::tempdir();
     let scene = common::write(dir.path(), "s.toml", SCENE);
     let cache = dir.path().join("cache");
-    assert!(common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        cache.to_str().unwrap(),
-        "--quiet"
-    ])
-    .status
-    .success());
+    assert!(common::simulate(&scene, &cache, &[]).status.success());
     let (c, whole, chunks) = (
         cache.to_str().unwrap(),
         dir.path().join("whole"),
@@ -89,15 +81,7 @@ fn meshes_a_ply_pattern_and_reports_bad_input() {
         &SCENE.replace("end_time = 0.2", "end_time = 0.05"),
     );
     let cache = dir.path().join("cache");
-    assert!(common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        cache.to_str().unwrap(),
-        "--quiet"
-    ])
-    .status
-    .success());
+    assert!(common::simulate(&scene, &cache, &[]).status.success());
     // Another simulator's sequence: same PLY files under other names.
     let seq = dir.path().join("seq");
     std::fs::create_dir(&seq).unwrap();

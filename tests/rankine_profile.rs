@@ -213,13 +213,7 @@ fn beta_zero_is_bit_identical_to_no_turbulence() {
     for model in ["none", "rankine"] {
         let scene_path = common::write(dir.path(), &format!("{model}.toml"), &text(model));
         let out = dir.path().join(model);
-        let o = common::rankine(&[
-            "simulate",
-            scene_path.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "--quiet",
-        ]);
+        let o = common::simulate(&scene_path, &out, &[]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         frames.push(common::frame_bytes(&out));
     }

@@ -14,13 +14,7 @@ fn killed_run_resumes_bit_identically() {
     let dir = common::tempdir();
     let scene = common::write(dir.path(), "s.toml", SCENE);
     let reference = dir.path().join("reference");
-    let o = common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        reference.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let o = common::simulate(&scene, &reference, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     let resumed = dir.path().join("resumed");
@@ -52,14 +46,7 @@ fn killed_run_resumes_bit_identically() {
         let _ = child.kill(); // SIGKILL: no chance to clean up
         let _ = child.wait();
     }
-    let o = common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        resumed.to_str().unwrap(),
-        "--quiet",
-        "--resume",
-    ]);
+    let o = common::simulate(&scene, &resumed, &["--resume"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (a, b) = (
         common::frame_bytes(&reference),
@@ -83,26 +70,10 @@ fn killed_run_resumes_bit_identically() {
     assert!(leftovers.len() <= 1, "stray temporary files: {leftovers:?}");
 
     // Resuming a complete cache does nothing and succeeds; extending the end time continues it.
-    let o = common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        resumed.to_str().unwrap(),
-        "--quiet",
-        "--resume",
-    ]);
+    let o = common::simulate(&scene, &resumed, &["--resume"]);
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stdout).contains("already complete"));
-    let o = common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        resumed.to_str().unwrap(),
-        "--quiet",
-        "--resume",
-        "--end-time",
-        "0.6",
-    ]);
+    let o = common::simulate(&scene, &resumed, &["--resume", "--end-time", "0.6"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(common::frame_bytes(&resumed).len(), 19);
 }
@@ -116,23 +87,11 @@ fn existing_cache_is_never_overwritten_without_a_flag() {
         &SCENE.replace("end_time = 0.5", "end_time = 0.1"),
     );
     let out = dir.path().join("out");
-    let o = common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let o = common::simulate(&scene, &out, &[]);
     assert!(o.status.success());
     let before = common::frame_bytes(&out);
     let stats_before = std::fs::read(out.join("stats.csv")).unwrap();
-    let o = common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let o = common::simulate(&scene, &out, &[]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
     assert!(
@@ -151,14 +110,7 @@ fn existing_cache_is_never_overwritten_without_a_flag() {
             .replace("end_time = 0.5", "end_time = 0.1")
             .replace("particle_radius = 0.01", "particle_radius = 0.012"),
     );
-    let o = common::rankine(&[
-        "simulate",
-        other.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--resume",
-    ]);
+    let o = common::simulate(&other, &out, &["--resume"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         !o.status.success() && err.contains("different scene") && err.contains("particle_radius"),
@@ -169,14 +121,7 @@ fn existing_cache_is_never_overwritten_without_a_flag() {
     let ck = out.join("checkpoint.bin");
     let bytes = std::fs::read(&ck).unwrap();
     std::fs::write(&ck, &bytes[..bytes.len() / 2]).unwrap();
-    let o = common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--resume",
-    ]);
+    let o = common::simulate(&scene, &out, &["--resume"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         !o.status.success() && err.contains("checkpoint.bin") && err.contains("truncated"),
@@ -186,14 +131,7 @@ fn existing_cache_is_never_overwritten_without_a_flag() {
     // Frames without the scene they came from are not touched by --resume either.
     std::fs::write(&ck, &bytes).unwrap();
     std::fs::rename(out.join("scene.toml"), out.join("scene.toml.bak")).unwrap();
-    let o = common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--resume",
-    ]);
+    let o = common::simulate(&scene, &out, &["--resume"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         !o.status.success() && err.contains("scene.toml") && err.contains("--force"),
@@ -202,14 +140,7 @@ fn existing_cache_is_never_overwritten_without_a_flag() {
     assert!(common::frame_bytes(&out) == before, "frames changed");
     std::fs::rename(out.join("scene.toml.bak"), out.join("scene.toml")).unwrap();
     // --force starts over.
-    let o = common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--force",
-    ]);
+    let o = common::simulate(&scene, &out, &["--force"]);
     assert!(o.status.success());
     assert!(
         common::frame_bytes(&out) == before,
@@ -226,15 +157,7 @@ fn truncated_frame_is_reported_with_its_name() {
         &SCENE.replace("end_time = 0.5", "end_time = 0.05"),
     );
     let out = dir.path().join("out");
-    assert!(common::rankine(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--quiet"
-    ])
-    .status
-    .success());
+    assert!(common::simulate(&scene, &out, &[]).status.success());
     let cache = rankine::cache::CacheDir::new(&out);
     let path = cache.frame_path(1);
     let bytes = std::fs::read(&path).unwrap();
