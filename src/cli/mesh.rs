@@ -2,7 +2,7 @@
 
 use indicatif::{ProgressBar, ProgressStyle};
 use rankine::meshing::{self, Format, Input, MeshJob};
-use rankine::pipeline::Kernel;
+use rankine::pipeline::{Kernel, MeshSettings};
 use rankine::surface::SurfaceParams;
 use std::path::PathBuf;
 
@@ -78,17 +78,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         output: args.output.clone(),
         format: args.format,
         frames: args.frames,
-        params: SurfaceParams {
-            particle_radius: args.particle_radius.unwrap_or(0.0),
+        params: MeshSettings {
+            format: args.format,
+            kernel: args.kernel,
             smoothing_length: args.smoothing_length,
             cube_size: args.cube_size,
             iso: args.iso,
-            anisotropic: args.kernel == Kernel::Anisotropic,
             normals: args.normals,
             smoothing_iterations: args.smoothing_iterations,
             min_component_triangles: args.min_component_triangles,
-            ..SurfaceParams::default()
-        },
+        }
+        .params(args.particle_radius.unwrap_or(0.0)),
         force: args.force,
     };
     mesh_job(&job, args.quiet)
