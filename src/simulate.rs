@@ -129,6 +129,10 @@ pub fn run(
         Some(ck) => {
             let lines = cache.read_stats(ck.frame)?;
             let frame = ck.frame;
+            if frame < last_frame {
+                // A resumed run may extend the end time; record the scene as it is run now.
+                cache.write_scene(scene)?;
+            }
             world
                 .restore(ck.state)
                 .map_err(|e| unstable(e, frame + 1, frame))?;
@@ -153,10 +157,6 @@ pub fn run(
             (1, lines)
         }
     };
-    if first_frame <= last_frame {
-        // A resumed run may extend the end time; record the scene as it is run now.
-        cache.write_scene(scene)?;
-    }
 
     let mut summary = Summary {
         dir: out.to_path_buf(),

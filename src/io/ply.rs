@@ -24,8 +24,23 @@ pub const PARTICLE_PROPERTIES: [&str; 11] = [
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ParticleVertex(pub [f32; 11]);
 
-fn slot(name: &str) -> Option<usize> {
-    PARTICLE_PROPERTIES.iter().position(|&p| p == name)
+/// Names of the mesh vertex properties, in file order.
+const MESH_PROPERTIES: [&str; 6] = ["x", "y", "z", "nx", "ny", "nz"];
+
+/// Stores a scalar into the slot of `name` among `names` (ignored when not one of them).
+fn set_named(values: &mut [f32], names: &[&str], name: &str, value: f32) -> PropertyAccessResult {
+    match names.iter().position(|&n| n == name) {
+        Some(k) => {
+            values[k] = value;
+            PropertyAccessResult::Set
+        }
+        None => PropertyAccessResult::Ignored,
+    }
+}
+
+/// The scalar in the slot of `name` among `names`.
+fn get_named(values: &[f32], names: &[&str], name: &str) -> Option<f32> {
+    names.iter().position(|&n| n == name).map(|k| values[k])
 }
 
 impl PropertyAccess for ParticleVertex {
@@ -33,19 +48,13 @@ impl PropertyAccess for ParticleVertex {
         Self([f32::NAN; 11])
     }
     fn set_float(&mut self, name: &str, value: f32) -> PropertyAccessResult {
-        match slot(name) {
-            Some(k) => {
-                self.0[k] = value;
-                PropertyAccessResult::Set
-            }
-            None => PropertyAccessResult::Ignored,
-        }
+        set_named(&mut self.0, &PARTICLE_PROPERTIES, name, value)
     }
     fn set_double(&mut self, name: &str, value: f64) -> PropertyAccessResult {
         self.set_float(name, value as f32)
     }
     fn get_float(&self, name: &str) -> Option<f32> {
-        slot(name).map(|k| self.0[k])
+        get_named(&self.0, &PARTICLE_PROPERTIES, name)
     }
 }
 
@@ -156,25 +165,13 @@ impl PropertyAccess for MeshVertex {
         Self::default()
     }
     fn set_float(&mut self, name: &str, value: f32) -> PropertyAccessResult {
-        match ["x", "y", "z", "nx", "ny", "nz"]
-            .iter()
-            .position(|&n| n == name)
-        {
-            Some(k) => {
-                self.0[k] = value;
-                PropertyAccessResult::Set
-            }
-            None => PropertyAccessResult::Ignored,
-        }
+        set_named(&mut self.0, &MESH_PROPERTIES, name, value)
     }
     fn set_double(&mut self, name: &str, value: f64) -> PropertyAccessResult {
         self.set_float(name, value as f32)
     }
     fn get_float(&self, name: &str) -> Option<f32> {
-        ["x", "y", "z", "nx", "ny", "nz"]
-            .iter()
-            .position(|&n| n == name)
-            .map(|k| self.0[k])
+        get_named(&self.0, &MESH_PROPERTIES, name)
     }
 }
 
@@ -215,7 +212,7 @@ pub fn write_mesh<W: Write>(
     header.comments = comments.to_vec();
     let mut vertex = ElementDef::new("vertex".to_string());
     let names: &[&str] = if with_normals {
-        &["x", "y", "z", "nx", "ny", "nz"]
+        &MESH_PROPERTIES
     } else {
         &["x", "y", "z"]
     };
