@@ -62,6 +62,13 @@ pub struct Summary {
     pub removed: u64,
     /// Boundary particles.
     pub boundary_particles: usize,
+    /// Particles emitted by nozzles, deleted by sinks, and put back out of solids by the leak
+    /// guard, over the whole cache.
+    pub emitted: u64,
+    /// See `emitted`.
+    pub sunk: u64,
+    /// See `emitted`.
+    pub leak_corrections: u64,
     /// Mean pressure iterations per step.
     pub mean_iterations: f64,
     /// Mean and maximum measured compression over the run's steps (fractions).
@@ -141,12 +148,14 @@ pub fn run(
         None => {
             cache.write_scene(scene)?;
             let (avg, max) = world.density_error();
+            let inside_solids = world.inside_solids().map_err(|e| unstable(e, 0, 0))?;
             let row = FrameStats {
                 frame: 0,
                 particles: world.particle_count() as u64,
                 avg_density_error: avg,
                 max_density_error: max,
                 kinetic_energy: world.kinetic_energy(),
+                inside_solids,
                 ..Default::default()
             };
             let lines = vec![row.to_csv()];
@@ -169,6 +178,9 @@ pub fn run(
         particles: world.particle_count(),
         removed: world.state().removed,
         boundary_particles: world.boundary.len(),
+        emitted: 0,
+        sunk: 0,
+        leak_corrections: 0,
         mean_iterations: 0.0,
         avg_density_error: 0.0,
         max_density_error: 0.0,
@@ -234,6 +246,13 @@ pub fn run(
         row.removed_particles = world.state().removed;
         row.wall_seconds = wall_frame.as_secs_f64();
         row.max_speed = crate::sim::diagnostics::max_speed(&world.state().fluid.v);
+        row.inside_solids = world
+            .inside_solids()
+            .map_err(|e| unstable(e, frame, frame - 1))?;
+        let state = world.state();
+        row.leak_corrections = state.leak_corrections;
+        row.emitted_particles = state.emitted;
+        row.sunk_particles = state.sunk;
         lines.push(row.to_csv());
         write_frame(&cache, scene, &mut world, frame, &lines).map_err(|e| match e {
             FrameWriteError::Cache(c) => SimulateError::Cache(c),
@@ -255,6 +274,9 @@ pub fn run(
     }
     summary.particles = world.particle_count();
     summary.removed = world.state().removed;
+    summary.emitted = world.state().emitted;
+    summary.sunk = world.state().sunk;
+    summary.leak_corrections = world.state().leak_corrections;
     summary.stages = world.stage_times();
     summary.wall = wall.elapsed();
     Ok(summary)
@@ -356,6 +378,7 @@ fn scene_difference(a: &Scene, b: &Scene) -> Option<String> {
         let mut s = s.clone();
         s.output.end_time = 0.0;
         s.name.clear();
+        s.base_dir = Default::default();
         s
     };
     let (a, b) = (norm(a), norm(b));

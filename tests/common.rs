@@ -99,3 +99,25 @@ pub fn stats_without_wall(cache: &Path) -> Vec<String> {
         })
         .collect()
 }
+
+/// Advances `world` to time `t` (s), calling `each` after every step.
+pub fn run_until(
+    world: &mut rankine::sim::World,
+    t: f64,
+    mut each: impl FnMut(&rankine::sim::World),
+) {
+    while t - world.time() > 1e-9 {
+        let left = t - world.time();
+        world
+            .step(left.min(1.0 / 30.0))
+            .unwrap_or_else(|e| panic!("{e}"));
+        each(world);
+    }
+}
+
+/// A scene whose asset paths resolve against the shipped `scenes/` folder.
+pub fn scene_with_assets(text: &str) -> Scene {
+    let mut s = scene(text);
+    s.base_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    s
+}

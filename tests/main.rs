@@ -4,12 +4,16 @@
 mod bad_input;
 mod common;
 mod determinism;
+mod emitters;
 mod energy;
+mod geometry_sources;
 mod hydrostatic;
 mod kernel;
 mod martin_moyce;
 mod mesh_cli;
+mod moving_boundaries;
 mod neighbors;
 mod rankine_profile;
 mod resume;
+mod scenes;
 mod surface;

@@ -1,16 +1,17 @@
 //! The resume checkpoint: the complete persistent [`WorldState`] after an output frame, so that a
 //! killed run restarted with `--resume` continues bit for bit.
 //!
-//! Format (little endian): magic `RNKCKPT1`, u32 bytes per real (4 or 8), u64 frame, f64 time,
-//! u64 steps, u64 removed, u8 has_omega_prev, u64 particle count n, then x (3n reals), v (3n),
+//! Format (little endian): magic `RNKCKPT2`, u32 bytes per real (4 or 8), u64 frame, f64 time,
+//! u64 steps, u64 removed, u64 sunk, u64 emitted, u64 leak corrections, u64 nozzle count k and
+//! k f64 jet advances, u8 has_omega_prev, u64 particle count n, then x (3n reals), v (3n),
 //! p (n), omega_prev (3n), and a CRC-32 of everything before it. A torn or foreign file is
-//! rejected, never half-loaded.
+//! rejected, never half-loaded. (Solid poses are not stored: they are functions of time.)
 
 use crate::sim::particles::Fluid;
 use crate::sim::WorldState;
 use crate::{Real, Vec3};
 
-const MAGIC: &[u8; 8] = b"RNKCKPT1";
+const MAGIC: &[u8; 8] = b"RNKCKPT2";
 
 /// A checkpoint as stored on disk.
 #[derive(Clone, Debug, PartialEq)]
@@ -52,6 +53,13 @@ impl Checkpoint {
         out.extend_from_slice(&s.time.to_le_bytes());
         out.extend_from_slice(&s.steps.to_le_bytes());
         out.extend_from_slice(&s.removed.to_le_bytes());
+        out.extend_from_slice(&s.sunk.to_le_bytes());
+        out.extend_from_slice(&s.emitted.to_le_bytes());
+        out.extend_from_slice(&s.leak_corrections.to_le_bytes());
+        out.extend_from_slice(&(s.nozzle_travel.len() as u64).to_le_bytes());
+        for t in &s.nozzle_travel {
+            out.extend_from_slice(&t.to_le_bytes());
+        }
         out.push(s.has_omega_prev as u8);
         out.extend_from_slice(&(n as u64).to_le_bytes());
         put_vecs(&mut out, &s.fluid.x);
@@ -67,6 +75,11 @@ impl Checkpoint {
 
     /// Decodes a checkpoint, verifying its checksum.
     pub fn decode(bytes: &[u8]) -> Result<Self, CheckpointError> {
+        if bytes.len() >= 8 && &bytes[..7] == b"RNKCKPT" && &bytes[..8] != MAGIC {
+            return Err(CheckpointError::Format(
+                "written by an older rankine version; rerun with --force".into(),
+            ));
+        }
         if bytes.len() < 8 || &bytes[..8] != MAGIC {
             return Err(CheckpointError::Format(
                 "not a rankine checkpoint (bad magic)".into(),
@@ -93,6 +106,16 @@ impl Checkpoint {
         let time = f64::from_le_bytes(r.take(8)?.try_into().expect("8"));
         let steps = r.u64()?;
         let removed = r.u64()?;
+        let sunk = r.u64()?;
+        let emitted = r.u64()?;
+        let leak_corrections = r.u64()?;
+        let k = r.u64()? as usize;
+        if k > 1 << 20 {
+            return Err(CheckpointError::Corrupt("nozzle count".into()));
+        }
+        let nozzle_travel = (0..k)
+            .map(|_| r.u64().map(f64::from_bits))
+            .collect::<Result<Vec<_>, _>>()?;
         let has_omega_prev = r.take(1)?[0] != 0;
         let n = r.u64()? as usize;
         let x = r.vecs(n)?;
@@ -108,6 +131,10 @@ impl Checkpoint {
                 time,
                 steps,
                 removed,
+                sunk,
+                emitted,
+                leak_corrections,
+                nozzle_travel,
                 has_omega_prev,
                 fluid: Fluid {
                     x,

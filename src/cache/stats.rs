@@ -2,7 +2,8 @@
 //!
 //! Columns (a contract for other tools; new columns are only ever appended):
 //! `frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,
-//! kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed`
+//! kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed,
+//! inside_solids,leak_corrections,emitted_particles,sunk_particles`
 //!
 //! * `time` (s) of the frame; `steps` taken since the previous frame; `particles` in the frame.
 //! * density errors: measured compression (rho - rho0)/rho0 after each step of the frame, as
@@ -12,9 +13,14 @@
 //! * `kinetic_energy` (J) at the frame; `wall_seconds` spent computing the frame (not
 //!   reproducible, unlike every other column); `removed_particles` removed so far for leaving the
 //!   domain; `dt_min`, `dt_max` (s) over the frame's steps; `max_speed` (m/s) at the frame.
+//! * `inside_solids`: fluid particles inside solid material (less than a support radius behind
+//!   a solid surface) at the frame; 0 in a run without leaks. `leak_corrections`: particles the
+//!   leak guard has put back out of solids so far (`solver.leak_guard`; a measure of how often
+//!   the boundary alone would have leaked). `emitted_particles`, `sunk_particles`: particles
+//!   added by nozzles and deleted by sinks so far.
 
 /// The header line of `stats.csv`.
-pub const HEADER: &str = "frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed";
+pub const HEADER: &str = "frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed,inside_solids,leak_corrections,emitted_particles,sunk_particles";
 
 /// One row of `stats.csv`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -47,13 +53,21 @@ pub struct FrameStats {
     pub dt_max: f64,
     /// Largest speed at the frame (m/s).
     pub max_speed: f64,
+    /// Fluid particles inside solids at the frame.
+    pub inside_solids: u64,
+    /// Leak-guard corrections so far.
+    pub leak_corrections: u64,
+    /// Particles emitted so far.
+    pub emitted_particles: u64,
+    /// Particles deleted by sinks so far.
+    pub sunk_particles: u64,
 }
 
 impl FrameStats {
     /// The CSV line (without newline).
     pub fn to_csv(&self) -> String {
         format!(
-            "{},{:.9},{},{},{:.6e},{:.6e},{:.3},{:.9e},{:.4},{},{},{:.6e},{:.6e},{:.6e}",
+            "{},{:.9},{},{},{:.6e},{:.6e},{:.3},{:.9e},{:.4},{},{},{:.6e},{:.6e},{:.6e},{},{},{},{}",
             self.frame,
             self.time,
             self.steps,
@@ -67,7 +81,11 @@ impl FrameStats {
             self.max_pressure_iterations,
             self.dt_min,
             self.dt_max,
-            self.max_speed
+            self.max_speed,
+            self.inside_solids,
+            self.leak_corrections,
+            self.emitted_particles,
+            self.sunk_particles
         )
     }
 }

@@ -1,4 +1,5 @@
-//! `rankine simulate SCENE.toml -o DIR [--end-time S] [--threads N] [--resume] [--force]`
+//! `rankine simulate SCENE.toml -o DIR [--end-time S] [--resolution F] [--threads N] [--resume]
+//! [--force]`
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -16,6 +17,10 @@ pub struct Args {
     /// Override the scene's output.end_time (s).
     #[arg(long)]
     end_time: Option<f64>,
+    /// Resolution factor: divides the scene's particle radius (about factor^3 times the
+    /// particles). 1 is the scene's preview size; the paper's scenes need 2 to 4.
+    #[arg(long, default_value_t = 1.0)]
+    resolution: f64,
     /// Worker threads (0 = all cores). Results are identical for any count.
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -39,6 +44,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "--end-time must be a non-negative number of seconds, got {t}"
         );
         scene.output.end_time = t;
+    }
+    anyhow::ensure!(
+        args.resolution.is_finite() && args.resolution > 0.0 && args.resolution <= 16.0,
+        "--resolution must lie in (0, 16], got {}",
+        args.resolution
+    );
+    if args.resolution != 1.0 {
+        scene = scene.with_resolution(args.resolution);
+        log::info!(
+            "resolution x{}: particle radius {} m",
+            args.resolution,
+            scene.particle_radius
+        );
     }
     let mode = if args.resume {
         Mode::Resume
@@ -107,6 +125,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         100.0 * s.avg_density_error,
         100.0 * s.max_density_error
     );
+    if s.emitted + s.sunk + s.leak_corrections > 0 {
+        println!(
+            "  {} particles emitted, {} deleted by sinks, {} leak-guard corrections",
+            s.emitted, s.sunk, s.leak_corrections
+        );
+    }
     let st = s.stages;
     log::info!(
         "stages: neighbours {:.2} s, turbulence {:.2} s, advection {:.2} s, pressure {:.2} s, integration {:.2} s",

@@ -1,4 +1,6 @@
 //! File formats.
 
 pub mod obj;
+pub mod obj_load;
 pub mod ply;
+pub mod vdb;

@@ -96,6 +96,11 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
         source,
     })?;
     let mut scene = parse(&text, path)?;
+    scene.base_dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+        .to_path_buf();
     if scene.name.is_empty() {
         scene.name = path
             .file_stem()

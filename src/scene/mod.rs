@@ -47,9 +47,19 @@ pub struct Scene {
     /// Fluid volumes seeded at t = 0.
     #[serde(default)]
     pub fluid: Vec<FluidBlock>,
-    /// Static solid boundaries, sampled into Akinci boundary particles.
+    /// Solid boundaries (static or scripted), sampled into Akinci boundary particles.
     #[serde(default)]
     pub boundary: Vec<Boundary>,
+    /// Inflow nozzles that inject fluid during the run.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub emitter: Vec<Emitter>,
+    /// Outflow regions: fluid particles entering them are deleted.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sink: Vec<Sink>,
+    /// Folder that relative asset paths (`path` of mesh and VDB entries) are resolved against:
+    /// the scene file's folder. Not part of the file.
+    #[serde(skip)]
+    pub base_dir: std::path::PathBuf,
 }
 
 /// Output frame rate and duration.
@@ -161,6 +171,12 @@ pub struct Solver {
     /// Instability guard: a density above this multiple of rho0 stops the run. Default 1.5.
     #[serde(default = "defaults::max_density_ratio")]
     pub max_density_ratio: f64,
+    /// Leak guard: after each step a fluid particle found inside solid material (behind a wall)
+    /// is moved back out along the surface normal, to half a particle radius in front of the
+    /// surface, and its velocity into the solid (relative to the solid) is removed. Every such
+    /// correction is counted in `stats.csv` (`leak_corrections`). Default true.
+    #[serde(default = "defaults::yes")]
+    pub leak_guard: bool,
 }
 
 /// Pressure solvers.
@@ -186,6 +202,7 @@ impl Default for Solver {
             dt: None,
             max_speed: 0.0,
             max_density_ratio: defaults::max_density_ratio(),
+            leak_guard: true,
         }
     }
 }
@@ -265,6 +282,48 @@ pub enum FluidBlock {
     Box(FluidBox),
     /// Ball of fluid.
     Sphere(FluidSphere),
+    /// The inside of a closed OBJ mesh.
+    Mesh(FluidMesh),
+}
+
+/// Placement of a mesh or VDB asset: scale, then rotation, then translation.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Transform {
+    /// Uniform scale factor (dimensionless). Default 1.
+    #[serde(default = "defaults::one")]
+    pub scale: f64,
+    /// Rotation as Euler angles X, Y, Z in degrees, applied in that order (Blender's XYZ Euler).
+    /// Default [0, 0, 0].
+    #[serde(default)]
+    pub rotation: [f64; 3],
+    /// Translation (m). Default [0, 0, 0].
+    #[serde(default)]
+    pub translation: [f64; 3],
+}
+
+impl Default for Transform {
+    fn default() -> Self {
+        Self {
+            scale: 1.0,
+            rotation: [0.0; 3],
+            translation: [0.0; 3],
+        }
+    }
+}
+
+/// `shape = "mesh"` fluid block: lattice sites inside a closed, triangulated OBJ mesh.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FluidMesh {
+    /// OBJ file, relative to the scene file's folder (or absolute). Its units are metres.
+    pub path: String,
+    /// Placement of the mesh. Default: identity.
+    #[serde(default)]
+    pub transform: Transform,
+    /// Initial velocity (m/s). Default [0, 0, 0].
+    #[serde(default)]
+    pub velocity: [f64; 3],
 }
 
 /// `shape = "box"` fluid block.
@@ -308,6 +367,206 @@ pub enum Boundary {
     Cylinder(SolidCylinder),
     /// One-sided square plate: solid behind `normal`.
     Plane(SolidPlane),
+    /// Solid half ball (a dome on its flat face).
+    Hemisphere(SolidHemisphere),
+    /// Solid bounded by a closed, triangulated OBJ mesh.
+    Mesh(SolidMeshFile),
+    /// Solid inside the zero level set of an OpenVDB float level-set grid.
+    Vdb(SolidVdb),
+}
+
+impl Boundary {
+    /// The scripted motion of the solid (empty: static).
+    pub fn motion(&self) -> &[MotionSegment] {
+        match self {
+            Boundary::Container(b) => &b.motion,
+            Boundary::Box(b) => &b.motion,
+            Boundary::Sphere(b) => &b.motion,
+            Boundary::Cylinder(b) => &b.motion,
+            Boundary::Plane(b) => &b.motion,
+            Boundary::Hemisphere(b) => &b.motion,
+            Boundary::Mesh(b) => &b.motion,
+            Boundary::Vdb(b) => &b.motion,
+        }
+    }
+}
+
+/// `shape = "hemisphere"` obstacle: the half of a ball on the `axis` side of its centre.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SolidHemisphere {
+    /// Centre of the flat face (m).
+    pub center: [f64; 3],
+    /// Radius (m).
+    pub radius: f64,
+    /// Direction from the flat face to the top of the dome (normalised on load). Default [0, 0, 1].
+    #[serde(default = "defaults::z_axis")]
+    pub axis: [f64; 3],
+    /// Scripted motion. Default: none (static).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub motion: Vec<MotionSegment>,
+}
+
+/// `shape = "mesh"` obstacle: a closed, triangulated OBJ mesh (outward normals not required).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SolidMeshFile {
+    /// OBJ file, relative to the scene file's folder (or absolute). Its units are metres.
+    pub path: String,
+    /// Placement of the mesh. Default: identity.
+    #[serde(default)]
+    pub transform: Transform,
+    /// Scripted motion. Default: none (static).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub motion: Vec<MotionSegment>,
+}
+
+/// `shape = "vdb"` obstacle: an OpenVDB float level set (negative inside), e.g. exported from
+/// Blender or Houdini. Half-float, vector and rotated (affine) grids are refused.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SolidVdb {
+    /// `.vdb` file, relative to the scene file's folder (or absolute).
+    pub path: String,
+    /// Name of the grid to use. Default: the first float grid in the file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grid: Option<String>,
+    /// Placement of the level set. Default: identity.
+    #[serde(default)]
+    pub transform: Transform,
+    /// Scripted motion. Default: none (static).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub motion: Vec<MotionSegment>,
+}
+
+/// One segment of a solid's scripted (kinematic) motion. Segments are applied in the order
+/// listed, each to the pose the previous ones produced; outside its time window a segment holds
+/// its start (before) or end (after) displacement. The fluid does not push the solid back.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum MotionSegment {
+    /// Translation d(tau) = v tau + a tau^2 / 2 for tau = t - start in [0, stop - start].
+    Translate {
+        /// Initial velocity v (m/s). Default [0, 0, 0].
+        #[serde(default)]
+        velocity: [f64; 3],
+        /// Constant acceleration a (m/s^2), e.g. [0, 0, -9.81] for a block falling at gravity.
+        /// Default [0, 0, 0].
+        #[serde(default)]
+        acceleration: [f64; 3],
+        /// Start time (s). Default 0.
+        #[serde(default)]
+        start: f64,
+        /// End time (s). Default: never.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        stop: Option<f64>,
+        /// Stop once the solid has travelled this far from where the segment started (m), e.g.
+        /// the height of a falling block above the floor. Default: no limit.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        distance: Option<f64>,
+    },
+    /// Rotation at constant angular velocity omega (rad/s; direction = axis, right-hand rule, so
+    /// clockwise seen from above is negative z).
+    Rotate {
+        /// Angular velocity (rad/s), world axes.
+        angular_velocity: [f64; 3],
+        /// Fixed world point the solid turns about (m). Default: the solid's own centre (the
+        /// centre of its bounding box at rest, carried along by earlier segments).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        pivot: Option<[f64; 3]>,
+        /// Start time (s). Default 0.
+        #[serde(default)]
+        start: f64,
+        /// End time (s). Default: never.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        stop: Option<f64>,
+    },
+    /// Keyframed translation and rotation (about the solid's own centre), interpolated smoothly:
+    /// Catmull-Rom splines for the translation, spherical linear interpolation with the same
+    /// timing for the rotation. Before the first key the first pose holds, after the last key the
+    /// last one.
+    Keyframes {
+        /// Keys in increasing time (at least two).
+        keys: Vec<Keyframe>,
+    },
+}
+
+/// One key of a keyframed motion.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Keyframe {
+    /// Time of the key (s).
+    pub time: f64,
+    /// Displacement from the rest placement (m). Default [0, 0, 0].
+    #[serde(default)]
+    pub translation: [f64; 3],
+    /// Rotation from the rest placement, Euler X, Y, Z in degrees (Blender's XYZ Euler).
+    /// Default [0, 0, 0].
+    #[serde(default)]
+    pub rotation: [f64; 3],
+}
+
+/// An inflow nozzle. Fluid leaves the nozzle plane along `direction` in lattice layers; the
+/// particles within two layers of the plane move with the nozzle velocity, so that the jet keeps
+/// its rate against the pressure in front of it. Sites already occupied by fluid are skipped.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(tag = "shape", rename_all = "snake_case")]
+pub enum Emitter {
+    /// Rectangular nozzle.
+    Rectangle(RectangleNozzle),
+    /// Circular nozzle.
+    Circle(CircleNozzle),
+}
+
+/// `shape = "rectangle"` emitter.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RectangleNozzle {
+    /// Centre of the nozzle plane (m).
+    pub center: [f64; 3],
+    /// Direction of the jet (normalised on load).
+    pub direction: [f64; 3],
+    /// Extent across the jet (m): `width` along the horizontal axis perpendicular to
+    /// `direction` (x when the jet is vertical), `height` along the remaining axis.
+    pub width: f64,
+    /// See `width` (m).
+    pub height: f64,
+    /// Jet speed (m/s).
+    pub speed: f64,
+    /// Start time (s). Default 0.
+    #[serde(default)]
+    pub start: f64,
+    /// End time (s). Default: never.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop: Option<f64>,
+}
+
+/// `shape = "circle"` emitter.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CircleNozzle {
+    /// Centre of the nozzle (m).
+    pub center: [f64; 3],
+    /// Direction of the jet (normalised on load).
+    pub direction: [f64; 3],
+    /// Nozzle radius (m).
+    pub radius: f64,
+    /// Jet speed (m/s).
+    pub speed: f64,
+    /// Start time (s). Default 0.
+    #[serde(default)]
+    pub start: f64,
+    /// End time (s). Default: never.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop: Option<f64>,
+}
+
+/// An outflow region: fluid particles inside it are deleted (counted in `sunk_particles`).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(tag = "shape", rename_all = "snake_case")]
+pub enum Sink {
+    /// Axis-aligned box.
+    Box(Aabb),
 }
 
 /// `shape = "container"`: the fluid lives inside `min..max` (inner wall surfaces, m).
@@ -318,6 +577,9 @@ pub struct Container {
     pub min: [f64; 3],
     /// Inner maximum corner (m).
     pub max: [f64; 3],
+    /// Scripted motion. Default: none (static).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub motion: Vec<MotionSegment>,
 }
 
 /// `shape = "box"` obstacle.
@@ -328,6 +590,9 @@ pub struct SolidBox {
     pub min: [f64; 3],
     /// Maximum corner (m).
     pub max: [f64; 3],
+    /// Scripted motion. Default: none (static).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub motion: Vec<MotionSegment>,
 }
 
 /// `shape = "sphere"` obstacle.
@@ -338,6 +603,9 @@ pub struct SolidSphere {
     pub center: [f64; 3],
     /// Radius (m).
     pub radius: f64,
+    /// Scripted motion. Default: none (static).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub motion: Vec<MotionSegment>,
 }
 
 /// `shape = "cylinder"` obstacle: a capped cylinder from `base` along `axis`.
@@ -353,6 +621,9 @@ pub struct SolidCylinder {
     pub radius: f64,
     /// Height along the axis (m).
     pub height: f64,
+    /// Scripted motion. Default: none (static).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub motion: Vec<MotionSegment>,
 }
 
 /// `shape = "plane"`: a square plate of side `size` centred at `point`, fluid on the `normal` side.
@@ -366,6 +637,9 @@ pub struct SolidPlane {
     pub normal: [f64; 3],
     /// Side length of the square plate (m).
     pub size: f64,
+    /// Scripted motion. Default: none (static).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub motion: Vec<MotionSegment>,
 }
 
 impl Scene {
@@ -395,6 +669,20 @@ impl Scene {
     /// Simulated time of output frame `frame` (s).
     pub fn frame_time(&self, frame: u64) -> f64 {
         frame as f64 / self.output.fps
+    }
+
+    /// The scene at `factor` times its resolution: the particle radius divided by `factor`
+    /// (about factor^3 times the particles) and explicit time steps with it, so that the CFL
+    /// number stays the same. Previews use factor 1; the paper's particle counts need 2 to 4.
+    pub fn with_resolution(mut self, factor: f64) -> Self {
+        self.particle_radius /= factor;
+        if let Some(dt) = &mut self.solver.dt {
+            *dt /= factor;
+        }
+        if let Some(dt) = &mut self.solver.dt_max {
+            *dt /= factor;
+        }
+        self
     }
 
     /// The scene as TOML, every default written out.
@@ -468,6 +756,9 @@ mod defaults {
     }
     pub fn yes() -> bool {
         true
+    }
+    pub fn one() -> f64 {
+        1.0
     }
     pub fn z_axis() -> [f64; 3] {
         [0.0, 0.0, 1.0]

@@ -72,6 +72,125 @@ impl Checker {
     }
 }
 
+impl Checker {
+    fn asset(&mut self, field: &str, path: &str, ext: &str) {
+        let has_ext = std::path::Path::new(path)
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case(ext));
+        if path.trim().is_empty() {
+            self.fail(
+                field,
+                "is empty",
+                format!("give the path of a .{ext} file, relative to the scene file"),
+            );
+        } else if !has_ext {
+            self.fail(
+                field,
+                format!("`{path}` is not a .{ext} file"),
+                format!("give the path of a .{ext} file (convert other formats in Blender first)"),
+            );
+        }
+    }
+
+    fn transform(&mut self, field: &str, t: &Transform) {
+        self.positive(&format!("{field}.scale"), t.scale, "dimensionless", "1.0");
+        self.finite3(&format!("{field}.rotation"), t.rotation);
+        self.finite3(&format!("{field}.translation"), t.translation);
+    }
+
+    fn window(&mut self, field: &str, start: f64, stop: Option<f64>) {
+        if !(start.is_finite() && start >= 0.0) {
+            self.fail(
+                format!("{field}.start"),
+                format!("must be a time of zero or more (s), got {start}"),
+                "set e.g. start = 0.0",
+            );
+        }
+        if let Some(stop) = stop {
+            if !(stop.is_finite() && stop > start) {
+                self.fail(
+                    format!("{field}.stop"),
+                    format!("must be a time after start ({start} s), got {stop}"),
+                    "make stop > start, or remove stop to keep going to the end",
+                );
+            }
+        }
+    }
+
+    fn motion(&mut self, at: &str, m: &MotionSegment) {
+        match m {
+            MotionSegment::Translate {
+                velocity,
+                acceleration,
+                start,
+                stop,
+                distance,
+            } => {
+                self.finite3(&format!("{at}.velocity"), *velocity);
+                self.finite3(&format!("{at}.acceleration"), *acceleration);
+                self.window(at, *start, *stop);
+                if let Some(d) = distance {
+                    self.positive(&format!("{at}.distance"), *d, "m", "0.5");
+                    let moves = velocity.iter().chain(acceleration).any(|c| *c != 0.0);
+                    if !moves {
+                        self.fail(
+                            format!("{at}.distance"),
+                            "is set on a translation that does not move",
+                            "give a velocity or an acceleration, or remove distance",
+                        );
+                    }
+                }
+            }
+            MotionSegment::Rotate {
+                angular_velocity,
+                pivot,
+                start,
+                stop,
+            } => {
+                self.finite3(&format!("{at}.angular_velocity"), *angular_velocity);
+                if let Some(p) = pivot {
+                    self.finite3(&format!("{at}.pivot"), *p);
+                }
+                self.window(at, *start, *stop);
+            }
+            MotionSegment::Keyframes { keys } => {
+                if keys.len() < 2 {
+                    self.fail(
+                        format!("{at}.keys"),
+                        format!(
+                            "has {} key(s); a keyframed motion needs at least two",
+                            keys.len()
+                        ),
+                        "add keys with time, translation and rotation, or use kind = \"translate\"",
+                    );
+                }
+                for (k, key) in keys.iter().enumerate() {
+                    let f = format!("{at}.keys[{k}]");
+                    self.finite3(&format!("{f}.translation"), key.translation);
+                    self.finite3(&format!("{f}.rotation"), key.rotation);
+                    if !(key.time.is_finite() && key.time >= 0.0) {
+                        self.fail(
+                            format!("{f}.time"),
+                            format!("must be zero or more (s), got {}", key.time),
+                            "give keys in increasing time from 0",
+                        );
+                    } else if k > 0 && key.time <= keys[k - 1].time {
+                        self.fail(
+                            format!("{f}.time"),
+                            format!(
+                                "({} s) is not after the previous key ({} s)",
+                                key.time,
+                                keys[k - 1].time
+                            ),
+                            "list keys in strictly increasing time",
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// All problems of `s`; empty when the scene is valid.
 pub(super) fn check(s: &Scene) -> Problems {
     let mut c = Checker { out: Vec::new() };
@@ -228,11 +347,11 @@ pub(super) fn check(s: &Scene) -> Problems {
     c.positive("turbulence.alpha", t.alpha, "dimensionless", "1.25643");
     c.non_negative("turbulence.nu", t.nu, "m^2/s");
 
-    if s.fluid.is_empty() {
+    if s.fluid.is_empty() && s.emitter.is_empty() {
         c.fail(
             "fluid",
-            "the scene has no fluid",
-            "add a [[fluid]] block, e.g. shape = \"box\" with min and max",
+            "the scene has no fluid and no emitter",
+            "add a [[fluid]] block (e.g. shape = \"box\" with min and max) or an [[emitter]]",
         );
     }
     for (i, f) in s.fluid.iter().enumerate() {
@@ -245,6 +364,11 @@ pub(super) fn check(s: &Scene) -> Problems {
             FluidBlock::Sphere(b) => {
                 c.finite3(&format!("{at}.center"), b.center);
                 c.positive(&format!("{at}.radius"), b.radius, "m", "0.1");
+                c.finite3(&format!("{at}.velocity"), b.velocity);
+            }
+            FluidBlock::Mesh(b) => {
+                c.asset(&format!("{at}.path"), &b.path, "obj");
+                c.transform(&format!("{at}.transform"), &b.transform);
                 c.finite3(&format!("{at}.velocity"), b.velocity);
             }
         }
@@ -269,7 +393,61 @@ pub(super) fn check(s: &Scene) -> Problems {
                 c.direction(&format!("{at}.normal"), b.normal);
                 c.positive(&format!("{at}.size"), b.size, "m", "1.0");
             }
+            Boundary::Hemisphere(b) => {
+                c.finite3(&format!("{at}.center"), b.center);
+                c.positive(&format!("{at}.radius"), b.radius, "m", "0.1");
+                c.direction(&format!("{at}.axis"), b.axis);
+            }
+            Boundary::Mesh(b) => {
+                c.asset(&format!("{at}.path"), &b.path, "obj");
+                c.transform(&format!("{at}.transform"), &b.transform);
+            }
+            Boundary::Vdb(b) => {
+                c.asset(&format!("{at}.path"), &b.path, "vdb");
+                c.transform(&format!("{at}.transform"), &b.transform);
+            }
         }
+        for (k, m) in b.motion().iter().enumerate() {
+            c.motion(&format!("{at}.motion[{k}]"), m);
+        }
+    }
+    for (i, e) in s.emitter.iter().enumerate() {
+        let at = format!("emitter[{i}]");
+        let (center, direction, speed, start, stop) = match e {
+            Emitter::Rectangle(n) => {
+                c.positive(&format!("{at}.width"), n.width, "m", "0.1");
+                c.positive(&format!("{at}.height"), n.height, "m", "0.1");
+                for (f, v) in [("width", n.width), ("height", n.height)] {
+                    if v.is_finite() && v < 2.0 * s.particle_radius {
+                        c.fail(
+                            format!("{at}.{f}"),
+                            format!("{v} m is narrower than one particle diameter ({} m)", 2.0 * s.particle_radius),
+                            "make the nozzle at least one particle diameter wide, or lower particle_radius",
+                        );
+                    }
+                }
+                (n.center, n.direction, n.speed, n.start, n.stop)
+            }
+            Emitter::Circle(n) => {
+                c.positive(&format!("{at}.radius"), n.radius, "m", "0.05");
+                if n.radius.is_finite() && n.radius < s.particle_radius {
+                    c.fail(
+                        format!("{at}.radius"),
+                        format!("{} m is smaller than the particle radius ({} m)", n.radius, s.particle_radius),
+                        "make the nozzle radius at least one particle radius, or lower particle_radius",
+                    );
+                }
+                (n.center, n.direction, n.speed, n.start, n.stop)
+            }
+        };
+        c.finite3(&format!("{at}.center"), center);
+        c.direction(&format!("{at}.direction"), direction);
+        c.positive(&format!("{at}.speed"), speed, "m/s", "1.0");
+        c.window(&at, start, stop);
+    }
+    for (i, k) in s.sink.iter().enumerate() {
+        let Sink::Box(b) = k;
+        c.ordered(&format!("sink[{i}]"), b.min, b.max);
     }
     // Resource guard: a typo in the radius must not allocate the machine away.
     if c.out.is_empty() {
@@ -280,6 +458,8 @@ pub(super) fn check(s: &Scene) -> Problems {
             .map(|f| match f {
                 FluidBlock::Box(b) => (0..3).map(|k| b.max[k] - b.min[k]).product(),
                 FluidBlock::Sphere(b) => 4.0 / 3.0 * std::f64::consts::PI * b.radius.powi(3),
+                // Checked against its real volume when the mesh is loaded.
+                FluidBlock::Mesh(_) => 0.0,
             })
             .sum();
         let n = volume / cell;

@@ -5,11 +5,15 @@
 //!   V_b = 1 / sum_k W_bk   (k over the boundary particles of the same body, self included)
 //!   Psi_b = rho0 V_b        (kg), rho_i += sum_b Psi_b W_ib
 //!
-//! Volumes are computed once per body. Each particle carries a velocity `v` (zero for static
-//! solids) so that moving bodies only need to update `x` and `v`.
+//! Volumes are computed once per body, at rest: a rigid motion does not change them. Each
+//! particle carries a velocity `v` (zero for static solids); moving bodies update `x` and `v`
+//! every step from their pose, v_b = dP/dt x_rest, which enters the density change, the
+//! pressure solve and the boundary friction.
 
+use crate::sim::bodies::Bodies;
 use crate::sim::geometry::Shape;
 use crate::sim::kernel::CubicSpline;
+use crate::sim::motion::VELOCITY_DT;
 use crate::sim::neighbors::{self, Grid};
 use crate::{Real, Vec3};
 use rayon::prelude::*;
@@ -25,8 +29,12 @@ pub struct BoundaryModel {
     pub psi: Vec<Real>,
     /// Index of the scene `[[boundary]]` entry each particle belongs to.
     pub body: Vec<u32>,
+    /// Positions in the body's rest placement (m), for moving bodies.
+    pub rest: Vec<Vec3>,
     /// Cell grid over `x` (cell = kernel support).
     pub grid: Grid,
+    /// Largest boundary particle speed of the current pose (m/s).
+    pub max_speed: f64,
 }
 
 impl BoundaryModel {
@@ -65,12 +73,52 @@ impl BoundaryModel {
             .collect();
         let v = vec![Vec3::ZERO; x.len()];
         Self {
+            rest: x.clone(),
             x,
             v,
             psi,
             body,
             grid,
+            max_speed: 0.0,
         }
+    }
+
+    /// Moves the particles of moving bodies to their pose at time `t` (s), with velocities
+    /// dP/dt x_rest (m/s), and rebuilds the z-order and the cell grid of cell size `cell` (m).
+    pub fn move_to(&mut self, bodies: &Bodies, t: f64, cell: Real) {
+        let n = bodies.shapes.len();
+        let poses: Vec<Option<[glam::DAffine3; 3]>> = (0..n)
+            .map(|k| {
+                bodies.motions[k]
+                    .as_ref()
+                    .map(|m| [m.pose(t), m.pose(t - VELOCITY_DT), m.pose(t + VELOCITY_DT)])
+            })
+            .collect();
+        let to_real = |p: glam::DVec3| Vec3::new(p.x as Real, p.y as Real, p.z as Real);
+        (&mut self.x, &mut self.v)
+            .into_par_iter()
+            .zip(&self.rest)
+            .zip(&self.body)
+            .for_each(|(((x, v), rest), &k)| {
+                if let Some([now, before, after]) = &poses[k as usize] {
+                    let r = glam::DVec3::new(rest.x as f64, rest.y as f64, rest.z as f64);
+                    *x = to_real(now.transform_point3(r));
+                    *v = to_real(
+                        (after.transform_point3(r) - before.transform_point3(r))
+                            / (2.0 * VELOCITY_DT),
+                    );
+                }
+            });
+        self.max_speed = crate::sim::diagnostics::max_speed(&self.v);
+        let perm = neighbors::z_order(&self.x, cell);
+        if perm.iter().enumerate().any(|(k, &p)| p as usize != k) {
+            self.x = neighbors::permute(&self.x, &perm);
+            self.v = neighbors::permute(&self.v, &perm);
+            self.psi = neighbors::permute(&self.psi, &perm);
+            self.body = neighbors::permute(&self.body, &perm);
+            self.rest = neighbors::permute(&self.rest, &perm);
+        }
+        self.grid = Grid::build(&self.x, cell);
     }
 
     /// Number of boundary particles.

@@ -4,9 +4,12 @@
 //! Sign convention: `fluid_distance(x) > 0` in the fluid region (outside a solid, inside a
 //! container), `< 0` inside solid material. All lengths in metres.
 
-use crate::scene::Boundary;
+use crate::scene::{Boundary, Transform};
+use crate::sim::solid_mesh::{SolidMesh, TriMesh};
 use crate::{vec3, Real, Vec3};
 use glam::DVec3;
+use std::path::Path;
+use std::sync::Arc;
 
 /// A solid shape in simulation coordinates (f64 for exact setup geometry).
 #[derive(Clone, Debug)]
@@ -30,15 +33,106 @@ pub enum Shape {
         normal: DVec3,
         size: f64,
     },
+    /// Solid half ball on the `axis` side of `center`.
+    Hemisphere {
+        center: DVec3,
+        axis: DVec3,
+        radius: f64,
+    },
+    /// Solid bounded by a closed triangle mesh (OBJ file or VDB level set).
+    Mesh(Arc<SolidMesh>),
 }
 
 fn d3(a: [f64; 3]) -> DVec3 {
     DVec3::from_array(a)
 }
 
+/// Cell of a mesh's distance grid (m): the particle radius, coarsened for very large meshes so
+/// that the grid stays below about 2^25 nodes.
+fn distance_cell(mesh: &TriMesh, r: f64, band: f64) -> f64 {
+    let (lo, hi) = mesh.bounds();
+    let ext = hi - lo + DVec3::splat(2.0 * band + 4.0 * r);
+    let nodes = (ext.x / r) * (ext.y / r) * (ext.z / r);
+    r * (nodes / 3.3e7).cbrt().max(1.0)
+}
+
+/// Validates and places a mesh, and builds its distance grid for particle radius `r` and kernel
+/// support `h` (m). `what` names the file in messages.
+pub fn solid_mesh(
+    mesh: TriMesh,
+    t: &Transform,
+    what: &Path,
+    r: f64,
+    h: f64,
+    authored: bool,
+) -> Result<SolidMesh, String> {
+    mesh.check_closed(authored)
+        .map_err(|e| format!("{}: the mesh {e}", what.display()))?;
+    let mesh = mesh.transformed(t);
+    let band = h + 2.0 * r;
+    let cell = distance_cell(&mesh, r, band);
+    let (lo, hi) = mesh.bounds();
+    let ext = hi - lo;
+    if ext.max_element() > 1.0e4 {
+        return Err(format!(
+            "{}: the mesh spans {:.3e} m after its transform; units are metres. Fix: set transform.scale (e.g. 0.01 for centimetres)",
+            what.display(),
+            ext.max_element()
+        ));
+    }
+    if ext.min_element() < r {
+        return Err(format!(
+            "{}: the mesh is {:.3e} m thin along one axis, thinner than the particle radius ({r} m); SPH cannot resolve it. Fix: scale it up (transform.scale) or lower particle_radius",
+            what.display(),
+            ext.min_element()
+        ));
+    }
+    Ok(SolidMesh::new(mesh, cell, band))
+}
+
+/// Resolves an asset path of the scene against the scene file's folder.
+pub fn asset_path(base: &Path, path: &str) -> std::path::PathBuf {
+    let p = Path::new(path);
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        base.join(p)
+    }
+}
+
 impl Shape {
-    /// The shape of a scene boundary entry.
-    pub fn from_scene(b: &Boundary) -> Self {
+    /// The shape of a scene boundary entry; mesh and VDB files are read relative to `base`, and
+    /// their distance grids are built for particle radius `r` and support `h` (m).
+    pub fn build(b: &Boundary, base: &Path, r: f64, h: f64) -> Result<Self, String> {
+        Ok(match b {
+            Boundary::Hemisphere(c) => Shape::Hemisphere {
+                center: d3(c.center),
+                axis: d3(c.axis).normalize(),
+                radius: c.radius,
+            },
+            Boundary::Mesh(m) => {
+                let path = asset_path(base, &m.path);
+                let mesh = crate::io::obj_load::load(&path)?;
+                Shape::Mesh(Arc::new(solid_mesh(mesh, &m.transform, &path, r, h, true)?))
+            }
+            Boundary::Vdb(v) => {
+                let path = asset_path(base, &v.path);
+                let mesh = crate::io::vdb::load_level_set(&path, v.grid.as_deref())?;
+                Shape::Mesh(Arc::new(solid_mesh(
+                    mesh,
+                    &v.transform,
+                    &path,
+                    r,
+                    h,
+                    false,
+                )?))
+            }
+            other => Self::analytic(other),
+        })
+    }
+
+    /// The shape of an analytic scene boundary entry.
+    fn analytic(b: &Boundary) -> Self {
         match b {
             Boundary::Container(c) => Shape::Container {
                 min: d3(c.min),
@@ -63,6 +157,9 @@ impl Shape {
                 normal: d3(c.normal).normalize(),
                 size: c.size,
             },
+            Boundary::Hemisphere(_) | Boundary::Mesh(_) | Boundary::Vdb(_) => {
+                unreachable!("built by Shape::build")
+            }
         }
     }
 
@@ -100,6 +197,15 @@ impl Shape {
                     f64::INFINITY
                 }
             }
+            Shape::Hemisphere {
+                center,
+                axis,
+                radius,
+            } => {
+                let rel = x - center;
+                ((rel).length() - radius).max(-rel.dot(axis))
+            }
+            Shape::Mesh(ref m) => m.signed_distance(x),
         }
     }
 
@@ -118,7 +224,16 @@ impl Shape {
                 (base.min(top) - radius, base.max(top) + radius)
             }
             Shape::Plane { point, size, .. } => (point - size * 0.5, point + size * 0.5),
+            Shape::Hemisphere { center, radius, .. } => (center - radius, center + radius),
+            Shape::Mesh(ref m) => m.bounds(),
         }
+    }
+
+    /// Outward unit normal of the solid at `x` (m), from the gradient of the signed distance
+    /// (central differences over `eps` m).
+    pub fn normal(&self, x: DVec3, eps: f64) -> DVec3 {
+        let d = |e: DVec3| self.fluid_distance(x + e) - self.fluid_distance(x - e);
+        DVec3::new(d(DVec3::X * eps), d(DVec3::Y * eps), d(DVec3::Z * eps)).normalize_or_zero()
     }
 
     /// Points on the surface moved `offset` metres into the solid, at spacing about `s` (m).
@@ -172,6 +287,36 @@ impl Shape {
                 }
                 v
             }
+            Shape::Hemisphere {
+                center,
+                axis,
+                radius,
+            } => {
+                let r = (radius - offset).max(0.0);
+                let origin = center + axis * offset.min(radius);
+                let n = ((4.0 * std::f64::consts::PI * r * r) / (s * s))
+                    .round()
+                    .max(2.0) as usize;
+                let (t, b) = axis.any_orthonormal_pair();
+                let mut v: Vec<DVec3> = fibonacci_sphere(n)
+                    .into_iter()
+                    .filter(|u| u.z > 0.0)
+                    .map(|u| origin + (t * u.x + b * u.y + axis * u.z) * r)
+                    .collect();
+                // The flat face: the centre and concentric rings out to the rim.
+                v.push(origin);
+                let rings = ((r / s).round() as usize).max(1);
+                for k in 1..=rings {
+                    let rad = r * k as f64 / rings as f64;
+                    let m = ((2.0 * std::f64::consts::PI * rad / s).round() as usize).max(1);
+                    for i in 0..m {
+                        let a = 2.0 * std::f64::consts::PI * i as f64 / m as f64;
+                        v.push(origin + (t * a.cos() + b * a.sin()) * rad);
+                    }
+                }
+                v
+            }
+            Shape::Mesh(ref m) => return m.sample_surface(s, offset, true),
         };
         pts.into_iter().map(|p| vec3(p.to_array())).collect()
     }

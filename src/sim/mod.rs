@@ -1,28 +1,36 @@
 //! The simulation: a [`World`] built from a [`Scene`] and advanced by [`World::step`], which reads
 //! like Algorithm 1 of Wang et al. 2020 with IISPH as the pressure solver.
 
+pub mod bodies;
 pub mod boundary;
 pub mod diagnostics;
+pub mod emitters;
 pub mod geometry;
 pub mod kernel;
+pub mod level_set;
+pub mod motion;
 pub mod neighbors;
 pub mod particles;
 pub mod pressure;
 pub mod reduce;
 pub mod seed;
+pub mod solid_mesh;
 pub mod turbulence;
 pub mod viscosity;
 
-use crate::scene::{FluidBlock, Scene, TurbulenceModel, ViscosityModel};
+use crate::scene::{FluidBlock, Scene, Sink, TurbulenceModel, ViscosityModel};
 use crate::{vec3, Real, Vec3};
+use bodies::Bodies;
 use boundary::BoundaryModel;
-use geometry::Shape;
+use emitters::Nozzle;
 use glam::DVec3;
 use kernel::CubicSpline;
 use neighbors::{Grid, NeighborList};
 use particles::Fluid;
 use pressure::iisph::{Iisph, IisphParams, SolveStats};
 use rayon::prelude::*;
+use solid_mesh::SolidMesh;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use turbulence::rankine::{Rankine, RefineReport};
 
@@ -60,6 +68,8 @@ pub struct Params {
     pub max_speed: f64,
     /// Instability guard on rho/rho0.
     pub max_density_ratio: f64,
+    /// Whether leaked particles are put back out of solids.
+    pub leak_guard: bool,
     /// Rankine refinement, when the scene asks for it.
     pub rankine: Option<Rankine>,
 }
@@ -67,6 +77,14 @@ pub struct Params {
 /// The scene cannot be turned into a simulation.
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {
+    /// A mesh or VDB asset is missing, unreadable or unusable.
+    #[error("{entry}: {message}")]
+    Geometry {
+        /// Scene entry, e.g. `boundary[2]`.
+        entry: String,
+        /// What is wrong, naming the file, and the fix.
+        message: String,
+    },
     /// A fluid block produced no particle.
     #[error("fluid[{block}] produced no particles: it is thinner than one particle diameter ({diameter} m) or lies inside a solid. Fix: enlarge it, lower particle_radius, or move it out of the obstacle")]
     EmptyBlock {
@@ -139,6 +157,14 @@ pub struct WorldState {
     pub steps: u64,
     /// Particles removed for leaving the domain.
     pub removed: u64,
+    /// Particles deleted by sinks.
+    pub sunk: u64,
+    /// Particles emitted by nozzles.
+    pub emitted: u64,
+    /// Particles the leak guard has moved back out of solids.
+    pub leak_corrections: u64,
+    /// Advance of each nozzle's jet since its last layer (m).
+    pub nozzle_travel: Vec<f64>,
     /// Whether `fluid.omega_prev` holds a previous step's vorticity.
     pub has_omega_prev: bool,
     /// Fluid particles.
@@ -165,6 +191,10 @@ pub struct World {
     pub params: Params,
     /// Solid boundary particles.
     pub boundary: BoundaryModel,
+    /// The solids: shapes, scripted motions, current poses.
+    pub bodies: Bodies,
+    nozzles: Vec<Nozzle>,
+    sinks: Vec<Sink>,
     state: WorldState,
     nb: Neighborhood,
     rho: Vec<Real>,
@@ -178,17 +208,33 @@ pub struct World {
 }
 
 impl World {
-    /// Builds the boundary particles, seeds the fluid and evaluates the initial densities.
+    /// Builds the solids and their boundary particles, seeds the fluid and evaluates the initial
+    /// densities.
     pub fn new(scene: &Scene) -> Result<Self, BuildError> {
         let r = scene.particle_radius;
         let kernel = CubicSpline::new(scene.support_radius() as Real);
         let rho0 = scene.rest_density as Real;
         let spacing = 2.0 * r;
-        let shapes: Vec<Shape> = scene.boundary.iter().map(Shape::from_scene).collect();
+        let h = scene.support_radius();
+        let mut bodies = Bodies::new(scene).map_err(|(i, message)| BuildError::Geometry {
+            entry: format!("boundary[{i}]"),
+            message,
+        })?;
+        bodies.set_time(0.0);
         let calm = boundary::calm_wall_distance(&kernel, spacing);
-        let boundary = BoundaryModel::new(&shapes, &kernel, spacing, (calm - r).max(0.0), rho0);
-
-        let (x, v, per_block) = seed::seed(&scene.fluid, &shapes, r);
+        let mut boundary =
+            BoundaryModel::new(&bodies.shapes, &kernel, spacing, (calm - r).max(0.0), rho0);
+        if bodies.any_moving() {
+            boundary.move_to(&bodies, 0.0, h as Real);
+        }
+        let fluid_meshes = fluid_meshes(scene)?;
+        let distance = |x: Vec3| {
+            let p = DVec3::new(x.x as f64, x.y as f64, x.z as f64);
+            (0..bodies.shapes.len())
+                .map(|k| bodies.fluid_distance(k, p))
+                .fold(f64::INFINITY, f64::min)
+        };
+        let (x, v, per_block) = seed::seed(&scene.fluid, &fluid_meshes, &distance, r);
         if let Some(block) = per_block.iter().position(|&n| n == 0) {
             return Err(BuildError::EmptyBlock {
                 block,
@@ -201,7 +247,8 @@ impl World {
         }
         let mass = (scene.rest_density / boundary::lattice_sum(&kernel, spacing)) as Real;
 
-        let (dmin, dmax) = scene_bounds(scene, &shapes);
+        let nozzles: Vec<Nozzle> = scene.emitter.iter().map(|e| Nozzle::new(e, r)).collect();
+        let (dmin, dmax) = scene_bounds(scene, &bodies, &fluid_meshes, &nozzles);
         let domain = match scene.domain {
             Some(d) => (vec3(d.min), vec3(d.max)),
             None => {
@@ -219,7 +266,9 @@ impl World {
         }
         let g = DVec3::from_array(scene.gravity).length();
         let diag = (domain.1 - domain.0).length() as f64;
-        let v0 = diagnostics::max_speed(&fluid.v);
+        let v0 = diagnostics::max_speed(&fluid.v)
+            .max(bodies.max_speed(scene.output.end_time))
+            .max(nozzles.iter().map(Nozzle::speed).fold(0.0, f64::max));
         let sv = &scene.solver;
         let max_speed = if sv.max_speed > 0.0 {
             sv.max_speed
@@ -250,6 +299,7 @@ impl World {
             domain,
             max_speed,
             max_density_ratio: sv.max_density_ratio,
+            leak_guard: sv.leak_guard,
             rankine: match scene.turbulence.model {
                 TurbulenceModel::None => None,
                 TurbulenceModel::Rankine => Some(Rankine::from_scene(&scene.turbulence)),
@@ -258,10 +308,14 @@ impl World {
         let mut world = Self {
             params,
             boundary,
+            bodies,
             state: WorldState {
                 fluid,
+                nozzle_travel: vec![0.0; nozzles.len()],
                 ..Default::default()
             },
+            nozzles,
+            sinks: scene.sink.clone(),
             nb: Neighborhood::default(),
             rho: Vec::new(),
             omega: Vec::new(),
@@ -285,7 +339,11 @@ impl World {
         self.refine_turbulence(dt as Real); // lines 1-6: omega^n, dOmega, r_c, dv, v^n += dv
         let v_adv = self.advect(dt as Real); // line 8: gravity and viscosity
         let solve = self.project(&v_adv, dt as Real); // line 9: IISPH pressure projection
-        self.integrate(&v_adv, dt)?; // line 10: v^{n+1}, x^{n+1}
+        self.integrate(&v_adv, dt)?; // line 10: v^{n+1}, x^{n+1} (jets keep the nozzle velocity)
+        let near = self.near_solids(); // which solids each particle touched at x^n
+        self.move_solids(); // scripted solids to their pose at t^{n+1}
+        self.guard_leaks(&near); // fluid behind a wall goes back in front of it
+        self.emit(dt); // nozzles add their layers
         self.update_neighborhood()?; // densities at x^{n+1}: measured error, density guard
         let (avg, max) = self.density_error;
         Ok(StepReport {
@@ -307,8 +365,26 @@ impl World {
         let h = self.params.kernel.support();
         let domain = self.params.domain;
         let fluid = &mut self.state.fluid;
-        let keep: Vec<bool> = fluid.x.par_iter().map(|&p| inside(p, domain)).collect();
-        self.state.removed += fluid.retain(&keep) as u64;
+        let sinks = &self.sinks;
+        let fate: Vec<u8> = fluid
+            .x
+            .par_iter()
+            .map(|&p| {
+                if !inside(p, domain) {
+                    1
+                } else if sinks.iter().any(|s| emitters::in_sink(s, p)) {
+                    2
+                } else {
+                    0
+                }
+            })
+            .collect();
+        if fate.iter().any(|&f| f != 0) {
+            self.state.removed += fate.iter().filter(|&&f| f == 1).count() as u64;
+            self.state.sunk += fate.iter().filter(|&&f| f == 2).count() as u64;
+            let keep: Vec<bool> = fate.iter().map(|&f| f == 0).collect();
+            fluid.retain(&keep);
+        }
         let perm = neighbors::z_order(&fluid.x, h);
         if perm.iter().enumerate().any(|(k, &p)| p as usize != k) {
             fluid.permute(&perm);
@@ -372,7 +448,16 @@ impl World {
     fn time_step(&self, max_dt: f64) -> f64 {
         let (cfl, dt_min, dt_max, fixed) = self.params.cfl;
         let dt = fixed.unwrap_or_else(|| {
-            let vmax = diagnostics::max_speed(&self.state.fluid.v);
+            // Solids and jets count: nothing may cross a particle diameter in a step.
+            let t = self.state.time;
+            let jets = self
+                .nozzles
+                .iter()
+                .filter(|n| n.active(t))
+                .map(Nozzle::speed);
+            let vmax = diagnostics::max_speed(&self.state.fluid.v)
+                .max(self.boundary.max_speed)
+                .max(jets.fold(0.0, f64::max));
             let cfl_dt = if vmax > 0.0 {
                 cfl * 2.0 * self.params.particle_radius as f64 / vmax
             } else {
@@ -525,12 +610,17 @@ impl World {
         let dt = dt_s as Real;
         let a_p = &self.iisph.a_p;
         let f = &mut self.state.fluid;
+        let now = self.state.time;
+        let jets: Vec<&Nozzle> = self.nozzles.iter().filter(|n| n.active(now)).collect();
         (&mut f.x, &mut f.v)
             .into_par_iter()
             .enumerate()
             .with_min_len(1024)
             .for_each(|(i, (x, v))| {
-                *v = v_adv[i] + a_p[i] * dt;
+                *v = match jets.iter().find(|n| n.guides(*x)) {
+                    Some(n) => n.velocity(),
+                    None => v_adv[i] + a_p[i] * dt,
+                };
                 *x += *v * dt;
             });
         self.state.time += dt_s;
@@ -565,6 +655,109 @@ impl World {
         }
     }
 
+    /// For every fluid particle, the solids of its boundary neighbours as a bit mask (bit k mod
+    /// 64 for solid k), from the current neighbour lists.
+    fn near_solids(&self) -> Vec<u64> {
+        if self.boundary.is_empty() {
+            return Vec::new();
+        }
+        let body = &self.boundary.body;
+        (0..self.nb.boundary.len())
+            .into_par_iter()
+            .map(|i| {
+                self.nb
+                    .boundary
+                    .of(i)
+                    .iter()
+                    .fold(0u64, |m, &b| m | 1u64 << (body[b as usize] % 64))
+            })
+            .collect()
+    }
+
+    /// Solids whose bit is set in `mask`.
+    fn solids_in(&self, mask: u64) -> Vec<u32> {
+        (0..self.bodies.shapes.len() as u32)
+            .filter(|k| mask & (1u64 << (k % 64)) != 0)
+            .collect()
+    }
+
+    /// Scripted solids to their pose at the current time.
+    fn move_solids(&mut self) {
+        if self.bodies.any_moving() {
+            let t = Instant::now();
+            self.bodies.set_time(self.state.time);
+            self.boundary
+                .move_to(&self.bodies, self.state.time, self.params.kernel.support());
+            self.times.integration += t.elapsed();
+        }
+    }
+
+    /// The leak guard (scene `solver.leak_guard`): particles that ended the step inside solid
+    /// material, less than a support radius behind a surface, go back out (see
+    /// [`Bodies::leak_correction`]). Only particles that had a boundary neighbour are tested:
+    /// the CFL step (which includes the solids' speeds) keeps every other particle more than a
+    /// support radius minus a diameter away from any surface.
+    fn guard_leaks(&mut self, near: &[u64]) {
+        if !self.params.leak_guard || near.is_empty() {
+            return;
+        }
+        let t0 = Instant::now();
+        let r = self.params.particle_radius as f64;
+        let depth = self.params.kernel.support() as f64;
+        let time = self.state.time;
+        let f = &self.state.fluid;
+        let fixes: Vec<(usize, Vec3, Vec3)> = near
+            .par_iter()
+            .enumerate()
+            .filter(|(_, &m)| m != 0)
+            .filter_map(|(i, &m)| {
+                let solids = self.solids_in(m);
+                self.bodies
+                    .leak_correction(&solids, f.x[i], f.v[i], r, depth, time)
+                    .map(|(x, v)| (i, x, v))
+            })
+            .collect();
+        self.state.leak_corrections += fixes.len() as u64;
+        let f = &mut self.state.fluid;
+        for (i, x, v) in fixes {
+            f.x[i] = x;
+            f.v[i] = v;
+        }
+        self.times.integration += t0.elapsed();
+    }
+
+    /// Nozzles emit the layers due in the step that just ended (`dt` s).
+    fn emit(&mut self, dt: f64) {
+        let (t1, r) = (self.state.time, self.params.particle_radius as f64);
+        for (k, n) in self.nozzles.iter().enumerate() {
+            let new = n.emit(
+                t1 - dt,
+                t1,
+                &mut self.state.nozzle_travel[k],
+                &self.state.fluid.x,
+                r,
+            );
+            self.state.emitted += new.len() as u64;
+            for x in new {
+                self.state.fluid.push(x, n.velocity());
+            }
+        }
+    }
+
+    /// Fluid particles inside solid material (less than a support radius behind a surface) in
+    /// the current state: 0 unless a leak got past the guard (or the guard is off).
+    pub fn inside_solids(&mut self) -> Result<u64, Unstable> {
+        self.update_neighborhood()?;
+        let near = self.near_solids();
+        let depth = self.params.kernel.support() as f64;
+        let x = &self.state.fluid.x;
+        Ok(near
+            .par_iter()
+            .enumerate()
+            .filter(|(i, &m)| m != 0 && self.bodies.is_inside(&self.solids_in(m), x[*i], depth))
+            .count() as u64)
+    }
+
     /// Per-particle fields of the current state (neighbours, densities and vorticity brought up
     /// to date first).
     pub fn frame_fields(&mut self) -> Result<FrameFields<'_>, Unstable> {
@@ -587,6 +780,7 @@ impl World {
     /// Continues from a checkpointed state (same scene).
     pub fn restore(&mut self, state: WorldState) -> Result<(), Unstable> {
         self.state = state;
+        self.move_solids();
         self.neighbors_fresh = false;
         self.vorticity_fresh = false;
         self.update_neighborhood()
@@ -647,25 +841,57 @@ fn inside(p: Vec3, (min, max): (Vec3, Vec3)) -> bool {
     p.cmpge(min).all() && p.cmple(max).all()
 }
 
-/// Bounding box of all fluid blocks and solids (m).
-fn scene_bounds(scene: &Scene, shapes: &[Shape]) -> (DVec3, DVec3) {
+/// Loads the closed meshes of `shape = "mesh"` fluid blocks (None for the other blocks).
+fn fluid_meshes(scene: &Scene) -> Result<Vec<Option<Arc<SolidMesh>>>, BuildError> {
+    let (r, h) = (scene.particle_radius, scene.support_radius());
+    scene
+        .fluid
+        .iter()
+        .enumerate()
+        .map(|(i, f)| match f {
+            FluidBlock::Mesh(m) => {
+                let path = geometry::asset_path(&scene.base_dir, &m.path);
+                crate::io::obj_load::load(&path)
+                    .and_then(|mesh| geometry::solid_mesh(mesh, &m.transform, &path, r, h, true))
+                    .map(|s| Some(Arc::new(s)))
+                    .map_err(|message| BuildError::Geometry {
+                        entry: format!("fluid[{i}]"),
+                        message,
+                    })
+            }
+            _ => Ok(None),
+        })
+        .collect()
+}
+
+/// Bounding box of all fluid blocks, solids (over their motion) and nozzles (m).
+fn scene_bounds(
+    scene: &Scene,
+    bodies: &Bodies,
+    meshes: &[Option<Arc<SolidMesh>>],
+    nozzles: &[Nozzle],
+) -> (DVec3, DVec3) {
     let mut lo = DVec3::splat(f64::INFINITY);
     let mut hi = DVec3::splat(f64::NEG_INFINITY);
-    for f in &scene.fluid {
-        let (a, b) = match f {
+    let mut add = |(a, b): (DVec3, DVec3)| {
+        lo = lo.min(a);
+        hi = hi.max(b);
+    };
+    for (f, m) in scene.fluid.iter().zip(meshes) {
+        add(match f {
             FluidBlock::Box(b) => (DVec3::from_array(b.min), DVec3::from_array(b.max)),
             FluidBlock::Sphere(s) => (
                 DVec3::from_array(s.center) - s.radius,
                 DVec3::from_array(s.center) + s.radius,
             ),
-        };
-        lo = lo.min(a);
-        hi = hi.max(b);
+            FluidBlock::Mesh(_) => m.as_ref().expect("loaded").bounds(),
+        });
     }
-    for s in shapes {
-        let (a, b) = s.bounds();
-        lo = lo.min(a);
-        hi = hi.max(b);
+    if !bodies.shapes.is_empty() {
+        add(bodies.swept_bounds(scene.output.end_time));
+    }
+    for n in nozzles {
+        add(n.bounds());
     }
     (lo, hi)
 }

@@ -8,11 +8,23 @@
 //! an earlier block are skipped.
 
 use crate::scene::FluidBlock;
-use crate::sim::geometry::{fluid_distance, Shape};
-use crate::{vec3, Real, Vec3};
+use crate::sim::solid_mesh::SolidMesh;
+use crate::{vec3, Vec3};
+use std::sync::Arc;
 
-/// Positions and velocities of the seeded particles, block by block.
-pub fn seed(blocks: &[FluidBlock], shapes: &[Shape], r: f64) -> (Vec<Vec3>, Vec<Vec3>, Vec<usize>) {
+/// Positions and velocities of the seeded particles, block by block. `meshes[b]` is the loaded
+/// mesh of a `shape = "mesh"` block; `solid_distance(x)` is the signed distance (m) from `x` to
+/// the nearest solid, positive on the fluid side.
+pub fn seed(
+    blocks: &[FluidBlock],
+    meshes: &[Option<Arc<SolidMesh>>],
+    solid_distance: &dyn Fn(Vec3) -> f64,
+    r: f64,
+) -> (Vec<Vec3>, Vec<Vec3>, Vec<usize>) {
+    let in_block = |b: usize, p: [f64; 3]| match &meshes[b] {
+        Some(m) => m.signed_distance(glam::DVec3::from_array(p)) <= 0.0,
+        None => inside(&blocks[b], p),
+    };
     let mut x = Vec::new();
     let mut v = Vec::new();
     let mut per_block = Vec::with_capacity(blocks.len());
@@ -25,6 +37,10 @@ pub fn seed(blocks: &[FluidBlock], shapes: &[Shape], r: f64) -> (Vec<Vec3>, Vec<
                 f.center.map(|c| c + f.radius),
                 f.velocity,
             ),
+            FluidBlock::Mesh(f) => {
+                let (lo, hi) = meshes[b].as_ref().expect("mesh blocks are loaded").bounds();
+                (lo.to_array(), hi.to_array(), f.velocity)
+            }
         };
         let n = [0, 1, 2].map(|k| (((max[k] - min[k]) / d) + 1e-6).floor() as usize);
         let before = x.len();
@@ -36,11 +52,11 @@ pub fn seed(blocks: &[FluidBlock], shapes: &[Shape], r: f64) -> (Vec<Vec3>, Vec<
                         min[1] + r + d * j as f64,
                         min[2] + r + d * k as f64,
                     ];
-                    if !inside(block, p) || blocks[..b].iter().any(|e| inside(e, p)) {
+                    if !in_block(b, p) || (0..b).any(|e| in_block(e, p)) {
                         continue;
                     }
                     let pv = vec3(p);
-                    if fluid_distance(shapes, pv) < (r * (1.0 - 1e-6)) as Real {
+                    if solid_distance(pv) < r * (1.0 - 1e-6) {
                         continue;
                     }
                     x.push(pv);
@@ -55,6 +71,7 @@ pub fn seed(blocks: &[FluidBlock], shapes: &[Shape], r: f64) -> (Vec<Vec3>, Vec<
 
 fn inside(block: &FluidBlock, p: [f64; 3]) -> bool {
     match block {
+        FluidBlock::Mesh(_) => unreachable!("mesh blocks are tested against their mesh"),
         FluidBlock::Box(f) => (0..3).all(|k| p[k] >= f.min[k] && p[k] <= f.max[k]),
         FluidBlock::Sphere(f) => {
             (0..3).map(|k| (p[k] - f.center[k]).powi(2)).sum::<f64>() <= f.radius * f.radius
