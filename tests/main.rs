@@ -17,3 +17,4 @@ mod rankine_profile;
 mod resume;
 mod scenes;
 mod surface;
+mod surface_tension;

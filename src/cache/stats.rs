@@ -13,8 +13,9 @@
 //! * `kinetic_energy` (J) at the frame; `wall_seconds` spent computing the frame (not
 //!   reproducible, unlike every other column); `removed_particles` removed so far for leaving the
 //!   domain; `dt_min`, `dt_max` (s) over the frame's steps; `max_speed` (m/s) at the frame.
-//! * `inside_solids`: fluid particles inside solid material (less than a support radius behind
-//!   a solid surface) at the frame; 0 in a run without leaks. `leak_corrections`: particles the
+//! * `inside_solids`: fluid particles that have leaked into a solid at the frame: behind its
+//!   boundary particle layer (1.2 r behind the declared surface for the default kernel), where
+//!   the boundary no longer pushes them out; 0 in a run without leaks. `leak_corrections`: particles the
 //!   leak guard has put back out of solids so far (`solver.leak_guard`; a measure of how often
 //!   the boundary alone would have leaked). `emitted_particles`, `sunk_particles`: particles
 //!   added by nozzles and deleted by sinks so far.

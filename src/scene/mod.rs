@@ -44,6 +44,9 @@ pub struct Scene {
     /// Turbulence model.
     #[serde(default)]
     pub turbulence: Turbulence,
+    /// Surface tension. Default: off.
+    #[serde(default)]
+    pub surface_tension: SurfaceTension,
     /// Fluid volumes seeded at t = 0.
     #[serde(default)]
     pub fluid: Vec<FluidBlock>,
@@ -124,6 +127,31 @@ impl Default for Viscosity {
     }
 }
 
+/// Surface tension between fluid particles.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SurfaceTension {
+    /// `"none"` or `"akinci"` (cohesion and curvature forces of Akinci et al. 2013). Default
+    /// `"none"`.
+    #[serde(default)]
+    pub model: SurfaceTensionModel,
+    /// Coefficient gamma of Akinci et al. 2013 (the paper's unit-free convention; 0.1 to 1
+    /// looks like water at centimetre resolution). Default 0.
+    #[serde(default)]
+    pub coefficient: f64,
+}
+
+/// Surface tension models.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SurfaceTensionModel {
+    /// No surface tension.
+    #[default]
+    None,
+    /// Akinci, Akinci and Teschner 2013.
+    Akinci,
+}
+
 /// Pressure solver parameters (IISPH, Ihmsen et al. 2014).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -165,15 +193,17 @@ pub struct Solver {
     #[serde(default)]
     pub dt: Option<f64>,
     /// Instability guard: a particle faster than this (m/s) stops the run. Default: 0, meaning
-    /// 20 sqrt(2 |g| L) + 20 max|v0|, with L the domain diagonal.
+    /// 20 sqrt(2 |g| L) + 20 v0 + 10 m/s, with L the domain diagonal and v0 the largest initial
+    /// fluid, solid or jet speed.
     #[serde(default)]
     pub max_speed: f64,
     /// Instability guard: a density above this multiple of rho0 stops the run. Default 1.5.
     #[serde(default = "defaults::max_density_ratio")]
     pub max_density_ratio: f64,
-    /// Leak guard: after each step a fluid particle found inside solid material (behind a wall)
-    /// is moved back out along the surface normal, to half a particle radius in front of the
-    /// surface, and its velocity into the solid (relative to the solid) is removed. Every such
+    /// Leak guard: after each step a fluid particle that has leaked into a solid (its centre
+    /// behind the solid's boundary particle layer, less than a support radius deep) is moved
+    /// back out along the surface normal, to half a particle radius in front of the surface,
+    /// and its velocity into the solid (relative to the solid) is removed. Every such
     /// correction is counted in `stats.csv` (`leak_corrections`). Default true.
     #[serde(default = "defaults::yes")]
     pub leak_guard: bool,

@@ -336,6 +336,20 @@ pub(super) fn check(s: &Scene) -> Problems {
         );
     }
 
+    c.non_negative(
+        "surface_tension.coefficient",
+        s.surface_tension.coefficient,
+        "dimensionless (Akinci 2013 gamma)",
+    );
+    if s.surface_tension.model == SurfaceTensionModel::Akinci
+        && s.surface_tension.coefficient == 0.0
+    {
+        c.fail(
+            "surface_tension.coefficient",
+            "is 0, so model = \"akinci\" would do nothing",
+            "set a coefficient, e.g. 0.5, or remove the [surface_tension] table",
+        );
+    }
     let t = &s.turbulence;
     if !(t.beta.is_finite() && (0.0..=1.0).contains(&t.beta)) {
         c.fail(

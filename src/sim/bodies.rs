@@ -139,17 +139,17 @@ impl Bodies {
     }
 
     /// The leak test of one fluid particle at `x` with velocity `v` against the solids `near`
-    /// (those of its boundary neighbours): if it is inside solid material, less than `depth` m
-    /// behind a surface, returns where it belongs (PUSH_OUT r in front of the surface) and its
-    /// velocity without the component into the solid (relative to the solid's velocity at time
-    /// `t`).
+    /// (those of its boundary neighbours): if it has leaked, i.e. lies between `skin` and
+    /// `depth` m behind a surface, returns where it belongs (PUSH_OUT r in front of the
+    /// surface) and its velocity without the component into the solid (relative to the solid's
+    /// velocity at time `t`).
     pub fn leak_correction(
         &self,
         near: &[u32],
         x: Vec3,
         v: Vec3,
         r: f64,
-        depth: f64,
+        (skin, depth): (f64, f64),
         t: f64,
     ) -> Option<(Vec3, Vec3)> {
         let p = DVec3::new(x.x as f64, x.y as f64, x.z as f64);
@@ -159,7 +159,7 @@ impl Bodies {
         for &k in near {
             let k = k as usize;
             let d = self.fluid_distance(k, pos);
-            if !(d < 0.0 && d > -depth) {
+            if !(d < -skin && d > -depth) {
                 continue;
             }
             let rest = self.inverse[k].transform_point3(pos);
@@ -184,13 +184,13 @@ impl Bodies {
         })
     }
 
-    /// True when `x` lies inside solid material of one of the solids `near`, less than `depth`
-    /// m behind its surface.
-    pub fn is_inside(&self, near: &[u32], x: Vec3, depth: f64) -> bool {
+    /// True when `x` has leaked into one of the solids `near`: it lies between `skin` and
+    /// `depth` m behind its surface.
+    pub fn is_inside(&self, near: &[u32], x: Vec3, (skin, depth): (f64, f64)) -> bool {
         let p = DVec3::new(x.x as f64, x.y as f64, x.z as f64);
         near.iter().any(|&k| {
             let d = self.fluid_distance(k as usize, p);
-            d < 0.0 && d > -depth
+            d < -skin && d > -depth
         })
     }
 }

@@ -15,6 +15,7 @@ pub mod pressure;
 pub mod reduce;
 pub mod seed;
 pub mod solid_mesh;
+pub mod surface_tension;
 pub mod turbulence;
 pub mod viscosity;
 
@@ -58,6 +59,8 @@ pub struct Params {
     pub gravity: Vec3,
     /// Viscosity model, coefficient and boundary friction nu_b (m^2/s).
     pub viscosity: (ViscosityModel, Real, Real),
+    /// Akinci 2013 surface tension coefficient gamma (0: off).
+    pub surface_tension: Real,
     /// IISPH settings.
     pub iisph: IisphParams,
     /// CFL factor, smallest and largest step (s), or a fixed step (s).
@@ -70,6 +73,10 @@ pub struct Params {
     pub max_density_ratio: f64,
     /// Whether leaked particles are put back out of solids.
     pub leak_guard: bool,
+    /// Depth range (m) behind a solid surface in which a fluid particle has leaked: from the
+    /// boundary particle layer (where the boundary stops pushing it out and starts pulling it
+    /// in) to one kernel support.
+    pub leak_depth: (f64, f64),
     /// Rankine refinement, when the scene asks for it.
     pub rankine: Option<Rankine>,
 }
@@ -273,7 +280,7 @@ impl World {
         let max_speed = if sv.max_speed > 0.0 {
             sv.max_speed
         } else {
-            20.0 * (2.0 * g * diag).sqrt() + 20.0 * v0 + 1.0
+            20.0 * (2.0 * g * diag).sqrt() + 20.0 * v0 + 10.0
         };
         let params = Params {
             particle_radius: r as Real,
@@ -286,6 +293,12 @@ impl World {
                 scene.viscosity.coefficient as Real,
                 scene.viscosity.boundary as Real,
             ),
+            surface_tension: match scene.surface_tension.model {
+                crate::scene::SurfaceTensionModel::None => 0.0,
+                crate::scene::SurfaceTensionModel::Akinci => {
+                    scene.surface_tension.coefficient as Real
+                }
+            },
             iisph: IisphParams {
                 rho0,
                 mass,
@@ -300,6 +313,7 @@ impl World {
             max_speed,
             max_density_ratio: sv.max_density_ratio,
             leak_guard: sv.leak_guard,
+            leak_depth: ((calm - r).max(0.0), h),
             rankine: match scene.turbulence.model {
                 TurbulenceModel::None => None,
                 TurbulenceModel::Rankine => Some(Rankine::from_scene(&scene.turbulence)),
@@ -533,7 +547,8 @@ impl World {
         self.times.turbulence += t.elapsed();
     }
 
-    /// Advected velocity v^adv = v + dt (g + a_viscosity) (Algorithm 1, line 8).
+    /// Advected velocity v^adv = v + dt (g + a_viscosity + a_surface_tension) (Algorithm 1,
+    /// line 8).
     fn advect(&mut self, dt: Real) -> Vec<Vec3> {
         let t = Instant::now();
         let p = &self.params;
@@ -541,6 +556,18 @@ impl World {
         let (model, coeff, nu_b) = p.viscosity;
         let mut acc = vec![p.gravity; f.len()];
         let h = p.kernel.support();
+        if p.surface_tension > 0.0 {
+            surface_tension::akinci(
+                p.surface_tension,
+                h,
+                p.rho0,
+                p.mass,
+                &f.x,
+                &self.rho,
+                &self.nb,
+                &mut acc,
+            );
+        }
         let v_adv = match model {
             ViscosityModel::Xsph => {
                 let nu_b_only = nu_b;
@@ -692,9 +719,11 @@ impl World {
         }
     }
 
-    /// The leak guard (scene `solver.leak_guard`): particles that ended the step inside solid
-    /// material, less than a support radius behind a surface, go back out (see
-    /// [`Bodies::leak_correction`]). Only particles that had a boundary neighbour are tested:
+    /// The leak guard (scene `solver.leak_guard`): particles that ended the step behind a
+    /// solid's boundary particle layer (less than a support radius behind its surface) go back
+    /// out (see [`Bodies::leak_correction`]). In front of that layer the boundary pushes a
+    /// particle out by itself; a thin film resting on a wall sits there, a little behind the
+    /// declared surface, at rest density. Only particles that had a boundary neighbour are tested:
     /// the CFL step (which includes the solids' speeds) keeps every other particle more than a
     /// support radius minus a diameter away from any surface.
     fn guard_leaks(&mut self, near: &[u64]) {
@@ -703,7 +732,7 @@ impl World {
         }
         let t0 = Instant::now();
         let r = self.params.particle_radius as f64;
-        let depth = self.params.kernel.support() as f64;
+        let depth = self.params.leak_depth;
         let time = self.state.time;
         let f = &self.state.fluid;
         let fixes: Vec<(usize, Vec3, Vec3)> = near
@@ -744,12 +773,13 @@ impl World {
         }
     }
 
-    /// Fluid particles inside solid material (less than a support radius behind a surface) in
-    /// the current state: 0 unless a leak got past the guard (or the guard is off).
+    /// Fluid particles that have leaked into a solid (behind its boundary particle layer, less
+    /// than a support radius behind its surface) in the current state: 0 unless a leak got past
+    /// the guard (or the guard is off).
     pub fn inside_solids(&mut self) -> Result<u64, Unstable> {
         self.update_neighborhood()?;
         let near = self.near_solids();
-        let depth = self.params.kernel.support() as f64;
+        let depth = self.params.leak_depth;
         let x = &self.state.fluid.x;
         Ok(near
             .par_iter()
