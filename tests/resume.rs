@@ -168,3 +168,76 @@ fn truncated_frame_is_reported_with_its_name() {
         "{err}"
     );
 }
+
+#[test]
+fn resume_continues_moving_solids_and_nozzles_bit_identically() {
+    // A nozzle (its jet advance lives in the checkpoint), a sink, a spinning paddle and a
+    // keyframed block: stopping after frame 6 and resuming must give the same frames and
+    // stats as one uninterrupted run.
+    let text = r#"
+particle_radius = 0.01
+[output]
+fps = 30
+end_time = 0.4
+[[fluid]]
+shape = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.1]
+[[boundary]]
+shape = "container"
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.3, 0.5]
+[[boundary]]
+shape = "box"
+min = [0.1, 0.13, 0.02]
+max = [0.3, 0.17, 0.12]
+[[boundary.motion]]
+kind = "rotate"
+angular_velocity = [0.0, 0.0, 4.0]
+[[boundary]]
+shape = "sphere"
+center = [0.45, 0.15, 0.3]
+radius = 0.04
+[[boundary.motion]]
+kind = "keyframes"
+keys = [{ time = 0.0 }, { time = 0.2, translation = [0.0, 0.0, -0.15], rotation = [0.0, 0.0, 90.0] }, { time = 0.4, translation = [0.05, 0.0, -0.1] }]
+[[emitter]]
+shape = "circle"
+center = [0.15, 0.15, 0.45]
+direction = [0.0, 0.0, -1.0]
+radius = 0.04
+speed = 1.0
+[[sink]]
+shape = "box"
+min = [0.5, 0.0, 0.0]
+max = [0.6, 0.3, 0.1]
+"#;
+    let dir = common::tempdir();
+    let scene = common::write(dir.path(), "moving.toml", text);
+    let (whole, parts) = (dir.path().join("whole"), dir.path().join("parts"));
+    let o = common::simulate(&scene, &whole, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = common::simulate(&scene, &parts, &["--end-time", "0.2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = common::simulate(&scene, &parts, &["--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (a, b) = (common::frame_bytes(&whole), common::frame_bytes(&parts));
+    assert_eq!(a.len(), 13);
+    assert_eq!(a.len(), b.len());
+    for (fa, fb) in a.iter().zip(&b) {
+        assert!(fa == fb, "{} differs after resume", fa.0);
+    }
+    let stats = common::stats_without_wall(&whole);
+    assert_eq!(stats, common::stats_without_wall(&parts));
+    let last = stats.last().unwrap();
+    println!("moving resume: last stats row {last}");
+    // The nozzle emitted (column emitted_particles) and nothing leaked (inside_solids).
+    let cols: Vec<&str> = last.split(',').collect();
+    let header: Vec<&str> = rankine::cache::stats::HEADER
+        .split(',')
+        .filter(|h| *h != "wall_seconds")
+        .collect();
+    let col = |name: &str| cols[header.iter().position(|h| *h == name).unwrap()];
+    assert!(col("emitted_particles").parse::<u64>().unwrap() > 0);
+    assert_eq!(col("inside_solids"), "0");
+}

@@ -31,6 +31,10 @@ pub struct BoundaryModel {
     pub body: Vec<u32>,
     /// Positions in the body's rest placement (m), for moving bodies.
     pub rest: Vec<Vec3>,
+    /// Index of each particle in the initial sampling: ties in the z-order of moving
+    /// boundaries are broken by it, so that the order (and with it every neighbour sum) depends
+    /// only on the time, not on the history, and a resumed run matches an uninterrupted one.
+    pub id: Vec<u32>,
     /// Cell grid over `x` (cell = kernel support).
     pub grid: Grid,
     /// Largest boundary particle speed of the current pose (m/s).
@@ -73,6 +77,7 @@ impl BoundaryModel {
             .collect();
         let v = vec![Vec3::ZERO; x.len()];
         Self {
+            id: (0..x.len() as u32).collect(),
             rest: x.clone(),
             x,
             v,
@@ -110,8 +115,18 @@ impl BoundaryModel {
                 }
             });
         self.max_speed = crate::sim::diagnostics::max_speed(&self.v);
-        let perm = neighbors::z_order(&self.x, cell);
+        let inv = 1.0 / cell;
+        let mut keyed: Vec<(u64, u32, u32)> = self
+            .x
+            .par_iter()
+            .zip(&self.id)
+            .enumerate()
+            .map(|(i, (&x, &id))| (neighbors::morton(neighbors::cell_of(x, inv)), id, i as u32))
+            .collect();
+        keyed.par_sort_unstable();
+        let perm: Vec<u32> = keyed.into_iter().map(|(_, _, i)| i).collect();
         if perm.iter().enumerate().any(|(k, &p)| p as usize != k) {
+            self.id = neighbors::permute(&self.id, &perm);
             self.x = neighbors::permute(&self.x, &perm);
             self.v = neighbors::permute(&self.v, &perm);
             self.psi = neighbors::permute(&self.psi, &perm);
