@@ -15,6 +15,7 @@ mod moving_boundaries;
 mod neighbors;
 mod rankine_profile;
 mod resume;
+mod rigid_bodies;
 mod scenes;
 mod surface;
 mod surface_tension;

@@ -171,9 +171,10 @@ fn truncated_frame_is_reported_with_its_name() {
 
 #[test]
 fn resume_continues_moving_solids_and_nozzles_bit_identically() {
-    // A nozzle (its jet advance lives in the checkpoint), a sink, a spinning paddle and a
-    // keyframed block: stopping after frame 6 and resuming must give the same frames and
-    // stats as one uninterrupted run.
+    // A nozzle (its jet advance lives in the checkpoint), a sink, a spinning paddle, a
+    // keyframed ball and a free floating block (its rigid state lives in the checkpoint):
+    // stopping after frame 6 and resuming must give the same frames and stats as one
+    // uninterrupted run.
     let text = r#"
 particle_radius = 0.01
 [output]
@@ -201,6 +202,11 @@ radius = 0.04
 [[boundary.motion]]
 kind = "keyframes"
 keys = [{ time = 0.0 }, { time = 0.2, translation = [0.0, 0.0, -0.15], rotation = [0.0, 0.0, 90.0] }, { time = 0.4, translation = [0.05, 0.0, -0.1] }]
+[[boundary]]
+shape = "box"
+min = [0.32, 0.05, 0.12]
+max = [0.42, 0.15, 0.2]
+density = 600.0
 [[emitter]]
 shape = "circle"
 center = [0.15, 0.15, 0.45]

@@ -3,7 +3,8 @@
 //!
 //! Format (little endian): magic `RNKCKPT2`, u32 bytes per real (4 or 8), u64 frame, f64 time,
 //! u64 steps, u64 removed, u64 sunk, u64 emitted, u64 leak corrections, u64 nozzle count k and
-//! k f64 jet advances, u8 has_omega_prev, u64 particle count n, then x (3n reals), v (3n),
+//! k f64 jet advances, u64 free-solid count f and 13 f64 per free solid (centre of mass,
+//! orientation quaternion xyzw, velocity, angular velocity), u8 has_omega_prev, u64 particle count n, then x (3n reals), v (3n),
 //! p (n), omega_prev (3n), and a CRC-32 of everything before it. A torn or foreign file is
 //! rejected, never half-loaded. (Solid poses are not stored: they are functions of time.)
 
@@ -59,6 +60,19 @@ impl Checkpoint {
         out.extend_from_slice(&(s.nozzle_travel.len() as u64).to_le_bytes());
         for t in &s.nozzle_travel {
             out.extend_from_slice(&t.to_le_bytes());
+        }
+        out.extend_from_slice(&(s.rigid.len() as u64).to_le_bytes());
+        for r in &s.rigid {
+            let q = r.q.to_array();
+            for c in
+                r.x.to_array()
+                    .iter()
+                    .chain(&q)
+                    .chain(&r.v.to_array())
+                    .chain(&r.w.to_array())
+            {
+                out.extend_from_slice(&c.to_le_bytes());
+            }
         }
         out.push(s.has_omega_prev as u8);
         out.extend_from_slice(&(n as u64).to_le_bytes());
@@ -116,6 +130,23 @@ impl Checkpoint {
         let nozzle_travel = (0..k)
             .map(|_| r.u64().map(f64::from_bits))
             .collect::<Result<Vec<_>, _>>()?;
+        let f = r.u64()? as usize;
+        if f > 1 << 20 {
+            return Err(CheckpointError::Corrupt("free solid count".into()));
+        }
+        let mut rigid = Vec::with_capacity(f);
+        for _ in 0..f {
+            let mut c = [0f64; 13];
+            for v in &mut c {
+                *v = f64::from_bits(r.u64()?);
+            }
+            rigid.push(crate::sim::rigid::RigidState {
+                x: glam::DVec3::new(c[0], c[1], c[2]),
+                q: glam::DQuat::from_xyzw(c[3], c[4], c[5], c[6]),
+                v: glam::DVec3::new(c[7], c[8], c[9]),
+                w: glam::DVec3::new(c[10], c[11], c[12]),
+            });
+        }
         let has_omega_prev = r.take(1)?[0] != 0;
         let n = r.u64()? as usize;
         let x = r.vecs(n)?;
@@ -135,6 +166,7 @@ impl Checkpoint {
                 emitted,
                 leak_corrections,
                 nozzle_travel,
+                rigid,
                 has_omega_prev,
                 fluid: Fluid {
                     x,

@@ -406,6 +406,20 @@ pub enum Boundary {
 }
 
 impl Boundary {
+    /// The density of a free, two-way coupled solid (kg/m^3); `None` for static and scripted
+    /// solids.
+    pub fn density(&self) -> Option<f64> {
+        match self {
+            Boundary::Container(_) | Boundary::Plane(_) => None,
+            Boundary::Box(b) => b.density,
+            Boundary::Sphere(b) => b.density,
+            Boundary::Cylinder(b) => b.density,
+            Boundary::Hemisphere(b) => b.density,
+            Boundary::Mesh(b) => b.density,
+            Boundary::Vdb(b) => b.density,
+        }
+    }
+
     /// The scripted motion of the solid (empty: static).
     pub fn motion(&self) -> &[MotionSegment] {
         match self {
@@ -435,6 +449,11 @@ pub struct SolidHemisphere {
     /// Scripted motion. Default: none (static).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
+    /// Density (kg/m^3) of a free, two-way coupled solid: the fluid's pressure pushes it, gravity
+    /// pulls it, and it collides with the static and scripted solids. Default: unset (the solid
+    /// is static, or follows its `motion`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density: Option<f64>,
 }
 
 /// `shape = "mesh"` obstacle: a closed, triangulated OBJ mesh (outward normals not required).
@@ -449,6 +468,11 @@ pub struct SolidMeshFile {
     /// Scripted motion. Default: none (static).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
+    /// Density (kg/m^3) of a free, two-way coupled solid: the fluid's pressure pushes it, gravity
+    /// pulls it, and it collides with the static and scripted solids. Default: unset (the solid
+    /// is static, or follows its `motion`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density: Option<f64>,
 }
 
 /// `shape = "vdb"` obstacle: an OpenVDB float level set (negative inside), e.g. exported from
@@ -467,6 +491,11 @@ pub struct SolidVdb {
     /// Scripted motion. Default: none (static).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
+    /// Density (kg/m^3) of a free, two-way coupled solid: the fluid's pressure pushes it, gravity
+    /// pulls it, and it collides with the static and scripted solids. Default: unset (the solid
+    /// is static, or follows its `motion`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density: Option<f64>,
 }
 
 /// One segment of a solid's scripted (kinematic) motion. Segments are applied in the order
@@ -623,6 +652,11 @@ pub struct SolidBox {
     /// Scripted motion. Default: none (static).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
+    /// Density (kg/m^3) of a free, two-way coupled solid: the fluid's pressure pushes it, gravity
+    /// pulls it, and it collides with the static and scripted solids. Default: unset (the solid
+    /// is static, or follows its `motion`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density: Option<f64>,
 }
 
 /// `shape = "sphere"` obstacle.
@@ -636,6 +670,11 @@ pub struct SolidSphere {
     /// Scripted motion. Default: none (static).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
+    /// Density (kg/m^3) of a free, two-way coupled solid: the fluid's pressure pushes it, gravity
+    /// pulls it, and it collides with the static and scripted solids. Default: unset (the solid
+    /// is static, or follows its `motion`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density: Option<f64>,
 }
 
 /// `shape = "cylinder"` obstacle: a capped cylinder from `base` along `axis`.
@@ -654,6 +693,11 @@ pub struct SolidCylinder {
     /// Scripted motion. Default: none (static).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
+    /// Density (kg/m^3) of a free, two-way coupled solid: the fluid's pressure pushes it, gravity
+    /// pulls it, and it collides with the static and scripted solids. Default: unset (the solid
+    /// is static, or follows its `motion`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density: Option<f64>,
 }
 
 /// `shape = "plane"`: a square plate of side `size` centred at `point`, fluid on the `normal` side.

@@ -424,6 +424,23 @@ pub(super) fn check(s: &Scene) -> Problems {
         for (k, m) in b.motion().iter().enumerate() {
             c.motion(&format!("{at}.motion[{k}]"), m);
         }
+        if let Some(rho) = b.density() {
+            c.positive(&format!("{at}.density"), rho, "kg/m^3", "500.0");
+            if rho.is_finite() && rho > 0.0 && rho < 0.2 * s.rest_density {
+                c.fail(
+                    format!("{at}.density"),
+                    format!("{rho} kg/m^3 is below a fifth of the fluid's rest density; the explicit coupling is unstable for such light solids"),
+                    "use at least 0.2 rest_density (e.g. 200 for water), or script the motion",
+                );
+            }
+            if !b.motion().is_empty() {
+                c.fail(
+                    format!("{at}.density"),
+                    "is set on a solid that also has a scripted motion",
+                    "remove either density (scripted solid) or the [[boundary.motion]] entries (free solid)",
+                );
+            }
+        }
     }
     for (i, e) in s.emitter.iter().enumerate() {
         let at = format!("emitter[{i}]");

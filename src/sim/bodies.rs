@@ -4,8 +4,13 @@
 use crate::scene::Scene;
 use crate::sim::geometry::Shape;
 use crate::sim::motion::{Motion, VELOCITY_DT};
+use crate::sim::rigid::{RigidBody, RigidState};
 use crate::{Real, Vec3};
-use glam::{DAffine3, DVec3};
+use glam::{DAffine3, DMat3, DVec3};
+
+/// Where a moving solid is and how fast its points move: pose (rest -> world) and the affine
+/// velocity field v(x) = A x + b (m/s) of its world points.
+pub type Kinematics = (DAffine3, DMat3, DVec3);
 
 /// Every solid of the scene, in `[[boundary]]` order.
 #[derive(Clone, Debug)]
@@ -14,6 +19,10 @@ pub struct Bodies {
     pub shapes: Vec<Shape>,
     /// Scripted motion of each solid (`None`: static).
     pub motions: Vec<Option<Motion>>,
+    /// Mass properties of each free (two-way coupled) solid.
+    pub free: Vec<Option<RigidBody>>,
+    /// Current state of each free solid (mirrors the world state).
+    free_state: Vec<Option<RigidState>>,
     poses: Vec<DAffine3>,
     inverse: Vec<DAffine3>,
 }
@@ -29,27 +38,88 @@ impl Bodies {
         let (r, h) = (scene.particle_radius, scene.support_radius());
         let mut shapes = Vec::with_capacity(scene.boundary.len());
         let mut motions = Vec::with_capacity(scene.boundary.len());
+        let mut free = Vec::with_capacity(scene.boundary.len());
         for (i, b) in scene.boundary.iter().enumerate() {
             let shape = Shape::build(b, &scene.base_dir, r, h).map_err(|e| (i, e))?;
             let (lo, hi) = shape.bounds();
             motions.push(Motion::new(b.motion(), (lo + hi) * 0.5));
+            free.push(match b.density() {
+                None => None,
+                Some(rho) => Some(RigidBody::new(&shape, rho, r).ok_or_else(|| {
+                    (
+                        i,
+                        format!("the free solid holds no volume at the particle radius {r} m. Fix: enlarge it or lower particle_radius"),
+                    )
+                })?),
+            });
             shapes.push(shape);
         }
         let n = shapes.len();
+        let free_state = free
+            .iter()
+            .map(|f| f.as_ref().map(RigidBody::rest))
+            .collect();
         Ok(Self {
             shapes,
             motions,
+            free,
+            free_state,
             poses: vec![DAffine3::IDENTITY; n],
             inverse: vec![DAffine3::IDENTITY; n],
         })
     }
 
-    /// True when at least one solid moves.
+    /// True when at least one solid moves (scripted or free).
     pub fn any_moving(&self) -> bool {
-        self.motions.iter().any(Option::is_some)
+        self.motions.iter().any(Option::is_some) || self.free.iter().any(Option::is_some)
     }
 
-    /// Puts every moving solid in its pose at time `t` (s).
+    /// True when solid `k` is free (two-way coupled).
+    pub fn is_free(&self, k: usize) -> bool {
+        self.free[k].is_some()
+    }
+
+    /// Puts free solid `k` in `state`.
+    pub fn set_free(&mut self, k: usize, state: RigidState) {
+        let body = self.free[k].as_ref().expect("a free solid");
+        self.poses[k] = DAffine3::from_translation(state.x)
+            * DAffine3::from_quat(state.q)
+            * DAffine3::from_translation(-body.center);
+        self.inverse[k] = self.poses[k].inverse();
+        self.free_state[k] = Some(state);
+    }
+
+    /// Pose and velocity field of every moving solid at time `t` (s) (`None`: static). Free
+    /// solids are where [`Bodies::set_free`] put them.
+    pub fn kinematics(&self, t: f64) -> Vec<Option<Kinematics>> {
+        (0..self.shapes.len())
+            .map(|k| {
+                if let Some(s) = &self.free_state[k] {
+                    // v(x) = v + w x (x - c): A = [w]x, b = v - w x c.
+                    let a = DMat3::from_cols(
+                        s.w.cross(DVec3::X),
+                        s.w.cross(DVec3::Y),
+                        s.w.cross(DVec3::Z),
+                    );
+                    return Some((self.poses[k], a, s.v - s.w.cross(s.x)));
+                }
+                self.motions[k].as_ref().map(|m| {
+                    let now = m.pose(t);
+                    let inv = now.inverse();
+                    let before = m.pose(t - VELOCITY_DT) * inv;
+                    let after = m.pose(t + VELOCITY_DT) * inv;
+                    let s = 0.5 / VELOCITY_DT;
+                    (
+                        now,
+                        (after.matrix3 - before.matrix3) * s,
+                        (after.translation - before.translation) * s,
+                    )
+                })
+            })
+            .collect()
+    }
+
+    /// Puts every scripted solid in its pose at time `t` (s).
     pub fn set_time(&mut self, t: f64) {
         for (k, m) in self.motions.iter().enumerate() {
             if let Some(m) = m {
@@ -79,6 +149,9 @@ impl Bodies {
 
     /// Velocity (m/s) at time `t` of the material point of solid `k` that is at world point `x`.
     pub fn velocity_at(&self, k: usize, x: DVec3, t: f64) -> DVec3 {
+        if let Some(s) = &self.free_state[k] {
+            return s.v + s.w.cross(x - s.x);
+        }
         let Some(m) = &self.motions[k] else {
             return DVec3::ZERO;
         };

@@ -13,7 +13,6 @@
 use crate::sim::bodies::Bodies;
 use crate::sim::geometry::Shape;
 use crate::sim::kernel::CubicSpline;
-use crate::sim::motion::VELOCITY_DT;
 use crate::sim::neighbors::{self, Grid};
 use crate::{Real, Vec3};
 use rayon::prelude::*;
@@ -89,29 +88,21 @@ impl BoundaryModel {
     }
 
     /// Moves the particles of moving bodies to their pose at time `t` (s), with velocities
-    /// dP/dt x_rest (m/s), and rebuilds the z-order and the cell grid of cell size `cell` (m).
+    /// from each body's velocity field, and rebuilds the z-order and the cell grid of cell
+    /// size `cell` (m).
     pub fn move_to(&mut self, bodies: &Bodies, t: f64, cell: Real) {
-        let n = bodies.shapes.len();
-        let poses: Vec<Option<[glam::DAffine3; 3]>> = (0..n)
-            .map(|k| {
-                bodies.motions[k]
-                    .as_ref()
-                    .map(|m| [m.pose(t), m.pose(t - VELOCITY_DT), m.pose(t + VELOCITY_DT)])
-            })
-            .collect();
+        let kinematics = bodies.kinematics(t);
         let to_real = |p: glam::DVec3| Vec3::new(p.x as Real, p.y as Real, p.z as Real);
         (&mut self.x, &mut self.v)
             .into_par_iter()
             .zip(&self.rest)
             .zip(&self.body)
             .for_each(|(((x, v), rest), &k)| {
-                if let Some([now, before, after]) = &poses[k as usize] {
+                if let Some((pose, a, b)) = &kinematics[k as usize] {
                     let r = glam::DVec3::new(rest.x as f64, rest.y as f64, rest.z as f64);
-                    *x = to_real(now.transform_point3(r));
-                    *v = to_real(
-                        (after.transform_point3(r) - before.transform_point3(r))
-                            / (2.0 * VELOCITY_DT),
-                    );
+                    let w = pose.transform_point3(r);
+                    *x = to_real(w);
+                    *v = to_real(*a * w + *b);
                 }
             });
         self.max_speed = crate::sim::diagnostics::max_speed(&self.v);

@@ -13,6 +13,7 @@ pub mod neighbors;
 pub mod particles;
 pub mod pressure;
 pub mod reduce;
+pub mod rigid;
 pub mod seed;
 pub mod solid_mesh;
 pub mod surface_tension;
@@ -172,6 +173,8 @@ pub struct WorldState {
     pub leak_corrections: u64,
     /// Advance of each nozzle's jet since its last layer (m).
     pub nozzle_travel: Vec<f64>,
+    /// State of each free (two-way coupled) solid, in `[[boundary]]` order.
+    pub rigid: Vec<rigid::RigidState>,
     /// Whether `fluid.omega_prev` holds a previous step's vorticity.
     pub has_omega_prev: bool,
     /// Fluid particles.
@@ -228,6 +231,8 @@ impl World {
             message,
         })?;
         bodies.set_time(0.0);
+        let rigid: Vec<rigid::RigidState> =
+            bodies.free.iter().flatten().map(|b| b.rest()).collect();
         let calm = boundary::calm_wall_distance(&kernel, spacing);
         let mut boundary =
             BoundaryModel::new(&bodies.shapes, &kernel, spacing, (calm - r).max(0.0), rho0);
@@ -326,6 +331,7 @@ impl World {
             state: WorldState {
                 fluid,
                 nozzle_travel: vec![0.0; nozzles.len()],
+                rigid,
                 ..Default::default()
             },
             nozzles,
@@ -354,8 +360,9 @@ impl World {
         let v_adv = self.advect(dt as Real); // line 8: gravity and viscosity
         let solve = self.project(&v_adv, dt as Real); // line 9: IISPH pressure projection
         self.integrate(&v_adv, dt)?; // line 10: v^{n+1}, x^{n+1} (jets keep the nozzle velocity)
+        self.couple_solids(dt); // free solids: fluid pressure, gravity, contacts
         let near = self.near_solids(); // which solids each particle touched at x^n
-        self.move_solids(); // scripted solids to their pose at t^{n+1}
+        self.move_solids(); // scripted and free solids to their pose at t^{n+1}
         self.guard_leaks(&near); // fluid behind a wall goes back in front of it
         self.emit(dt); // nozzles add their layers
         self.update_neighborhood()?; // densities at x^{n+1}: measured error, density guard
@@ -708,11 +715,126 @@ impl World {
             .collect()
     }
 
-    /// Scripted solids to their pose at the current time.
+    /// Free solids (Akinci et al. 2012 two-way coupling, see [`rigid`]): the pressure force of
+    /// the step's solve and gravity accelerate them, contacts with the other solids stop them,
+    /// and they drift over `dt` (s).
+    fn couple_solids(&mut self, dt: f64) {
+        if self.state.rigid.is_empty() {
+            return;
+        }
+        let t0 = Instant::now();
+        let free_slot: Vec<Option<usize>> = {
+            let mut n = 0;
+            (0..self.bodies.shapes.len())
+                .map(|k| {
+                    self.bodies.is_free(k).then(|| {
+                        n += 1;
+                        n - 1
+                    })
+                })
+                .collect()
+        };
+        let centers: Vec<DVec3> = self.state.rigid.iter().map(|s| s.x).collect();
+        let nb = &self.nb.boundary;
+        let forces = rigid::fluid_forces(
+            &free_slot,
+            &centers,
+            self.params.mass as f64,
+            &self.state.fluid.p,
+            &self.rho,
+            &nb.offsets,
+            &nb.index,
+            &nb.grad,
+            &self.boundary.x,
+            &self.boundary.psi,
+            &self.boundary.body,
+        );
+        let g = DVec3::new(
+            self.params.gravity.x as f64,
+            self.params.gravity.y as f64,
+            self.params.gravity.z as f64,
+        );
+        let time = self.state.time;
+        let skin = self.params.leak_depth.0;
+        for (k, slot) in free_slot.iter().enumerate() {
+            let Some(slot) = *slot else { continue };
+            let body = self.bodies.free[k].clone().expect("free solid");
+            let mut s = self.state.rigid[slot];
+            let (f, torque) = forces[slot];
+            body.accelerate(&mut s, f, torque, g, dt);
+            let contacts = self.contacts(k, &s, skin, time);
+            let touching: Vec<(DVec3, DVec3, DVec3)> =
+                contacts.iter().map(|c| (c.0, c.1, c.2)).collect();
+            body.resolve_contacts(&mut s, &touching);
+            rigid::RigidBody::drift(&mut s, dt);
+            // Position correction: out of the deepest remaining overlap.
+            let after = self.contacts(k, &s, skin, time);
+            if let Some(deepest) = after.iter().max_by(|a, b| a.3.total_cmp(&b.3)) {
+                s.x += deepest.1 * deepest.3.max(0.0);
+            }
+            self.state.rigid[slot] = s;
+        }
+        self.times.integration += t0.elapsed();
+    }
+
+    /// Contacts of free solid `k` in state `s` with the other non-free solids: its boundary
+    /// particles closer than `skin` (m, their own depth behind its surface) plus a slop of a
+    /// tenth of a radius to another solid's surface, as (point, normal out of the other solid,
+    /// the other solid's velocity there, overlap depth, negative within the slop). The slop
+    /// keeps a resting solid in contact from step to step.
+    fn contacts(
+        &self,
+        k: usize,
+        s: &rigid::RigidState,
+        skin: f64,
+        time: f64,
+    ) -> Vec<(DVec3, DVec3, DVec3, f64)> {
+        let body = self.bodies.free[k].as_ref().expect("free solid");
+        let pose = glam::DAffine3::from_translation(s.x)
+            * glam::DAffine3::from_quat(s.q)
+            * glam::DAffine3::from_translation(-body.center);
+        let b = &self.boundary;
+        let others: Vec<usize> = (0..self.bodies.shapes.len())
+            .filter(|&j| j != k && !self.bodies.is_free(j))
+            .collect();
+        let slop = 0.1 * self.params.particle_radius as f64;
+        (0..b.len())
+            .into_par_iter()
+            .filter(|&i| b.body[i] as usize == k)
+            .flat_map_iter(|i| {
+                let r = b.rest[i];
+                let p = pose.transform_point3(DVec3::new(r.x as f64, r.y as f64, r.z as f64));
+                others.iter().filter_map(move |&j| {
+                    let d = self.bodies.fluid_distance(j, p);
+                    (d < skin + slop).then(|| {
+                        let rest = self.bodies.pose(j).inverse().transform_point3(p);
+                        let n = self
+                            .bodies
+                            .pose(j)
+                            .transform_vector3(
+                                self.bodies.shapes[j]
+                                    .normal(rest, 0.25 * self.params.particle_radius as f64),
+                            )
+                            .normalize_or_zero();
+                        (p, n, self.bodies.velocity_at(j, p, time), skin - d)
+                    })
+                })
+            })
+            .collect()
+    }
+
+    /// Scripted and free solids to their pose at the current time.
     fn move_solids(&mut self) {
         if self.bodies.any_moving() {
             let t = Instant::now();
             self.bodies.set_time(self.state.time);
+            let mut slot = 0;
+            for k in 0..self.bodies.shapes.len() {
+                if self.bodies.is_free(k) {
+                    self.bodies.set_free(k, self.state.rigid[slot]);
+                    slot += 1;
+                }
+            }
             self.boundary
                 .move_to(&self.bodies, self.state.time, self.params.kernel.support());
             self.times.integration += t.elapsed();
