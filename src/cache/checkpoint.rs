@@ -4,7 +4,8 @@
 //! Format (little endian): magic `RNKCKPT2`, u32 bytes per real (4 or 8), u64 frame, f64 time,
 //! u64 steps, u64 removed, u64 sunk, u64 emitted, u64 leak corrections, u64 nozzle count k and
 //! k f64 jet advances, u64 free-solid count f and 13 f64 per free solid (centre of mass,
-//! orientation quaternion xyzw, velocity, angular velocity), u8 has_omega_prev, u64 particle count n, then x (3n reals), v (3n),
+//! orientation quaternion xyzw, velocity, angular velocity), 7 f64 guards (domain min, max,
+//! speed limit), u8 has_omega_prev, u64 particle count n, then x (3n reals), v (3n),
 //! p (n), omega_prev (3n), and a CRC-32 of everything before it. A torn or foreign file is
 //! rejected, never half-loaded. (Solid poses are not stored: they are functions of time.)
 
@@ -73,6 +74,10 @@ impl Checkpoint {
             {
                 out.extend_from_slice(&c.to_le_bytes());
             }
+        }
+        let (lo, hi, speed) = s.guards;
+        for c in lo.iter().chain(&hi).chain(std::iter::once(&speed)) {
+            out.extend_from_slice(&c.to_le_bytes());
         }
         out.push(s.has_omega_prev as u8);
         out.extend_from_slice(&(n as u64).to_le_bytes());
@@ -147,6 +152,11 @@ impl Checkpoint {
                 w: glam::DVec3::new(c[10], c[11], c[12]),
             });
         }
+        let mut g = [0f64; 7];
+        for v in &mut g {
+            *v = f64::from_bits(r.u64()?);
+        }
+        let guards = ([g[0], g[1], g[2]], [g[3], g[4], g[5]], g[6]);
         let has_omega_prev = r.take(1)?[0] != 0;
         let n = r.u64()? as usize;
         let x = r.vecs(n)?;
@@ -167,6 +177,7 @@ impl Checkpoint {
                 leak_corrections,
                 nozzle_travel,
                 rigid,
+                guards,
                 has_omega_prev,
                 fluid: Fluid {
                     x,

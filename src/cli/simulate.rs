@@ -52,6 +52,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     if args.resolution != 1.0 {
         scene = scene.with_resolution(args.resolution);
+        rankine::scene::revalidate(&scene, &args.scene).with_context(|| {
+            format!(
+                "at --resolution {} (particle radius {} m)",
+                args.resolution, scene.particle_radius
+            )
+        })?;
         log::info!(
             "resolution x{}: particle radius {} m",
             args.resolution,

@@ -110,6 +110,28 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
     Ok(scene)
 }
 
+/// Validates a scene changed after loading (e.g. by a resolution override); `path` is used in
+/// messages only. Problems carry no line numbers.
+pub fn revalidate(scene: &Scene, path: &Path) -> Result<(), SceneError> {
+    let problems: Vec<Problem> = validate::check(scene)
+        .into_iter()
+        .map(|(field, message, fix)| Problem {
+            field,
+            line: 0,
+            message,
+            fix,
+        })
+        .collect();
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(SceneError::Invalid {
+            path: path.to_path_buf(),
+            problems,
+        })
+    }
+}
+
 /// Parses and validates scene `text`; `path` is used in messages only.
 pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
     let scene: Scene = toml::from_str(text).map_err(|e| {

@@ -7,7 +7,7 @@
 mod load;
 mod validate;
 
-pub use load::{load, parse, SceneError};
+pub use load::{load, parse, revalidate, SceneError};
 
 use serde::{Deserialize, Serialize};
 
@@ -456,7 +456,8 @@ pub struct SolidHemisphere {
     pub density: Option<f64>,
 }
 
-/// `shape = "mesh"` obstacle: a closed, triangulated OBJ mesh (outward normals not required).
+/// `shape = "mesh"` obstacle: a closed, triangulated OBJ mesh (shells wound inwards are
+/// flipped on load).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SolidMeshFile {
@@ -482,7 +483,8 @@ pub struct SolidMeshFile {
 pub struct SolidVdb {
     /// `.vdb` file, relative to the scene file's folder (or absolute).
     pub path: String,
-    /// Name of the grid to use. Default: the first float grid in the file.
+    /// Name of the grid to use. Default: the file's only grid (a file with several grids needs
+    /// the name).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grid: Option<String>,
     /// Placement of the level set. Default: identity.

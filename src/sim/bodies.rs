@@ -185,6 +185,32 @@ impl Bodies {
         (lo, hi)
     }
 
+    /// Fastest speed (m/s) of any corner of a scripted solid's bounding box at 5 times in
+    /// `t0..=t1` (s): what the CFL step must allow for a motion that starts within the step.
+    pub fn max_speed_between(&self, t0: f64, t1: f64) -> f64 {
+        let mut vmax: f64 = 0.0;
+        for (k, s) in self.shapes.iter().enumerate() {
+            if self.motions[k].is_none() {
+                continue;
+            }
+            let (a, b) = s.bounds();
+            for n in 0..=4 {
+                let t = t0 + (t1 - t0) * n as f64 / 4.0;
+                let pose = self.pose_at(k, t);
+                for c in 0..8 {
+                    let corner = DVec3::new(
+                        if c & 1 == 0 { a.x } else { b.x },
+                        if c & 2 == 0 { a.y } else { b.y },
+                        if c & 4 == 0 { a.z } else { b.z },
+                    );
+                    let v = self.velocity_at(k, pose.transform_point3(corner), t);
+                    vmax = vmax.max(v.length());
+                }
+            }
+        }
+        vmax
+    }
+
     /// Fastest speed (m/s) of any corner of a moving solid's bounding box over `0..=end` (s),
     /// sampled 256 times: an upper estimate for its boundary particles.
     pub fn max_speed(&self, end: f64) -> f64 {

@@ -68,7 +68,8 @@ pub fn solid_mesh(
 ) -> Result<SolidMesh, String> {
     mesh.check_closed(authored)
         .map_err(|e| format!("{}: the mesh {e}", what.display()))?;
-    let mesh = mesh.transformed(t);
+    let mut mesh = mesh.transformed(t);
+    mesh.orient_outward();
     let band = h + 2.0 * r;
     let cell = distance_cell(&mesh, r, band);
     let (lo, hi) = mesh.bounds();
@@ -292,22 +293,26 @@ impl Shape {
                 axis,
                 radius,
             } => {
+                // The surface moved `offset` inwards: the dome shrinks to radius R - offset
+                // about the same centre, cut by the flat face moved `offset` up the axis.
                 let r = (radius - offset).max(0.0);
-                let origin = center + axis * offset.min(radius);
+                let cut = if r > 0.0 { (offset / r).min(1.0) } else { 1.0 };
                 let n = ((4.0 * std::f64::consts::PI * r * r) / (s * s))
                     .round()
                     .max(2.0) as usize;
                 let (t, b) = axis.any_orthonormal_pair();
                 let mut v: Vec<DVec3> = fibonacci_sphere(n)
                     .into_iter()
-                    .filter(|u| u.z > 0.0)
-                    .map(|u| origin + (t * u.x + b * u.y + axis * u.z) * r)
+                    .filter(|u| u.z >= cut)
+                    .map(|u| center + (t * u.x + b * u.y + axis * u.z) * r)
                     .collect();
                 // The flat face: the centre and concentric rings out to the rim.
+                let origin = center + axis * offset.min(radius);
+                let rim = (r * r - offset * offset).max(0.0).sqrt();
                 v.push(origin);
-                let rings = ((r / s).round() as usize).max(1);
+                let rings = ((rim / s).round() as usize).max(1);
                 for k in 1..=rings {
-                    let rad = r * k as f64 / rings as f64;
+                    let rad = rim * k as f64 / rings as f64;
                     let m = ((2.0 * std::f64::consts::PI * rad / s).round() as usize).max(1);
                     for i in 0..m {
                         let a = 2.0 * std::f64::consts::PI * i as f64 / m as f64;

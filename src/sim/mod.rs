@@ -175,6 +175,9 @@ pub struct WorldState {
     pub nozzle_travel: Vec<f64>,
     /// State of each free (two-way coupled) solid, in `[[boundary]]` order.
     pub rigid: Vec<rigid::RigidState>,
+    /// The domain (m) and the speed guard (m/s) the run started with: kept so that a resumed
+    /// run with a later end time (which changes their defaults) continues with the same ones.
+    pub guards: ([f64; 3], [f64; 3], f64),
     /// Whether `fluid.omega_prev` holds a previous step's vorticity.
     pub has_omega_prev: bool,
     /// Fluid particles.
@@ -236,6 +239,16 @@ impl World {
         let calm = boundary::calm_wall_distance(&kernel, spacing);
         let mut boundary =
             BoundaryModel::new(&bodies.shapes, &kernel, spacing, (calm - r).max(0.0), rho0);
+        let mut per_body = vec![0usize; bodies.shapes.len()];
+        for &k in &boundary.body {
+            per_body[k as usize] += 1;
+        }
+        if let Some(k) = per_body.iter().position(|&n| n == 0) {
+            return Err(BuildError::Geometry {
+                entry: format!("boundary[{k}]"),
+                message: format!("the solid produced no boundary particles at the particle spacing {spacing} m. Fix: enlarge it or lower particle_radius"),
+            });
+        }
         if bodies.any_moving() {
             boundary.move_to(&bodies, 0.0, h as Real);
         }
@@ -332,6 +345,11 @@ impl World {
                 fluid,
                 nozzle_travel: vec![0.0; nozzles.len()],
                 rigid,
+                guards: (
+                    domain.0.to_array().map(|c| c as f64),
+                    domain.1.to_array().map(|c| c as f64),
+                    max_speed,
+                ),
                 ..Default::default()
             },
             nozzles,
@@ -357,7 +375,7 @@ impl World {
         self.update_neighborhood()?; // neighbours and densities at x^n (normally kept from the last step)
         let dt = self.time_step(max_dt);
         self.refine_turbulence(dt as Real); // lines 1-6: omega^n, dOmega, r_c, dv, v^n += dv
-        let v_adv = self.advect(dt as Real); // line 8: gravity and viscosity
+        let v_adv = self.advect(dt as Real); // line 8: gravity, viscosity, surface tension
         let solve = self.project(&v_adv, dt as Real); // line 9: IISPH pressure projection
         self.integrate(&v_adv, dt)?; // line 10: v^{n+1}, x^{n+1} (jets keep the nozzle velocity)
         self.couple_solids(dt); // free solids: fluid pressure, gravity, contacts
@@ -723,6 +741,8 @@ impl World {
             return;
         }
         let t0 = Instant::now();
+        // Contacts are against the scripted solids where they are at the end of the step.
+        self.bodies.set_time(self.state.time);
         let free_slot: Vec<Option<usize>> = {
             let mut n = 0;
             (0..self.bodies.shapes.len())
@@ -931,6 +951,9 @@ impl World {
 
     /// Continues from a checkpointed state (same scene).
     pub fn restore(&mut self, state: WorldState) -> Result<(), Unstable> {
+        let (lo, hi, speed) = state.guards;
+        self.params.domain = (vec3(lo), vec3(hi));
+        self.params.max_speed = speed;
         self.state = state;
         self.move_solids();
         self.neighbors_fresh = false;
@@ -1005,6 +1028,14 @@ fn fluid_meshes(scene: &Scene) -> Result<Vec<Option<Arc<SolidMesh>>>, BuildError
                 let path = geometry::asset_path(&scene.base_dir, &m.path);
                 crate::io::obj_load::load(&path)
                     .and_then(|mesh| geometry::solid_mesh(mesh, &m.transform, &path, r, h, true))
+                    .and_then(|s| {
+                        let n = s.mesh.signed_volume().abs() / (2.0 * r).powi(3);
+                        if n > 5.0e7 {
+                            Err(format!("{}: the mesh holds about {n:.2e} particles, more than 50 million. Fix: raise particle_radius or scale the mesh down", path.display()))
+                        } else {
+                            Ok(s)
+                        }
+                    })
                     .map(|s| Some(Arc::new(s)))
                     .map_err(|message| BuildError::Geometry {
                         entry: format!("fluid[{i}]"),

@@ -2,9 +2,14 @@
 //! placement to the world, built from the scene's motion segments.
 //!
 //! Segments apply in order, each to the pose the previous ones produced:
-//! P(t) = S_n(t) o ... o S_1(t). Velocities of boundary particles are the exact time derivative
-//! of P(t) x_rest, evaluated by a central difference of the pose over +-[`VELOCITY_DT`], which
-//! is exact for the linear and quadratic translations and accurate to O(dt^2) otherwise.
+//! P(t) = S_n(t) o ... o S_1(t). Velocities of boundary particles are the time derivative of
+//! P(t) x_rest, evaluated by a central difference of the pose over +-[`VELOCITY_DT`]: exact for
+//! the linear and quadratic translations and accurate to O(dt^2) otherwise, except within
+//! VELOCITY_DT of a segment's start or stop, where it gives the mean of both sides.
+//!
+//! Keyframed rotations take the shorter way between two keys (slerp): keys more than 180
+//! degrees apart turn the other way than the Euler angles suggest; add intermediate keys, or
+//! use a `rotate` segment for spinning.
 
 use crate::scene::{Keyframe, MotionSegment};
 use glam::{DAffine3, DQuat, DVec3, EulerRot};
@@ -165,18 +170,17 @@ fn about(c: DVec3, q: DQuat) -> DAffine3 {
     DAffine3::from_translation(c) * DAffine3::from_quat(q) * DAffine3::from_translation(-c)
 }
 
-/// First time tau at which |v tau + a tau^2 / 2| reaches `distance` (s), by bracketing and
-/// bisection (the path length is not monotone for every v, a).
+/// First time tau at which |v tau + a tau^2 / 2| reaches `distance` (s): scanned in steps of
+/// 1 ms up to 1000 s (the distance from the start is not monotone when v opposes a), then
+/// bisected; infinite when it is never reached.
 fn time_to_travel(v: DVec3, a: DVec3, distance: f64) -> f64 {
     let d = |tau: f64| (v * tau + a * (0.5 * tau * tau)).length();
-    let mut hi = 1e-3;
-    while d(hi) < distance {
-        hi *= 2.0;
-        if hi > 1e9 {
-            return f64::INFINITY;
-        }
-    }
-    let mut lo = 0.0;
+    let step = 1e-3;
+    let Some(k) = (1..=1_000_000u32).find(|&k| d(k as f64 * step) >= distance) else {
+        return f64::INFINITY;
+    };
+    let mut hi = k as f64 * step;
+    let mut lo = hi - step;
     for _ in 0..100 {
         let mid = 0.5 * (lo + hi);
         if d(mid) < distance {

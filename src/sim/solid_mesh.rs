@@ -165,6 +165,23 @@ impl TriMesh {
         (ids, key_of.len() as u32)
     }
 
+    /// Flips every closed shell whose triangles wind inwards (negative enclosed volume), so that
+    /// triangle normals point out of the solid whatever the exporter did.
+    pub fn orient_outward(&mut self) {
+        let shell = self.shells();
+        let shells = shell.iter().copied().max().map_or(0, |m| m as usize + 1);
+        let mut volume = vec![0.0; shells];
+        for (t, &k) in shell.iter().enumerate() {
+            let [a, b, c] = self.corners(t);
+            volume[k as usize] += a.dot(b.cross(c)) / 6.0;
+        }
+        for (tri, &k) in self.triangles.iter_mut().zip(&shell) {
+            if volume[k as usize] < 0.0 {
+                tri.swap(1, 2);
+            }
+        }
+    }
+
     /// Connected component (closed shell) of every triangle, vertices matched by position.
     /// Shells may overlap (a propeller's hub and blades); the solid is their union.
     pub fn shells(&self) -> Vec<u32> {
