@@ -405,9 +405,13 @@ pub enum Boundary {
     Vdb(SolidVdb),
 }
 
+// Every shape carries its own `motion` (and, where a solid can float, `density`) field:
+// serde cannot combine a shared flattened table with `deny_unknown_fields`, and unknown
+// fields must stay errors.
 impl Boundary {
-    /// The density of a free, two-way coupled solid (kg/m^3); `None` for static and scripted
-    /// solids.
+    /// The density of a free, two-way coupled solid (kg/m^3): the fluid's pressure pushes it,
+    /// gravity pulls it, and it collides with the static and scripted solids. `None` for static
+    /// and scripted solids.
     pub fn density(&self) -> Option<f64> {
         match self {
             Boundary::Container(_) | Boundary::Plane(_) => None,
@@ -446,12 +450,10 @@ pub struct SolidHemisphere {
     /// Direction from the flat face to the top of the dome (normalised on load). Default [0, 0, 1].
     #[serde(default = "defaults::z_axis")]
     pub axis: [f64; 3],
-    /// Scripted motion. Default: none (static).
+    /// Scripted motion (see [`MotionSegment`]). Default: none.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
-    /// Density (kg/m^3) of a free, two-way coupled solid: the fluid's pressure pushes it, gravity
-    /// pulls it, and it collides with the static and scripted solids. Default: unset (the solid
-    /// is static, or follows its `motion`).
+    /// Density of a free solid (kg/m^3, see [`Boundary::density`]). Default: unset.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub density: Option<f64>,
 }
@@ -466,12 +468,10 @@ pub struct SolidMeshFile {
     /// Placement of the mesh. Default: identity.
     #[serde(default)]
     pub transform: Transform,
-    /// Scripted motion. Default: none (static).
+    /// Scripted motion (see [`MotionSegment`]). Default: none.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
-    /// Density (kg/m^3) of a free, two-way coupled solid: the fluid's pressure pushes it, gravity
-    /// pulls it, and it collides with the static and scripted solids. Default: unset (the solid
-    /// is static, or follows its `motion`).
+    /// Density of a free solid (kg/m^3, see [`Boundary::density`]). Default: unset.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub density: Option<f64>,
 }
@@ -490,12 +490,10 @@ pub struct SolidVdb {
     /// Placement of the level set. Default: identity.
     #[serde(default)]
     pub transform: Transform,
-    /// Scripted motion. Default: none (static).
+    /// Scripted motion (see [`MotionSegment`]). Default: none.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
-    /// Density (kg/m^3) of a free, two-way coupled solid: the fluid's pressure pushes it, gravity
-    /// pulls it, and it collides with the static and scripted solids. Default: unset (the solid
-    /// is static, or follows its `motion`).
+    /// Density of a free solid (kg/m^3, see [`Boundary::density`]). Default: unset.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub density: Option<f64>,
 }
@@ -638,7 +636,7 @@ pub struct Container {
     pub min: [f64; 3],
     /// Inner maximum corner (m).
     pub max: [f64; 3],
-    /// Scripted motion. Default: none (static).
+    /// Scripted motion (see [`MotionSegment`]). Default: none.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
 }
@@ -651,12 +649,10 @@ pub struct SolidBox {
     pub min: [f64; 3],
     /// Maximum corner (m).
     pub max: [f64; 3],
-    /// Scripted motion. Default: none (static).
+    /// Scripted motion (see [`MotionSegment`]). Default: none.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
-    /// Density (kg/m^3) of a free, two-way coupled solid: the fluid's pressure pushes it, gravity
-    /// pulls it, and it collides with the static and scripted solids. Default: unset (the solid
-    /// is static, or follows its `motion`).
+    /// Density of a free solid (kg/m^3, see [`Boundary::density`]). Default: unset.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub density: Option<f64>,
 }
@@ -669,12 +665,10 @@ pub struct SolidSphere {
     pub center: [f64; 3],
     /// Radius (m).
     pub radius: f64,
-    /// Scripted motion. Default: none (static).
+    /// Scripted motion (see [`MotionSegment`]). Default: none.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
-    /// Density (kg/m^3) of a free, two-way coupled solid: the fluid's pressure pushes it, gravity
-    /// pulls it, and it collides with the static and scripted solids. Default: unset (the solid
-    /// is static, or follows its `motion`).
+    /// Density of a free solid (kg/m^3, see [`Boundary::density`]). Default: unset.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub density: Option<f64>,
 }
@@ -692,12 +686,10 @@ pub struct SolidCylinder {
     pub radius: f64,
     /// Height along the axis (m).
     pub height: f64,
-    /// Scripted motion. Default: none (static).
+    /// Scripted motion (see [`MotionSegment`]). Default: none.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
-    /// Density (kg/m^3) of a free, two-way coupled solid: the fluid's pressure pushes it, gravity
-    /// pulls it, and it collides with the static and scripted solids. Default: unset (the solid
-    /// is static, or follows its `motion`).
+    /// Density of a free solid (kg/m^3, see [`Boundary::density`]). Default: unset.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub density: Option<f64>,
 }
@@ -713,7 +705,7 @@ pub struct SolidPlane {
     pub normal: [f64; 3],
     /// Side length of the square plate (m).
     pub size: f64,
-    /// Scripted motion. Default: none (static).
+    /// Scripted motion (see [`MotionSegment`]). Default: none.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub motion: Vec<MotionSegment>,
 }

@@ -165,18 +165,12 @@ impl Bodies {
     pub fn swept_bounds(&self, end: f64) -> (DVec3, DVec3) {
         let mut lo = DVec3::splat(f64::INFINITY);
         let mut hi = DVec3::splat(f64::NEG_INFINITY);
-        for (k, s) in self.shapes.iter().enumerate() {
-            let (a, b) = s.bounds();
+        for k in 0..self.shapes.len() {
             let samples = if self.motions[k].is_some() { 256 } else { 0 };
             for n in 0..=samples {
                 let pose = self.pose_at(k, end * n as f64 / 256.0);
-                for c in 0..8 {
-                    let corner = DVec3::new(
-                        if c & 1 == 0 { a.x } else { b.x },
-                        if c & 2 == 0 { a.y } else { b.y },
-                        if c & 4 == 0 { a.z } else { b.z },
-                    );
-                    let p = pose.transform_point3(corner);
+                for c in self.corners(k) {
+                    let p = pose.transform_point3(c);
                     lo = lo.min(p);
                     hi = hi.max(p);
                 }
@@ -188,22 +182,22 @@ impl Bodies {
     /// Fastest speed (m/s) of any corner of a scripted solid's bounding box at 5 times in
     /// `t0..=t1` (s): what the CFL step must allow for a motion that starts within the step.
     pub fn max_speed_between(&self, t0: f64, t1: f64) -> f64 {
+        self.corner_speed((0..=4).map(|n| t0 + (t1 - t0) * n as f64 / 4.0))
+    }
+
+    /// Fastest speed (m/s) of any corner of a scripted solid's bounding box over `0..=end`
+    /// (s), sampled 256 times: an upper estimate for its boundary particles.
+    pub fn max_speed(&self, end: f64) -> f64 {
+        self.corner_speed((0..=256).map(|n| end * n as f64 / 256.0))
+    }
+
+    fn corner_speed(&self, times: impl Iterator<Item = f64> + Clone) -> f64 {
         let mut vmax: f64 = 0.0;
-        for (k, s) in self.shapes.iter().enumerate() {
-            if self.motions[k].is_none() {
-                continue;
-            }
-            let (a, b) = s.bounds();
-            for n in 0..=4 {
-                let t = t0 + (t1 - t0) * n as f64 / 4.0;
+        for k in (0..self.shapes.len()).filter(|&k| self.motions[k].is_some()) {
+            for t in times.clone() {
                 let pose = self.pose_at(k, t);
-                for c in 0..8 {
-                    let corner = DVec3::new(
-                        if c & 1 == 0 { a.x } else { b.x },
-                        if c & 2 == 0 { a.y } else { b.y },
-                        if c & 4 == 0 { a.z } else { b.z },
-                    );
-                    let v = self.velocity_at(k, pose.transform_point3(corner), t);
+                for c in self.corners(k) {
+                    let v = self.velocity_at(k, pose.transform_point3(c), t);
                     vmax = vmax.max(v.length());
                 }
             }
@@ -211,30 +205,16 @@ impl Bodies {
         vmax
     }
 
-    /// Fastest speed (m/s) of any corner of a moving solid's bounding box over `0..=end` (s),
-    /// sampled 256 times: an upper estimate for its boundary particles.
-    pub fn max_speed(&self, end: f64) -> f64 {
-        let mut vmax: f64 = 0.0;
-        for (k, s) in self.shapes.iter().enumerate() {
-            if self.motions[k].is_none() {
-                continue;
-            }
-            let (a, b) = s.bounds();
-            for n in 0..=256 {
-                let t = end * n as f64 / 256.0;
-                let pose = self.pose_at(k, t);
-                for c in 0..8 {
-                    let corner = DVec3::new(
-                        if c & 1 == 0 { a.x } else { b.x },
-                        if c & 2 == 0 { a.y } else { b.y },
-                        if c & 4 == 0 { a.z } else { b.z },
-                    );
-                    let v = self.velocity_at(k, pose.transform_point3(corner), t);
-                    vmax = vmax.max(v.length());
-                }
-            }
-        }
-        vmax
+    /// Corners of solid `k`'s bounding box at rest (m).
+    fn corners(&self, k: usize) -> [DVec3; 8] {
+        let (a, b) = self.shapes[k].bounds();
+        std::array::from_fn(|c| {
+            DVec3::new(
+                if c & 1 == 0 { a.x } else { b.x },
+                if c & 2 == 0 { a.y } else { b.y },
+                if c & 4 == 0 { a.z } else { b.z },
+            )
+        })
     }
 
     /// The leak test of one fluid particle at `x` with velocity `v` against the solids `near`
