@@ -86,13 +86,15 @@ stop = 0.6
 #[test]
 fn spinning_blade_leaves_no_fluid_inside() {
     // A blade 3 cm thick (1.5 particle diameters) turns at 6 rad/s (0.9 m/s at the tips) in a
-    // tank of water for one second. With the leak guard on, no particle may end a frame inside
-    // it; the guard's corrections are counted and printed.
+    // tank of water for one second. With the leak guard off, the Akinci boundary of the moving
+    // blade alone must keep every particle out of it at every frame.
     let scene = common::scene(
         r#"
 particle_radius = 0.01
 [output]
 end_time = 1.0
+[solver]
+leak_guard = false
 [[fluid]]
 shape = "box"
 min = [0.0, 0.0, 0.0]
@@ -118,11 +120,10 @@ angular_velocity = [0.0, 0.0, 6.0]
         common::run_until(&mut w, t, |w| particle_steps += w.particle_count() as u64);
         worst = worst.max(w.inside_solids().unwrap());
     }
-    let fixes = w.state().leak_corrections;
     println!(
-        "blade: worst inside_solids {worst}, leak-guard corrections {fixes} in {particle_steps} particle-steps ({:.2e} per particle-step)",
-        fixes as f64 / particle_steps as f64
+        "blade: worst inside_solids {worst} over {particle_steps} particle-steps, leak guard off"
     );
+    assert_eq!(w.state().leak_corrections, 0, "the guard is off");
     assert_eq!(worst, 0, "fluid inside the blade at a frame");
     assert_eq!(w.state().removed, 0, "fluid escaped the tank");
     // The blade turned about its own centre: 6 rad in 1 s.
