@@ -340,6 +340,14 @@ fn open_cache(
                     detail,
                 });
             }
+            let before = cache.read_asset_fingerprints()?;
+            let now = crate::cache::asset_fingerprints(scene);
+            if let Some((label, _)) = before.iter().find(|b| !now.contains(b)) {
+                return Err(CacheError::SceneChanged {
+                    dir: cache.root().to_path_buf(),
+                    detail: format!("the asset file `{label}` changed since the cache was written"),
+                });
+            }
         }
         // Frames or a checkpoint without the scene they came from: nothing proves that resuming
         // (or recomputing them) matches, so refuse rather than overwrite.

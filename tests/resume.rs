@@ -247,3 +247,53 @@ max = [0.6, 0.3, 0.1]
     assert!(col("emitted_particles").parse::<u64>().unwrap() > 0);
     assert_eq!(col("inside_solids"), "0");
 }
+
+#[test]
+fn resume_refuses_a_changed_asset_file() {
+    // The cache records a fingerprint of every mesh and level set the scene reads; a resume
+    // after the file changed would mix two geometries, so it is refused and nothing is touched.
+    let dir = common::tempdir();
+    let cube = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/assets/cube_test.obj"),
+    )
+    .unwrap();
+    common::write(dir.path(), "obstacle.obj", &cube);
+    let scene = common::write(
+        dir.path(),
+        "s.toml",
+        r#"
+particle_radius = 0.02
+[output]
+end_time = 0.2
+[[fluid]]
+shape = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.3, 0.6, 0.3]
+[[boundary]]
+shape = "container"
+min = [0.0, 0.0, 0.0]
+max = [1.0, 0.6, 0.6]
+[[boundary]]
+shape = "mesh"
+path = "obstacle.obj"
+transform = { translation = [0.6, 0.3, 0.0] }
+"#,
+    );
+    let out = dir.path().join("cache");
+    let o = common::simulate(&scene, &out, &["--end-time", "0.1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let before = common::frame_bytes(&out);
+    common::write(dir.path(), "obstacle.obj", &format!("{cube}\n# edited\n"));
+    let o = common::simulate(&scene, &out, &["--resume"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "a changed asset was accepted");
+    assert!(
+        err.contains("obstacle.obj") && err.contains("changed"),
+        "{err}"
+    );
+    assert_eq!(before, common::frame_bytes(&out), "frames were touched");
+    // Restoring the file lets the resume go on.
+    common::write(dir.path(), "obstacle.obj", &cube);
+    let o = common::simulate(&scene, &out, &["--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

@@ -169,15 +169,37 @@ impl CacheDir {
             })
     }
 
-    /// Writes `DIR/scene.toml`.
+    /// Writes `DIR/scene.toml`, with a fingerprint of every asset file the scene reads in its
+    /// header comments (`# asset PATH FINGERPRINT`), so that a resume can tell whether a mesh
+    /// or level set changed in between.
     pub fn write_scene(&self, scene: &Scene) -> Result<(), CacheError> {
         let p = self.scene_path();
-        let text = format!(
-            "# The scene as run by rankine {} (every default written out).\n{}",
-            env!("CARGO_PKG_VERSION"),
-            scene.to_toml()
+        let mut text = format!(
+            "# The scene as run by rankine {} (every default written out).\n",
+            env!("CARGO_PKG_VERSION")
         );
+        for (label, fingerprint) in asset_fingerprints(scene) {
+            text.push_str(&format!("# asset {label} {fingerprint}\n"));
+        }
+        text.push_str(&scene.to_toml());
         atomic::write_bytes(&p, text.as_bytes()).map_err(io_err(&p))
+    }
+
+    /// The asset fingerprints recorded in `DIR/scene.toml` (empty when there is none).
+    pub fn read_asset_fingerprints(&self) -> Result<Vec<(String, String)>, CacheError> {
+        let p = self.scene_path();
+        if !p.exists() {
+            return Ok(Vec::new());
+        }
+        let text = fs::read_to_string(&p).map_err(io_err(&p))?;
+        Ok(text
+            .lines()
+            .filter_map(|l| l.strip_prefix("# asset "))
+            .filter_map(|l| {
+                let (label, fp) = l.rsplit_once(' ')?;
+                Some((label.to_string(), fp.to_string()))
+            })
+            .collect())
     }
 
     /// Writes one frame's point cloud.
@@ -283,4 +305,24 @@ pub fn read_point_cloud(path: &Path) -> Result<PointCloud, CacheError> {
         message: format!("not a readable PLY point cloud ({e}); the file may be truncated"),
         fix: "re-create it (rankine simulate --resume rewrites missing frames after the checkpoint; otherwise --force)".into(),
     })
+}
+
+/// Fingerprint `crc32:HEX,bytes:N` of every asset file of `scene` that can be read (one that
+/// cannot is reported by the simulation itself).
+pub fn asset_fingerprints(scene: &Scene) -> Vec<(String, String)> {
+    scene
+        .asset_paths()
+        .into_iter()
+        .filter_map(|(label, path)| {
+            let bytes = fs::read(&path).ok()?;
+            Some((
+                label,
+                format!(
+                    "crc32:{:08x},bytes:{}",
+                    crc32fast::hash(&bytes),
+                    bytes.len()
+                ),
+            ))
+        })
+        .collect()
 }

@@ -753,6 +753,35 @@ impl Scene {
         self
     }
 
+    /// The asset files the scene reads (meshes and level sets): each `path` as written in the
+    /// scene, and resolved against the scene's folder.
+    pub fn asset_paths(&self) -> Vec<(String, std::path::PathBuf)> {
+        let resolve = |p: &str| {
+            let path = std::path::Path::new(p);
+            if path.is_absolute() {
+                path.to_path_buf()
+            } else {
+                self.base_dir.join(path)
+            }
+        };
+        let mut out: Vec<(String, std::path::PathBuf)> = Vec::new();
+        for f in &self.fluid {
+            if let FluidBlock::Mesh(m) = f {
+                out.push((m.path.clone(), resolve(&m.path)));
+            }
+        }
+        for b in &self.boundary {
+            match b {
+                Boundary::Mesh(m) => out.push((m.path.clone(), resolve(&m.path))),
+                Boundary::Vdb(v) => out.push((v.path.clone(), resolve(&v.path))),
+                _ => {}
+            }
+        }
+        out.sort();
+        out.dedup();
+        out
+    }
+
     /// The scene as TOML, every default written out.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a validated scene serialises")
