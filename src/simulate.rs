@@ -132,9 +132,11 @@ pub fn run(
         dir: out.to_path_buf(),
     };
 
+    let mut solid_lines = Vec::new();
     let (first_frame, mut lines) = match checkpoint {
         Some(ck) => {
             let lines = cache.read_stats(ck.frame)?;
+            solid_lines = cache.read_solids(ck.frame)?;
             let frame = ck.frame;
             if frame < last_frame {
                 // A resumed run may extend the end time; record the scene as it is run now.
@@ -159,10 +161,12 @@ pub fn run(
                 ..Default::default()
             };
             let lines = vec![row.to_csv()];
-            write_frame(&cache, scene, &mut world, 0, &lines).map_err(|e| match e {
-                FrameWriteError::Cache(c) => SimulateError::Cache(c),
-                FrameWriteError::Unstable(u) => unstable(u, 0, 0),
-            })?;
+            write_frame(&cache, scene, &mut world, 0, &lines, &mut solid_lines).map_err(
+                |e| match e {
+                    FrameWriteError::Cache(c) => SimulateError::Cache(c),
+                    FrameWriteError::Unstable(u) => unstable(u, 0, 0),
+                },
+            )?;
             (1, lines)
         }
     };
@@ -254,10 +258,12 @@ pub fn run(
         row.emitted_particles = state.emitted;
         row.sunk_particles = state.sunk;
         lines.push(row.to_csv());
-        write_frame(&cache, scene, &mut world, frame, &lines).map_err(|e| match e {
-            FrameWriteError::Cache(c) => SimulateError::Cache(c),
-            FrameWriteError::Unstable(u) => unstable(u, frame, frame - 1),
-        })?;
+        write_frame(&cache, scene, &mut world, frame, &lines, &mut solid_lines).map_err(
+            |e| match e {
+                FrameWriteError::Cache(c) => SimulateError::Cache(c),
+                FrameWriteError::Unstable(u) => unstable(u, frame, frame - 1),
+            },
+        )?;
         progress(&FrameProgress {
             frame,
             last_frame,
@@ -287,14 +293,16 @@ enum FrameWriteError {
     Unstable(Unstable),
 }
 
-/// Frame file, then stats.csv, then the checkpoint: the checkpoint never points past a frame
-/// that is not on disk.
+/// Frame file, then stats.csv (and solids.csv, with the poses of the moving solids appended to
+/// `solids`), then the checkpoint: the checkpoint never points past a frame that is not on
+/// disk.
 fn write_frame(
     cache: &CacheDir,
     scene: &Scene,
     world: &mut World,
     frame: u64,
     lines: &[String],
+    solids: &mut Vec<String>,
 ) -> Result<(), FrameWriteError> {
     let time = scene.frame_time(frame);
     {
@@ -304,6 +312,18 @@ fn write_frame(
             .map_err(FrameWriteError::Cache)?;
     }
     cache.write_stats(lines).map_err(FrameWriteError::Cache)?;
+    let poses = world.solid_poses();
+    if !poses.is_empty() {
+        for (k, pose) in poses {
+            let q = glam::DQuat::from_mat3(&pose.matrix3).normalize();
+            let t = pose.translation;
+            solids.push(format!(
+                "{frame},{time:.9},{k},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
+                t.x, t.y, t.z, q.x, q.y, q.z, q.w
+            ));
+        }
+        cache.write_solids(solids).map_err(FrameWriteError::Cache)?;
+    }
     cache
         .write_checkpoint(&Checkpoint {
             frame,

@@ -235,6 +235,17 @@ max = [0.6, 0.3, 0.1]
     }
     let stats = common::stats_without_wall(&whole);
     assert_eq!(stats, common::stats_without_wall(&parts));
+    // solids.csv: the pose of the three moving solids (paddle, keyframed ball, free block) at
+    // each of the 13 frames, identical after the resume.
+    let solids = std::fs::read_to_string(whole.join("solids.csv")).unwrap();
+    assert_eq!(
+        solids,
+        std::fs::read_to_string(parts.join("solids.csv")).unwrap()
+    );
+    assert_eq!(solids.lines().count(), 1 + 13 * 3);
+    let last = solids.lines().last().unwrap();
+    println!("moving resume: last solids row {last}");
+    assert!(last.starts_with("12,0.400000000,3,"), "{last}");
     let last = stats.last().unwrap();
     println!("moving resume: last stats row {last}");
     // The nozzle emitted (column emitted_particles) and nothing leaked (inside_solids).

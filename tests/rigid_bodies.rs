@@ -68,3 +68,54 @@ fn heavy_block_sinks_and_rests_on_the_floor() {
     assert!(bottom.abs() < 0.01, "bottom at {bottom} m");
     assert!(speed < 0.05, "the block is still moving at {speed} m/s");
 }
+
+#[test]
+fn free_blocks_stack_instead_of_passing_through_each_other() {
+    // Two 10 cm blocks of density 1000, one 5 cm above the other, fall through air onto the
+    // floor (a puddle in a far corner is the only fluid). The upper one must come to rest on
+    // the lower one: their centres 10 cm apart to within a particle radius.
+    let scene = common::scene(
+        r#"
+particle_radius = 0.01
+[output]
+end_time = 1.0
+[[fluid]]
+shape = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.1, 0.1, 0.04]
+[[boundary]]
+shape = "container"
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.6, 0.6]
+[[boundary]]
+shape = "box"
+min = [0.25, 0.25, 0.1]
+max = [0.35, 0.35, 0.2]
+density = 1000.0
+[[boundary]]
+shape = "box"
+min = [0.26, 0.24, 0.25]
+max = [0.36, 0.34, 0.35]
+density = 1000.0
+"#,
+    );
+    let mut w = World::new(&scene).unwrap();
+    common::run_until(&mut w, 1.0, |_| {});
+    let (a, b) = (w.state().rigid[0], w.state().rigid[1]);
+    let gap = b.x.z - a.x.z;
+    println!(
+        "stack: lower centre {:.4} m, upper centre {:.4} m, vertical distance {gap:.4} m, speeds {:.4} / {:.4} m/s",
+        a.x.z,
+        b.x.z,
+        a.v.length(),
+        b.v.length()
+    );
+    assert!(
+        (a.x.z - 0.05).abs() < 0.01,
+        "the lower block is not on the floor"
+    );
+    assert!(
+        (gap - 0.1).abs() < 0.01,
+        "the blocks interpenetrate or float apart: {gap} m"
+    );
+}

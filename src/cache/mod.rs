@@ -140,7 +140,12 @@ impl CacheDir {
             let p = self.frame_path(f);
             fs::remove_file(&p).map_err(io_err(&p))?;
         }
-        for p in [self.stats_path(), self.checkpoint_path(), self.scene_path()] {
+        for p in [
+            self.stats_path(),
+            self.checkpoint_path(),
+            self.scene_path(),
+            self.solids_path(),
+        ] {
             if p.exists() {
                 fs::remove_file(&p).map_err(io_err(&p))?;
             }
@@ -247,30 +252,28 @@ impl CacheDir {
 
     /// Rewrites `stats.csv` with `lines` (data lines, without the header).
     pub fn write_stats(&self, lines: &[String]) -> Result<(), CacheError> {
-        let p = self.stats_path();
-        let mut text = String::with_capacity(64 + lines.len() * 160);
-        text.push_str(stats::HEADER);
-        text.push('\n');
-        for l in lines {
-            text.push_str(l);
-            text.push('\n');
-        }
-        atomic::write_bytes(&p, text.as_bytes()).map_err(io_err(&p))
+        write_table(&self.stats_path(), stats::HEADER, lines)
     }
 
     /// Data lines of `stats.csv` for frames `<= last` (empty when the file is absent).
     pub fn read_stats(&self, last: u64) -> Result<Vec<String>, CacheError> {
-        let p = self.stats_path();
-        if !p.exists() {
-            return Ok(Vec::new());
-        }
-        let text = fs::read_to_string(&p).map_err(io_err(&p))?;
-        Ok(text
-            .lines()
-            .skip(1)
-            .filter(|l| stats::frame_of_line(l).is_some_and(|f| f <= last))
-            .map(str::to_owned)
-            .collect())
+        read_table(&self.stats_path(), last)
+    }
+
+    /// `DIR/solids.csv`: the pose of every moving solid at every frame (see
+    /// [`stats::SOLIDS_HEADER`]); written only for scenes with moving solids.
+    pub fn solids_path(&self) -> PathBuf {
+        self.root.join("solids.csv")
+    }
+
+    /// Rewrites `solids.csv` with `lines`.
+    pub fn write_solids(&self, lines: &[String]) -> Result<(), CacheError> {
+        write_table(&self.solids_path(), stats::SOLIDS_HEADER, lines)
+    }
+
+    /// Data lines of `solids.csv` for frames `<= last`.
+    pub fn read_solids(&self, last: u64) -> Result<Vec<String>, CacheError> {
+        read_table(&self.solids_path(), last)
     }
 
     /// Writes the checkpoint.
@@ -325,4 +328,31 @@ pub fn asset_fingerprints(scene: &Scene) -> Vec<(String, String)> {
             ))
         })
         .collect()
+}
+
+/// Writes a CSV table atomically: `header`, then `lines`.
+fn write_table(p: &Path, header: &str, lines: &[String]) -> Result<(), CacheError> {
+    let mut text = String::with_capacity(64 + lines.len() * 160);
+    text.push_str(header);
+    text.push('\n');
+    for l in lines {
+        text.push_str(l);
+        text.push('\n');
+    }
+    atomic::write_bytes(p, text.as_bytes()).map_err(io_err(p))
+}
+
+/// Data lines of a CSV table whose first column is the frame, for frames `<= last` (empty when
+/// the file is absent).
+fn read_table(p: &Path, last: u64) -> Result<Vec<String>, CacheError> {
+    if !p.exists() {
+        return Ok(Vec::new());
+    }
+    let text = fs::read_to_string(p).map_err(io_err(p))?;
+    Ok(text
+        .lines()
+        .skip(1)
+        .filter(|l| stats::frame_of_line(l).is_some_and(|f| f <= last))
+        .map(str::to_owned)
+        .collect())
 }

@@ -20,6 +20,13 @@
 //!   the boundary alone would have leaked). `emitted_particles`, `sunk_particles`: particles
 //!   added by nozzles and deleted by sinks so far.
 
+/// The header line of `solids.csv`: one row per moving solid (scripted or free) per frame.
+/// `solid` is the index of its `[[boundary]]` entry; the pose maps the solid's rest placement
+/// (as declared in the scene) to the world: x_world = R(q) x_rest + t, with t (m) and the unit
+/// quaternion q = (qx, qy, qz, qw). In Blender: set the object's origin at the world origin,
+/// rotation mode quaternion (w, x, y, z) = (qw, qx, qy, qz), location = t.
+pub const SOLIDS_HEADER: &str = "frame,time,solid,tx,ty,tz,qx,qy,qz,qw";
+
 /// The header line of `stats.csv`.
 pub const HEADER: &str = "frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed,inside_solids,leak_corrections,emitted_particles,sunk_particles";
 

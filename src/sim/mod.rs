@@ -776,47 +776,60 @@ impl World {
         );
         let time = self.state.time;
         let skin = self.params.leak_depth.0;
-        for (k, slot) in free_slot.iter().enumerate() {
-            let Some(slot) = *slot else { continue };
-            let body = self.bodies.free[k].clone().expect("free solid");
-            let mut s = self.state.rigid[slot];
+        let free: Vec<usize> = (0..free_slot.len())
+            .filter(|&k| free_slot[k].is_some())
+            .collect();
+        let bodies: Vec<rigid::RigidBody> = free
+            .iter()
+            .map(|&k| self.bodies.free[k].clone().expect("free solid"))
+            .collect();
+        let mut states = self.state.rigid.clone();
+        for (slot, body) in bodies.iter().enumerate() {
             let (f, torque) = forces[slot];
-            body.accelerate(&mut s, f, torque, g, dt);
-            let contacts = self.contacts(k, &s, skin, time);
-            let touching: Vec<(DVec3, DVec3, DVec3)> =
-                contacts.iter().map(|c| (c.0, c.1, c.2)).collect();
-            body.resolve_contacts(&mut s, &touching);
-            rigid::RigidBody::drift(&mut s, dt);
-            // Position correction: out of the deepest remaining overlap.
-            let after = self.contacts(k, &s, skin, time);
-            if let Some(deepest) = after.iter().max_by(|a, b| a.3.total_cmp(&b.3)) {
-                s.x += deepest.1 * deepest.3.max(0.0);
-            }
-            self.state.rigid[slot] = s;
+            body.accelerate(&mut states[slot], f, torque, g, dt);
         }
+        let contacts: Vec<rigid::Contact> = free
+            .iter()
+            .enumerate()
+            .flat_map(|(slot, &k)| self.contacts(k, slot, &states[slot], &free_slot, skin, time))
+            .collect();
+        let refs: Vec<&rigid::RigidBody> = bodies.iter().collect();
+        rigid::solve_contacts(&refs, &mut states, &contacts);
+        for s in &mut states {
+            rigid::RigidBody::drift(s, dt);
+        }
+        // Position correction out of the deepest remaining overlap of each solid (half of it
+        // against another free solid, which corrects the other half).
+        for (slot, &k) in free.iter().enumerate() {
+            let after = self.contacts(k, slot, &states[slot], &free_slot, skin, time);
+            if let Some(c) = after.iter().max_by(|a, b| a.depth.total_cmp(&b.depth)) {
+                let share = if c.b.is_some() { 0.5 } else { 1.0 };
+                states[slot].x += c.n * (share * c.depth.max(0.0));
+            }
+        }
+        self.state.rigid = states;
         self.times.integration += t0.elapsed();
     }
 
-    /// Contacts of free solid `k` in state `s` with the other non-free solids: its boundary
-    /// particles closer than `skin` (m, their own depth behind its surface) plus a slop of a
-    /// tenth of a radius to another solid's surface, as (point, normal out of the other solid,
-    /// the other solid's velocity there, overlap depth, negative within the slop). The slop
-    /// keeps a resting solid in contact from step to step.
+    /// Contacts of free solid `k` (free slot `slot`) in state `s` with every other solid (in
+    /// its pose at the start of the step): its boundary particles closer than `skin` (m, their
+    /// own depth behind its surface) plus a slop of a tenth of a radius to another solid's
+    /// surface. The slop keeps a resting solid in contact from step to step.
     fn contacts(
         &self,
         k: usize,
+        slot: usize,
         s: &rigid::RigidState,
+        free_slot: &[Option<usize>],
         skin: f64,
         time: f64,
-    ) -> Vec<(DVec3, DVec3, DVec3, f64)> {
+    ) -> Vec<rigid::Contact> {
         let body = self.bodies.free[k].as_ref().expect("free solid");
         let pose = glam::DAffine3::from_translation(s.x)
             * glam::DAffine3::from_quat(s.q)
             * glam::DAffine3::from_translation(-body.center);
         let b = &self.boundary;
-        let others: Vec<usize> = (0..self.bodies.shapes.len())
-            .filter(|&j| j != k && !self.bodies.is_free(j))
-            .collect();
+        let others: Vec<usize> = (0..self.bodies.shapes.len()).filter(|&j| j != k).collect();
         let slop = 0.1 * self.params.particle_radius as f64;
         (0..b.len())
             .into_par_iter()
@@ -836,7 +849,14 @@ impl World {
                                     .normal(rest, 0.25 * self.params.particle_radius as f64),
                             )
                             .normalize_or_zero();
-                        (p, n, self.bodies.velocity_at(j, p, time), skin - d)
+                        rigid::Contact {
+                            a: slot,
+                            b: free_slot[j],
+                            p,
+                            n,
+                            v_other: self.bodies.velocity_at(j, p, time),
+                            depth: skin - d,
+                        }
                     })
                 })
             })
@@ -928,6 +948,14 @@ impl World {
             .enumerate()
             .filter(|(i, &m)| m != 0 && self.bodies.is_inside(&self.solids_in(m), x[*i], depth))
             .count() as u64)
+    }
+
+    /// Index and pose (rest placement -> world) of every moving solid, scripted or free.
+    pub fn solid_poses(&self) -> Vec<(usize, glam::DAffine3)> {
+        (0..self.bodies.shapes.len())
+            .filter(|&k| self.bodies.motions[k].is_some() || self.bodies.is_free(k))
+            .map(|k| (k, self.bodies.pose(k)))
+            .collect()
     }
 
     /// Per-particle fields of the current state (neighbours, densities and vorticity brought up

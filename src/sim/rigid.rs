@@ -8,9 +8,9 @@
 //!
 //! summed into a force F and a torque T = sum (x_b - c) x F_b about the centre of mass c. The
 //! solid then moves by symplectic Euler: v += dt (F / M + g), w += dt I^-1 (T - w x I w),
-//! c += dt v, q += dt/2 [w, 0] q. Contacts with static and scripted solids are resolved with
-//! sequential impulses (no restitution, Coulomb friction) and a position correction. Free
-//! solids do not collide with each other in this version.
+//! c += dt v, q += dt/2 [w, 0] q. Contacts with the other solids are resolved with sequential
+//! impulses (no restitution, Coulomb friction), equal and opposite between two free solids, and
+//! a position correction.
 
 use crate::sim::geometry::Shape;
 use crate::sim::reduce::CHUNK;
@@ -111,40 +111,79 @@ impl RigidBody {
         s.w += self.inverse_inertia(s.q) * (t - s.w.cross(i_world * s.w)) * dt;
     }
 
-    /// Removes the approach velocity at the contacts `(point, normal into the fluid, velocity
-    /// of the other solid)` by sequential impulses with Coulomb friction.
-    pub fn resolve_contacts(&self, s: &mut RigidState, contacts: &[(DVec3, DVec3, DVec3)]) {
-        let inv_i = self.inverse_inertia(s.q);
-        for _ in 0..CONTACT_SWEEPS {
-            for &(p, n, other) in contacts {
-                let r = p - s.x;
-                let rel = s.v + s.w.cross(r) - other;
-                let vn = rel.dot(n);
-                if vn >= 0.0 {
-                    continue;
-                }
-                let k = 1.0 / self.mass + n.dot((inv_i * r.cross(n)).cross(r));
-                let jn = -vn / k;
-                let vt = rel - n * vn;
-                let jt = if vt.length() > 1e-12 {
-                    let t = vt.normalize();
-                    let kt = 1.0 / self.mass + t.dot((inv_i * r.cross(t)).cross(r));
-                    -t * (vt.length() / kt).min(FRICTION * jn)
-                } else {
-                    DVec3::ZERO
-                };
-                let j = n * jn + jt;
-                s.v += j / self.mass;
-                s.w += inv_i * r.cross(j);
-            }
-        }
-    }
-
     /// Advances the pose over `dt` (s).
     pub fn drift(s: &mut RigidState, dt: f64) {
         s.x += s.v * dt;
         let w = DQuat::from_xyzw(s.w.x, s.w.y, s.w.z, 0.0);
         s.q = (s.q + w * s.q * (0.5 * dt)).normalize();
+    }
+}
+
+/// A contact of free solid `a` (slot) with another solid at point `p` (m), normal `n` pointing
+/// from the other solid to `a`.
+#[derive(Clone, Copy, Debug)]
+pub struct Contact {
+    /// Free-solid slot that owns the contact point.
+    pub a: usize,
+    /// The other solid's free slot, or `None` for a static or scripted solid.
+    pub b: Option<usize>,
+    /// Contact point (m).
+    pub p: DVec3,
+    /// Unit normal out of the other solid (towards `a`).
+    pub n: DVec3,
+    /// Velocity of a static or scripted other solid at `p` (m/s).
+    pub v_other: DVec3,
+    /// Overlap depth (m); negative within the contact slop.
+    pub depth: f64,
+}
+
+/// Sequential impulses over all contacts of all free solids: each contact's approach velocity
+/// is removed (no restitution) with Coulomb friction; between two free solids the impulse is
+/// equal and opposite.
+pub fn solve_contacts(bodies: &[&RigidBody], states: &mut [RigidState], contacts: &[Contact]) {
+    let inv_i: Vec<DMat3> = bodies
+        .iter()
+        .zip(states.iter())
+        .map(|(b, s)| b.inverse_inertia(s.q))
+        .collect();
+    let point_velocity = |s: &RigidState, p: DVec3| s.v + s.w.cross(p - s.x);
+    let response = |k: usize, s: &RigidState, p: DVec3, d: DVec3| {
+        let r = p - s.x;
+        1.0 / bodies[k].mass + d.dot((inv_i[k] * r.cross(d)).cross(r))
+    };
+    for _ in 0..CONTACT_SWEEPS {
+        for c in contacts {
+            let other = match c.b {
+                Some(j) => point_velocity(&states[j], c.p),
+                None => c.v_other,
+            };
+            let rel = point_velocity(&states[c.a], c.p) - other;
+            let vn = rel.dot(c.n);
+            if vn >= 0.0 {
+                continue;
+            }
+            let mass_n = |d: DVec3| {
+                response(c.a, &states[c.a], c.p, d)
+                    + c.b.map_or(0.0, |j| response(j, &states[j], c.p, d))
+            };
+            let jn = -vn / mass_n(c.n);
+            let vt = rel - c.n * vn;
+            let jt = if vt.length() > 1e-12 {
+                let t = vt.normalize();
+                -t * (vt.length() / mass_n(t)).min(FRICTION * jn)
+            } else {
+                DVec3::ZERO
+            };
+            let j = c.n * jn + jt;
+            let apply = |s: &mut RigidState, k: usize, j: DVec3| {
+                s.v += j / bodies[k].mass;
+                s.w += inv_i[k] * (c.p - s.x).cross(j);
+            };
+            apply(&mut states[c.a], c.a, j);
+            if let Some(b) = c.b {
+                apply(&mut states[b], b, -j);
+            }
+        }
     }
 }
 
