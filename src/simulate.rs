@@ -151,7 +151,9 @@ pub fn run(
             cache.write_scene(scene)?;
             let (avg, max) = world.density_error();
             let inside_solids = world.inside_solids().map_err(|e| unstable(e, 0, 0))?;
+            let energy = world.frame_energy().map_err(|e| unstable(e, 0, 0))?;
             let row = FrameStats {
+                energy,
                 frame: 0,
                 particles: world.particle_count() as u64,
                 avg_density_error: avg,
@@ -252,6 +254,9 @@ pub fn run(
         row.max_speed = crate::sim::diagnostics::max_speed(&world.state().fluid.v);
         row.inside_solids = world
             .inside_solids()
+            .map_err(|e| unstable(e, frame, frame - 1))?;
+        row.energy = world
+            .frame_energy()
             .map_err(|e| unstable(e, frame, frame - 1))?;
         let state = world.state();
         row.leak_corrections = state.leak_corrections;

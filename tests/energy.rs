@@ -42,3 +42,62 @@ fn sloshing_tank_with_refinement_comes_to_rest() {
         100.0 * end / peak
     );
 }
+
+#[test]
+fn stats_energies_are_consistent_and_total_energy_never_grows() {
+    // A small dam break without refinement: stats.csv's total energy (kinetic + rotational +
+    // potential) may only fall, as viscosity and the pressure solve dissipate; it may rise by
+    // no more than the elastic energy the 0.1 % compression tolerance can store (bounded here by
+    // 0.1 % of the potential energy drop from the initial state). The columns must add up.
+    let dir = common::tempdir();
+    let scene = common::write(
+        dir.path(),
+        "dam.toml",
+        "particle_radius = 0.01\n[output]\nfps = 20\nend_time = 1.0\n\
+         [[fluid]]\nshape = \"box\"\nmin = [0, 0, 0]\nmax = [0.2, 0.2, 0.3]\n\
+         [[boundary]]\nshape = \"container\"\nmin = [0, 0, 0]\nmax = [0.6, 0.2, 0.4]\n",
+    );
+    let out = dir.path().join("cache");
+    let o = common::simulate(&scene, &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("stats.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect())
+        .collect();
+    let (ke, rot, pot, tot) = (
+        col("kinetic_energy"),
+        col("rotational_energy"),
+        col("potential_energy"),
+        col("total_energy"),
+    );
+    let e0 = rows[0][tot];
+    let drop = rows[0][pot] - rows.iter().map(|r| r[pot]).fold(f64::INFINITY, f64::min);
+    let mut worst_rise: f64 = 0.0;
+    for w in rows.windows(2) {
+        worst_rise = worst_rise.max(w[1][tot] - w[0][tot]);
+    }
+    for r in &rows {
+        assert!((r[ke] + r[rot] + r[pot] - r[tot]).abs() <= 1e-6 * r[tot].abs().max(1.0));
+        assert!(r[col("vorticity_p99")] >= 0.0 && r[col("vorticity_mean")] >= 0.0);
+    }
+    let last = rows.last().unwrap();
+    println!(
+        "energy columns: total {e0:.4} J -> {:.4} J, potential drop {drop:.4} J, largest rise between frames {worst_rise:.2e} J, vorticity mean {:.3} 1/s p99 {:.3} 1/s at the end",
+        last[tot],
+        last[col("vorticity_mean")],
+        last[col("vorticity_p99")]
+    );
+    // Initial potential energy against M g z_cm of the column: M = rho0 V to within the
+    // lattice kernel sum's deviation from 1/(2r)^3 (under 1 %), centre of mass at half height.
+    let mass_total = 1000.0 * 0.2 * 0.2 * 0.3;
+    assert!((rows[0][pot] / (mass_total * 9.81 * 0.15) - 1.0).abs() < 0.01);
+    assert!(
+        worst_rise <= 1e-3 * drop,
+        "total energy grew by {worst_rise} J"
+    );
+    assert!(last[tot] < e0, "no energy was dissipated");
+}

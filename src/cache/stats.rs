@@ -3,7 +3,8 @@
 //! Columns (a contract for other tools; new columns are only ever appended):
 //! `frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,
 //! kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed,
-//! inside_solids,leak_corrections,emitted_particles,sunk_particles`
+//! inside_solids,leak_corrections,emitted_particles,sunk_particles,rotational_energy,
+//! potential_energy,total_energy,vorticity_mean,vorticity_p99`
 //!
 //! * `time` (s) of the frame; `steps` taken since the previous frame; `particles` in the frame.
 //! * density errors: measured compression (rho - rho0)/rho0 after each step of the frame, as
@@ -19,6 +20,11 @@
 //!   leak guard has put back out of solids so far (`solver.leak_guard`; a measure of how often
 //!   the boundary alone would have leaked). `emitted_particles`, `sunk_particles`: particles
 //!   added by nozzles and deleted by sinks so far.
+//! * energies (J) at the frame: `rotational_energy` sum 1/2 I |omega/2|^2 with I = m (2r)^2 / 6
+//!   (the fluid's angular velocity Omega = omega/2 on a particle of the simulation's spacing),
+//!   `potential_energy` sum -m g . x (zero at the world origin), `total_energy` = kinetic +
+//!   rotational + potential; `vorticity_mean` and `vorticity_p99` (1/s): the mean and the 99th
+//!   percentile of |omega| over the particles.
 
 /// The header line of `solids.csv`: one row per moving solid (scripted or free) per frame.
 /// `solid` is the index of its `[[boundary]]` entry; the pose maps the solid's rest placement
@@ -28,7 +34,7 @@
 pub const SOLIDS_HEADER: &str = "frame,time,solid,tx,ty,tz,qx,qy,qz,qw";
 
 /// The header line of `stats.csv`.
-pub const HEADER: &str = "frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed,inside_solids,leak_corrections,emitted_particles,sunk_particles";
+pub const HEADER: &str = "frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed,inside_solids,leak_corrections,emitted_particles,sunk_particles,rotational_energy,potential_energy,total_energy,vorticity_mean,vorticity_p99";
 
 /// One row of `stats.csv`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -69,13 +75,15 @@ pub struct FrameStats {
     pub emitted_particles: u64,
     /// Particles deleted by sinks so far.
     pub sunk_particles: u64,
+    /// Energies and vorticity statistics at the frame.
+    pub energy: crate::sim::diagnostics::FrameEnergy,
 }
 
 impl FrameStats {
     /// The CSV line (without newline).
     pub fn to_csv(&self) -> String {
         format!(
-            "{},{:.9},{},{},{:.6e},{:.6e},{:.3},{:.9e},{:.4},{},{},{:.6e},{:.6e},{:.6e},{},{},{},{}",
+            "{},{:.9},{},{},{:.6e},{:.6e},{:.3},{:.9e},{:.4},{},{},{:.6e},{:.6e},{:.6e},{},{},{},{},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e}",
             self.frame,
             self.time,
             self.steps,
@@ -93,7 +101,12 @@ impl FrameStats {
             self.inside_solids,
             self.leak_corrections,
             self.emitted_particles,
-            self.sunk_particles
+            self.sunk_particles,
+            self.energy.rotational,
+            self.energy.potential,
+            self.kinetic_energy + self.energy.rotational + self.energy.potential,
+            self.energy.vorticity_mean,
+            self.energy.vorticity_p99
         )
     }
 }

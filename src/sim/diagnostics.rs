@@ -23,3 +23,40 @@ pub fn kinetic_energy(v: &[Vec3], mass: Real) -> f64 {
 pub fn max_speed(v: &[Vec3]) -> f64 {
     reduce::max(v.len(), |i| v[i].length() as f64)
 }
+
+/// Energies and vorticity statistics of a frame (written to `stats.csv`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameEnergy {
+    /// Rotational kinetic energy sum_i 1/2 I |omega_i / 2|^2 with I = m (2r)^2 / 6, the
+    /// particle's cube of side 2r spinning at the fluid's angular velocity Omega = omega / 2 (J).
+    pub rotational: f64,
+    /// Potential energy sum_i -m g . x_i (J), zero at the world origin.
+    pub potential: f64,
+    /// Mean vorticity magnitude |omega| (1/s).
+    pub vorticity_mean: f64,
+    /// 99th percentile of |omega| (1/s): the magnitude below which 99 % of the particles lie.
+    pub vorticity_p99: f64,
+}
+
+/// The energies and vorticity statistics of particles at `x` (m) with vorticity `omega` (1/s),
+/// mass `mass` (kg), radius `r` (m), in gravity `g` (m/s^2). Deterministic.
+pub fn frame_energy(x: &[Vec3], omega: &[Vec3], mass: Real, r: f64, g: Vec3) -> FrameEnergy {
+    let n = x.len();
+    if n == 0 {
+        return FrameEnergy::default();
+    }
+    let m = mass as f64;
+    let inertia = m * (2.0 * r) * (2.0 * r) / 6.0;
+    let rotational = 0.5 * inertia * 0.25 * reduce::sum(n, |i| omega[i].length_squared() as f64);
+    let potential = -m * reduce::sum(n, |i| g.dot(x[i]) as f64);
+    let mut mags: Vec<f64> = omega.iter().map(|w| w.length() as f64).collect();
+    let vorticity_mean = reduce::sum(n, |i| mags[i]) / n as f64;
+    mags.sort_by(f64::total_cmp);
+    let p99 = mags[((0.99 * n as f64).ceil() as usize).clamp(1, n) - 1];
+    FrameEnergy {
+        rotational,
+        potential,
+        vorticity_mean,
+        vorticity_p99: p99,
+    }
+}

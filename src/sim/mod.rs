@@ -950,6 +950,20 @@ impl World {
             .count() as u64)
     }
 
+    /// Energies and vorticity statistics of the current state (vorticity brought up to date
+    /// first).
+    pub fn frame_energy(&mut self) -> Result<diagnostics::FrameEnergy, Unstable> {
+        self.update_neighborhood()?;
+        self.update_vorticity();
+        Ok(diagnostics::frame_energy(
+            &self.state.fluid.x,
+            &self.omega,
+            self.params.mass,
+            self.params.particle_radius as f64,
+            self.params.gravity,
+        ))
+    }
+
     /// Index and pose (rest placement -> world) of every moving solid, scripted or free.
     pub fn solid_poses(&self) -> Vec<(usize, glam::DAffine3)> {
         (0..self.bodies.shapes.len())
