@@ -101,3 +101,40 @@ fn stats_energies_are_consistent_and_total_energy_never_grows() {
     );
     assert!(last[tot] < e0, "no energy was dissipated");
 }
+
+/// Kinetic energy (J) after `t` s of a 0.3 m disc of fluid, 3 particles thick, spinning rigidly
+/// at 3 rad/s in weightlessness, with turbulence model `model`.
+fn spinning_disc(model: &str, t: f64) -> (f64, f64) {
+    let scene = common::scene(&format!(
+        "particle_radius = 0.005\ngravity = [0.0, 0.0, 0.0]\n[output]\nend_time = {t}\n\
+         [turbulence]\nmodel = \"{model}\"\nepsilon = 0.05\n\
+         [[fluid]]\nshape = \"box\"\nmin = [-0.15, -0.15, 0.0]\nmax = [0.15, 0.15, 0.03]\n"
+    ));
+    let mut w = rankine::sim::World::new(&scene).unwrap();
+    let mut state = w.state().clone();
+    let fluid = &mut state.fluid;
+    let keep: Vec<bool> = fluid.x.iter().map(|x| x.x.hypot(x.y) <= 0.15).collect();
+    fluid.retain(&keep);
+    for (x, v) in fluid.x.iter().zip(fluid.v.iter_mut()) {
+        *v = rankine::Vec3::new(-3.0 * x.y, 3.0 * x.x, 0.0);
+    }
+    w.restore(state).unwrap();
+    let e0 = w.kinetic_energy();
+    common::run_until(&mut w, t, |_| {});
+    (e0, w.kinetic_energy())
+}
+
+#[test]
+fn vorticity_confinement_spins_a_vortex_up_not_down() {
+    // Macklin & Mueller's confinement pushes along N x omega with N towards stronger
+    // vorticity: around a spinning disc (|omega| falls off at its rim) that is the direction of
+    // rotation, so the disc must end with more kinetic energy than plain SPH. The reversed sign
+    // found in a peer's code would end with less.
+    let (e0, plain) = spinning_disc("none", 0.3);
+    let (_, confined) = spinning_disc("vorticity_confinement", 0.3);
+    println!(
+        "spinning disc: kinetic energy {e0:.5} J at start, {plain:.5} J plain, {confined:.5} J with confinement (epsilon 0.05 m/s) after 0.3 s"
+    );
+    assert!(confined > plain, "confinement slowed the vortex");
+    assert!(plain <= e0 * 1.001, "plain SPH gained energy");
+}

@@ -241,7 +241,8 @@ impl Default for Solver {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Turbulence {
-    /// `"none"` or `"rankine"` (Wang et al. 2020). Default `"none"`.
+    /// `"none"`, `"rankine"` (Wang et al. 2020) or `"vorticity_confinement"` (Macklin & Mueller
+    /// 2013, vortex-strengthening sign). Default `"none"`.
     #[serde(default = "defaults::turbulence_model")]
     pub model: TurbulenceModel,
     /// Viscous-core control beta (0..1), Eq. (11): r_c = beta sqrt(4 alpha nu dt). Default 0.6,
@@ -266,6 +267,10 @@ pub struct Turbulence {
     /// unstable in our measurements (BENCHMARKS.md).
     #[serde(default = "defaults::yes")]
     pub energy_budget: bool,
+    /// Vorticity confinement coefficient epsilon (m/s): a = epsilon (N x omega). Used by
+    /// `model = "vorticity_confinement"` only. Default 0.05.
+    #[serde(default = "defaults::epsilon")]
+    pub epsilon: f64,
 }
 
 /// Turbulence models.
@@ -276,6 +281,8 @@ pub enum TurbulenceModel {
     None,
     /// Rankine vortex refinement (Wang et al. 2020).
     Rankine,
+    /// Vorticity confinement (Macklin & Mueller 2013).
+    VorticityConfinement,
 }
 
 /// The vorticity change the Rankine refinement feeds back.
@@ -299,6 +306,7 @@ impl Default for Turbulence {
             nu: defaults::nu(),
             vorticity_change: defaults::vorticity_change(),
             energy_budget: true,
+            epsilon: defaults::epsilon(),
         }
     }
 }
@@ -856,6 +864,9 @@ mod defaults {
     }
     pub fn one() -> f64 {
         1.0
+    }
+    pub fn epsilon() -> f64 {
+        0.05
     }
     pub fn z_axis() -> [f64; 3] {
         [0.0, 0.0, 1.0]

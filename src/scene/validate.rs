@@ -360,6 +360,7 @@ pub(super) fn check(s: &Scene) -> Problems {
     }
     c.positive("turbulence.alpha", t.alpha, "dimensionless", "1.25643");
     c.non_negative("turbulence.nu", t.nu, "m^2/s");
+    c.non_negative("turbulence.epsilon", t.epsilon, "m/s");
 
     if s.fluid.is_empty() && s.emitter.is_empty() {
         c.fail(

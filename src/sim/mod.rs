@@ -62,6 +62,8 @@ pub struct Params {
     pub viscosity: (ViscosityModel, Real, Real),
     /// Akinci 2013 surface tension coefficient gamma (0: off).
     pub surface_tension: Real,
+    /// Vorticity confinement coefficient epsilon (m/s; 0: off).
+    pub confinement: Real,
     /// IISPH settings.
     pub iisph: IisphParams,
     /// CFL factor, smallest and largest step (s), or a fixed step (s).
@@ -311,6 +313,11 @@ impl World {
                 scene.viscosity.coefficient as Real,
                 scene.viscosity.boundary as Real,
             ),
+            confinement: if scene.turbulence.model == TurbulenceModel::VorticityConfinement {
+                scene.turbulence.epsilon as Real
+            } else {
+                0.0
+            },
             surface_tension: match scene.surface_tension.model {
                 crate::scene::SurfaceTensionModel::None => 0.0,
                 crate::scene::SurfaceTensionModel::Akinci => {
@@ -333,7 +340,7 @@ impl World {
             leak_guard: sv.leak_guard,
             leak_depth: ((calm - r).max(0.0), h),
             rankine: match scene.turbulence.model {
-                TurbulenceModel::None => None,
+                TurbulenceModel::None | TurbulenceModel::VorticityConfinement => None,
                 TurbulenceModel::Rankine => Some(Rankine::from_scene(&scene.turbulence)),
             },
         };
@@ -375,7 +382,7 @@ impl World {
         self.update_neighborhood()?; // neighbours and densities at x^n (normally kept from the last step)
         let dt = self.time_step(max_dt);
         self.refine_turbulence(dt as Real); // lines 1-6: omega^n, dOmega, r_c, dv, v^n += dv
-        let v_adv = self.advect(dt as Real); // line 8: gravity, viscosity, surface tension
+        let v_adv = self.advect(dt as Real); // line 8: gravity, viscosity, surface tension (and vorticity confinement)
         let solve = self.project(&v_adv, dt as Real); // line 9: IISPH pressure projection
         self.integrate(&v_adv, dt)?; // line 10: v^{n+1}, x^{n+1} (jets keep the nozzle velocity)
         self.couple_solids(dt); // free solids: fluid pressure, gravity, contacts
@@ -575,12 +582,25 @@ impl World {
     /// Advected velocity v^adv = v + dt (g + a_viscosity + a_surface_tension) (Algorithm 1,
     /// line 8).
     fn advect(&mut self, dt: Real) -> Vec<Vec3> {
+        if self.params.confinement > 0.0 {
+            self.update_vorticity();
+        }
         let t = Instant::now();
         let p = &self.params;
         let f = &self.state.fluid;
         let (model, coeff, nu_b) = p.viscosity;
         let mut acc = vec![p.gravity; f.len()];
         let h = p.kernel.support();
+        if p.confinement > 0.0 {
+            turbulence::confinement::accelerate(
+                p.confinement,
+                p.mass,
+                &self.omega,
+                &self.rho,
+                &self.nb,
+                &mut acc,
+            );
+        }
         if p.surface_tension > 0.0 {
             surface_tension::akinci(
                 p.surface_tension,

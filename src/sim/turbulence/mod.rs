@@ -1,5 +1,6 @@
 //! Turbulence models that act on the velocity before advection (Algorithm 1, lines 1-6).
 
+pub mod confinement;
 pub mod rankine;
 
 use crate::sim::Neighborhood;
