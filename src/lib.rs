@@ -13,6 +13,7 @@
 //! * [`cache`]: the on-disk frame cache, atomic writes, the resume checkpoint and `stats.csv`.
 //! * [`io`]: file formats (binary PLY point clouds).
 //! * [`simulate`]: the simulation stage end to end (scene -> cache), used by the CLI.
+//! * [`study`]: variants of a scene run side by side, measured from their caches and charted.
 
 // Casts between Real and f32/f64 are no-ops in one precision and needed in the other.
 #![allow(clippy::unnecessary_cast)]
@@ -24,6 +25,7 @@ pub mod pipeline;
 pub mod scene;
 pub mod sim;
 pub mod simulate;
+pub mod study;
 pub mod surface;
 
 /// Floating-point type of the particle state. `f32` by default (SIMD `Vec3A`, half the memory

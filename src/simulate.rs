@@ -205,6 +205,7 @@ pub fn run(
             ..Default::default()
         };
         let mut its = 0u64;
+        let mut div_its = 0u64;
         let mut avg_sum = 0.0;
         // Steps land on the frame time; what rounding leaves (far below a step) is snapped, since
         // IISPH must never take a vanishing step (it corrects the density error in one step, so
@@ -226,6 +227,7 @@ pub fn run(
             );
             row.steps += 1;
             its += rep.solve.iterations as u64;
+            div_its += rep.divergence.iterations as u64;
             row.max_pressure_iterations = row.max_pressure_iterations.max(rep.solve.iterations);
             avg_sum += rep.avg_density_error;
             row.max_density_error = row.max_density_error.max(rep.max_density_error);
@@ -242,6 +244,7 @@ pub fn run(
         summary.max_density_error = summary.max_density_error.max(row.max_density_error);
         if row.steps > 0 {
             row.pressure_iterations = its as f64 / row.steps as f64;
+            row.divergence_iterations = div_its as f64 / row.steps as f64;
             row.avg_density_error = avg_sum / row.steps as f64;
         } else {
             row.dt_min = 0.0;

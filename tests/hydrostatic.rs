@@ -1,14 +1,26 @@
 //! Hydrostatic column (scenes/hydrostatic.toml): after settling, p = rho0 g depth in the interior,
 //! rest density against the walls, compression within the solver tolerance, fluid at rest.
 //! Tolerances: 5 % on pressure and 2 % on wall density are the acceptance criteria of the issue,
-//! matching the usual SPH validation bounds (physics.md, "Hydrostatic").
+//! matching the usual SPH validation bounds (physics.md, "Hydrostatic"). Both pressure solvers
+//! must pass the same checks.
 
 use crate::common;
+use rankine::scene::SolverKind;
 use rankine::sim::World;
 
 #[test]
 fn column_settles_to_hydrostatic_pressure() {
-    let scene = common::shipped("hydrostatic.toml");
+    settles(SolverKind::Iisph);
+}
+
+#[test]
+fn column_settles_to_hydrostatic_pressure_with_dfsph() {
+    settles(SolverKind::Dfsph);
+}
+
+fn settles(kind: SolverKind) {
+    let mut scene = common::shipped("hydrostatic.toml");
+    scene.solver.kind = kind;
     let mut world = World::new(&scene).expect("world");
     let n = world.particle_count();
     let r = scene.particle_radius;
@@ -76,7 +88,7 @@ fn column_settles_to_hydrostatic_pressure() {
     let vmax = f.v.iter().map(|v| v.length() as f64).fold(0.0, f64::max);
     let vrms = (f.v.iter().map(|v| v.length_squared() as f64).sum::<f64>() / n as f64).sqrt();
     println!(
-        "hydrostatic: {checked} layers, worst pressure error {:.2} %; wall density worst {:.2} % over {wall_count} samples; max avg compression {:.3} %; v rms {vrms:.4} m/s, max {vmax:.4} m/s\n  profile: {}",
+        "hydrostatic ({kind:?}): {checked} layers, worst pressure error {:.2} %; wall density worst {:.2} % over {wall_count} samples; max avg compression {:.3} %; v rms {vrms:.4} m/s, max {vmax:.4} m/s\n  profile: {}",
         100.0 * worst_p,
         100.0 * wall_worst,
         100.0 * max_avg_err,

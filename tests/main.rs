@@ -17,5 +17,7 @@ mod rankine_profile;
 mod resume;
 mod rigid_bodies;
 mod scenes;
+mod study_cli;
 mod surface;
 mod surface_tension;
+mod turbulence_models;

@@ -9,16 +9,8 @@
 
 use crate::common;
 use rankine::sim::World;
+use rankine::study::metrics::{interpolate, MARTIN_MOYCE};
 
-/// Martin & Moyce 1952, a = 2.25 in, (T, Z).
-const MARTIN_MOYCE: [(f64, f64); 6] = [
-    (0.832, 1.217),
-    (1.219, 1.474),
-    (1.997, 2.292),
-    (2.547, 2.995),
-    (3.345, 4.134),
-    (4.034, 4.944),
-];
 /// Koshizuka & Oka 1996, (T, Z).
 const KOSHIZUKA_OKA: [(f64, f64); 9] = [
     (0.0, 1.0),
@@ -31,13 +23,6 @@ const KOSHIZUKA_OKA: [(f64, f64); 9] = [
     (2.719, 3.003),
     (3.096, 3.624),
 ];
-
-/// Linear interpolation of a data set at T (None outside its range).
-fn interpolate(data: &[(f64, f64)], t: f64) -> Option<f64> {
-    data.windows(2)
-        .find(|w| w[0].0 <= t && t <= w[1].0)
-        .map(|w| w[0].1 + (w[1].1 - w[0].1) * (t - w[0].0) / (w[1].0 - w[0].0))
-}
 
 #[test]
 fn front_position_matches_measured_data() {

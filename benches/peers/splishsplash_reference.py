@@ -10,32 +10,14 @@ from the walls, Akinci 2012 boundaries, standard viscosity 0.01, fixed dt 1 ms, 
 maxError 0.1 % (SPlisHSPlasH's unit is percent), 2..100 iterations. Threads: OMP_NUM_THREADS.
 The pysplishsplash wheel needs the system libGLdispatch preloaded (the caller sets LD_PRELOAD).
 """
-import argparse, json, os, time
+import argparse, json, os, sys, time
 
 import numpy as np
 import pysplishsplash as sph
 
-UNIT_BOX = """v -0.5 -0.5 -0.5
-v 0.5 -0.5 -0.5
-v 0.5 0.5 -0.5
-v -0.5 0.5 -0.5
-v -0.5 -0.5 0.5
-v 0.5 -0.5 0.5
-v 0.5 0.5 0.5
-v -0.5 0.5 0.5
-f 1 3 2
-f 1 4 3
-f 5 6 7
-f 5 7 8
-f 1 2 6
-f 1 6 5
-f 2 3 7
-f 2 7 6
-f 3 4 8
-f 3 8 7
-f 4 1 5
-f 4 5 8
-"""
+# The unit box mesh is shared with the study's peer script.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "pipelines", "studies", "peers"))
+from splishsplash_study import UNIT_BOX  # noqa: E402
 
 
 def scene(box_obj, method, radius, end_time):

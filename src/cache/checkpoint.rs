@@ -1,19 +1,21 @@
 //! The resume checkpoint: the complete persistent [`WorldState`] after an output frame, so that a
 //! killed run restarted with `--resume` continues bit for bit.
 //!
-//! Format (little endian): magic `RNKCKPT2`, u32 bytes per real (4 or 8), u64 frame, f64 time,
+//! Format (little endian): magic `RNKCKPT3`, u32 bytes per real (4 or 8), u64 frame, f64 time,
 //! u64 steps, u64 removed, u64 sunk, u64 emitted, u64 leak corrections, u64 nozzle count k and
 //! k f64 jet advances, u64 free-solid count f and 13 f64 per free solid (centre of mass,
 //! orientation quaternion xyzw, velocity, angular velocity), 7 f64 guards (domain min, max,
 //! speed limit), u8 has_omega_prev, u64 particle count n, then x (3n reals), v (3n),
-//! p (n), omega_prev (3n), and a CRC-32 of everything before it. A torn or foreign file is
-//! rejected, never half-loaded. (Solid poses are not stored: they are functions of time.)
+//! p (n), omega_prev (3n), spin (3n), and a CRC-32 of everything before it. A torn or foreign file is
+//! rejected, never half-loaded. Version 2 files (no spin) still load, with zero spin. (Solid poses are not stored: they are functions of time.)
 
 use crate::sim::particles::Fluid;
 use crate::sim::WorldState;
 use crate::{Real, Vec3};
 
-const MAGIC: &[u8; 8] = b"RNKCKPT2";
+const MAGIC: &[u8; 8] = b"RNKCKPT3";
+/// The previous version, identical but without the spin field.
+const MAGIC_V2: &[u8; 8] = b"RNKCKPT2";
 
 /// A checkpoint as stored on disk.
 #[derive(Clone, Debug, PartialEq)]
@@ -87,6 +89,7 @@ impl Checkpoint {
             out.extend_from_slice(&p.to_le_bytes());
         }
         put_vecs(&mut out, &s.fluid.omega_prev);
+        put_vecs(&mut out, &s.fluid.spin);
         let crc = crc32fast::hash(&out);
         out.extend_from_slice(&crc.to_le_bytes());
         out
@@ -94,12 +97,13 @@ impl Checkpoint {
 
     /// Decodes a checkpoint, verifying its checksum.
     pub fn decode(bytes: &[u8]) -> Result<Self, CheckpointError> {
-        if bytes.len() >= 8 && &bytes[..7] == b"RNKCKPT" && &bytes[..8] != MAGIC {
+        let v2 = bytes.len() >= 8 && &bytes[..8] == MAGIC_V2;
+        if bytes.len() >= 8 && &bytes[..7] == b"RNKCKPT" && &bytes[..8] != MAGIC && !v2 {
             return Err(CheckpointError::Format(
                 "written by an older rankine version; rerun with --force".into(),
             ));
         }
-        if bytes.len() < 8 || &bytes[..8] != MAGIC {
+        if bytes.len() < 8 || (&bytes[..8] != MAGIC && !v2) {
             return Err(CheckpointError::Format(
                 "not a rankine checkpoint (bad magic)".into(),
             ));
@@ -163,6 +167,7 @@ impl Checkpoint {
         let v = r.vecs(n)?;
         let p = r.reals(n)?;
         let omega_prev = r.vecs(n)?;
+        let spin = if v2 { vec![Vec3::ZERO; n] } else { r.vecs(n)? };
         if r.at != body.len() {
             return Err(CheckpointError::Corrupt("trailing bytes".into()));
         }
@@ -184,6 +189,7 @@ impl Checkpoint {
                     v,
                     p,
                     omega_prev,
+                    spin,
                 },
             },
         })

@@ -4,13 +4,15 @@
 //! `frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,
 //! kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed,
 //! inside_solids,leak_corrections,emitted_particles,sunk_particles,rotational_energy,
-//! potential_energy,total_energy,vorticity_mean,vorticity_p99`
+//! potential_energy,total_energy,vorticity_mean,vorticity_p99,divergence_iterations`
 //!
 //! * `time` (s) of the frame; `steps` taken since the previous frame; `particles` in the frame.
 //! * density errors: measured compression (rho - rho0)/rho0 after each step of the frame, as
 //!   fractions (0.001 = 0.1 %): the mean over the steps of the particle average, and the maximum
 //!   over steps and particles. Frame 0 reports the initial state.
-//! * `pressure_iterations`: mean IISPH iterations per step; `max_pressure_iterations` the largest.
+//! * `pressure_iterations`: mean pressure (IISPH, or DFSPH density) iterations per step;
+//!   `max_pressure_iterations` the largest; `divergence_iterations` the mean DFSPH divergence
+//!   iterations per step (0 under IISPH).
 //! * `kinetic_energy` (J) at the frame; `wall_seconds` spent computing the frame (not
 //!   reproducible, unlike every other column); `removed_particles` removed so far for leaving the
 //!   domain; `dt_min`, `dt_max` (s) over the frame's steps; `max_speed` (m/s) at the frame.
@@ -34,7 +36,7 @@
 pub const SOLIDS_HEADER: &str = "frame,time,solid,tx,ty,tz,qx,qy,qz,qw";
 
 /// The header line of `stats.csv`.
-pub const HEADER: &str = "frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed,inside_solids,leak_corrections,emitted_particles,sunk_particles,rotational_energy,potential_energy,total_energy,vorticity_mean,vorticity_p99";
+pub const HEADER: &str = "frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed,inside_solids,leak_corrections,emitted_particles,sunk_particles,rotational_energy,potential_energy,total_energy,vorticity_mean,vorticity_p99,divergence_iterations";
 
 /// One row of `stats.csv`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -77,13 +79,15 @@ pub struct FrameStats {
     pub sunk_particles: u64,
     /// Energies and vorticity statistics at the frame.
     pub energy: crate::sim::diagnostics::FrameEnergy,
+    /// Mean DFSPH divergence iterations per step.
+    pub divergence_iterations: f64,
 }
 
 impl FrameStats {
     /// The CSV line (without newline).
     pub fn to_csv(&self) -> String {
         format!(
-            "{},{:.9},{},{},{:.6e},{:.6e},{:.3},{:.9e},{:.4},{},{},{:.6e},{:.6e},{:.6e},{},{},{},{},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e}",
+            "{},{:.9},{},{},{:.6e},{:.6e},{:.3},{:.9e},{:.4},{},{},{:.6e},{:.6e},{:.6e},{},{},{},{},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e},{:.3}",
             self.frame,
             self.time,
             self.steps,
@@ -106,7 +110,8 @@ impl FrameStats {
             self.energy.potential,
             self.kinetic_energy + self.energy.rotational + self.energy.potential,
             self.energy.vorticity_mean,
-            self.energy.vorticity_p99
+            self.energy.vorticity_p99,
+            self.divergence_iterations
         )
     }
 }

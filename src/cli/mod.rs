@@ -3,6 +3,7 @@
 mod mesh;
 mod run;
 mod simulate;
+mod study;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -26,6 +27,8 @@ enum Command {
     Mesh(mesh::Args),
     /// Simulate then mesh a shot (the built-in default shot without an argument).
     Run(run::Args),
+    /// Run a study's variants, write study.csv and its charts (PNG and SVG).
+    Study(study::Args),
 }
 
 /// Parses the arguments, runs the command, prints errors with their causes.
@@ -39,6 +42,7 @@ pub fn main() -> ExitCode {
         Command::Simulate(args) => simulate::run(args),
         Command::Mesh(args) => mesh::run(args),
         Command::Run(args) => run::run(args),
+        Command::Study(args) => study::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -156,7 +156,8 @@ pub enum SurfaceTensionModel {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Solver {
-    /// Pressure solver. Only `"iisph"` in this version. Default `"iisph"`.
+    /// Pressure solver: `"iisph"` (Ihmsen et al. 2014) or `"dfsph"` (Bender & Koschier 2017,
+    /// density and divergence solvers). Default `"iisph"`.
     #[serde(default = "defaults::solver_kind")]
     pub kind: SolverKind,
     /// Convergence: the average compression (rho* - rho0)/rho0 over **all** fluid particles must
@@ -174,7 +175,12 @@ pub struct Solver {
     /// Maximum pressure iterations per step. Default 100.
     #[serde(default = "defaults::max_iterations")]
     pub max_iterations: u32,
-    /// Relaxed Jacobi factor omega. Default 0.5.
+    /// DFSPH only: tolerance of the divergence solver on the mean density change per step
+    /// (fraction of rho0); 0 switches the divergence solver off. Default 0.001 (0.1 %, the
+    /// SPlisHSPlasH default `maxErrorV`).
+    #[serde(default = "defaults::divergence_tolerance")]
+    pub divergence_tolerance: f64,
+    /// Relaxed Jacobi factor omega (IISPH). Default 0.5.
     #[serde(default = "defaults::omega")]
     pub omega: f64,
     /// CFL factor lambda: dt = lambda * 2r / max|v|. Default 0.4.
@@ -215,6 +221,8 @@ pub struct Solver {
 pub enum SolverKind {
     /// Implicit incompressible SPH (Ihmsen et al. 2014).
     Iisph,
+    /// Divergence-free SPH (Bender & Koschier 2017).
+    Dfsph,
 }
 
 impl Default for Solver {
@@ -225,6 +233,7 @@ impl Default for Solver {
             peak_density_error: defaults::peak_density_error(),
             min_iterations: defaults::min_iterations(),
             max_iterations: defaults::max_iterations(),
+            divergence_tolerance: defaults::divergence_tolerance(),
             omega: defaults::omega(),
             cfl_factor: defaults::cfl_factor(),
             dt_min: defaults::dt_min(),
@@ -241,8 +250,9 @@ impl Default for Solver {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Turbulence {
-    /// `"none"`, `"rankine"` (Wang et al. 2020) or `"vorticity_confinement"` (Macklin & Mueller
-    /// 2013, vortex-strengthening sign). Default `"none"`.
+    /// `"none"`, `"rankine"` (Wang et al. 2020), `"micropolar"` (Bender et al. 2017/2018) or
+    /// `"vorticity_confinement"` (Macklin & Mueller 2013, vortex-strengthening sign). Default
+    /// `"none"`.
     #[serde(default = "defaults::turbulence_model")]
     pub model: TurbulenceModel,
     /// Viscous-core control beta (0..1), Eq. (11): r_c = beta sqrt(4 alpha nu dt). Default 0.6,
@@ -271,6 +281,18 @@ pub struct Turbulence {
     /// `model = "vorticity_confinement"` only. Default 0.05.
     #[serde(default = "defaults::epsilon")]
     pub epsilon: f64,
+    /// Micropolar transfer coefficient nu_t (m^2/s) between the flow's vorticity and the
+    /// particles' own angular velocity. Used by `model = "micropolar"` only. Default 0.1 (the
+    /// value of SPlisHSPlasH's example scenes; its class default is 0.01).
+    #[serde(default = "defaults::nu_t")]
+    pub nu_t: f64,
+    /// Micropolar inverse micro-inertia 1/Theta (1/m^2). Default 0.5 (SPlisHSPlasH).
+    #[serde(default = "defaults::inverse_inertia")]
+    pub inverse_inertia: f64,
+    /// Micropolar angular viscosity zeta (m^2), smoothing the angular velocity field. Default
+    /// 0.1 (SPlisHSPlasH).
+    #[serde(default = "defaults::zeta")]
+    pub zeta: f64,
 }
 
 /// Turbulence models.
@@ -283,6 +305,8 @@ pub enum TurbulenceModel {
     Rankine,
     /// Vorticity confinement (Macklin & Mueller 2013).
     VorticityConfinement,
+    /// Micropolar SPH (Bender et al. 2017/2018).
+    Micropolar,
 }
 
 /// The vorticity change the Rankine refinement feeds back.
@@ -307,6 +331,9 @@ impl Default for Turbulence {
             vorticity_change: defaults::vorticity_change(),
             energy_budget: true,
             epsilon: defaults::epsilon(),
+            nu_t: defaults::nu_t(),
+            inverse_inertia: defaults::inverse_inertia(),
+            zeta: defaults::zeta(),
         }
     }
 }
@@ -867,6 +894,18 @@ mod defaults {
     }
     pub fn epsilon() -> f64 {
         0.05
+    }
+    pub fn nu_t() -> f64 {
+        0.1
+    }
+    pub fn inverse_inertia() -> f64 {
+        0.5
+    }
+    pub fn zeta() -> f64 {
+        0.1
+    }
+    pub fn divergence_tolerance() -> f64 {
+        0.001
     }
     pub fn z_axis() -> [f64; 3] {
         [0.0, 0.0, 1.0]

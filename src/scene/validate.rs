@@ -361,6 +361,24 @@ pub(super) fn check(s: &Scene) -> Problems {
     c.positive("turbulence.alpha", t.alpha, "dimensionless", "1.25643");
     c.non_negative("turbulence.nu", t.nu, "m^2/s");
     c.non_negative("turbulence.epsilon", t.epsilon, "m/s");
+    c.non_negative("turbulence.nu_t", t.nu_t, "m^2/s");
+    c.non_negative("turbulence.inverse_inertia", t.inverse_inertia, "1/m^2");
+    c.non_negative("turbulence.zeta", t.zeta, "m^2");
+    if t.zeta * t.inverse_inertia > 1.0 {
+        c.fail(
+            "turbulence.zeta",
+            format!(
+                "times turbulence.inverse_inertia is {} > 1: the angular velocity smoothing would overshoot and oscillate",
+                t.zeta * t.inverse_inertia
+            ),
+            "keep zeta * inverse_inertia at most 1 (defaults 0.1 and 0.5)",
+        );
+    }
+    c.non_negative(
+        "solver.divergence_tolerance",
+        s.solver.divergence_tolerance,
+        "fraction of rho0 per step",
+    );
 
     if s.fluid.is_empty() && s.emitter.is_empty() {
         c.fail(

@@ -27,8 +27,9 @@ pub fn max_speed(v: &[Vec3]) -> f64 {
 /// Energies and vorticity statistics of a frame (written to `stats.csv`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FrameEnergy {
-    /// Rotational kinetic energy sum_i 1/2 I |omega_i / 2|^2 with I = m (2r)^2 / 6, the
-    /// particle's cube of side 2r spinning at the fluid's angular velocity Omega = omega / 2 (J).
+    /// Rotational kinetic energy sum_i 1/2 I |Omega_i|^2 with I = m (2r)^2 / 6, the particle's
+    /// cube of side 2r spinning at its angular velocity Omega: the micropolar angular velocity
+    /// under that model, otherwise the fluid's own, Omega = omega / 2 (J).
     pub rotational: f64,
     /// Potential energy sum_i -m g . x_i (J), zero at the world origin.
     pub potential: f64,
@@ -39,15 +40,28 @@ pub struct FrameEnergy {
 }
 
 /// The energies and vorticity statistics of particles at `x` (m) with vorticity `omega` (1/s),
-/// mass `mass` (kg), radius `r` (m), in gravity `g` (m/s^2). Deterministic.
-pub fn frame_energy(x: &[Vec3], omega: &[Vec3], mass: Real, r: f64, g: Vec3) -> FrameEnergy {
+/// angular velocity `spin` (rad/s; None: omega / 2), mass `mass` (kg), radius `r` (m), in
+/// gravity `g` (m/s^2). Deterministic.
+pub fn frame_energy(
+    x: &[Vec3],
+    omega: &[Vec3],
+    spin: Option<&[Vec3]>,
+    mass: Real,
+    r: f64,
+    g: Vec3,
+) -> FrameEnergy {
     let n = x.len();
     if n == 0 {
         return FrameEnergy::default();
     }
     let m = mass as f64;
     let inertia = m * (2.0 * r) * (2.0 * r) / 6.0;
-    let rotational = 0.5 * inertia * 0.25 * reduce::sum(n, |i| omega[i].length_squared() as f64);
+    let rotational = 0.5
+        * inertia
+        * match spin {
+            Some(w) => reduce::sum(n, |i| w[i].length_squared() as f64),
+            None => 0.25 * reduce::sum(n, |i| omega[i].length_squared() as f64),
+        };
     let potential = -m * reduce::sum(n, |i| g.dot(x[i]) as f64);
     let mut mags: Vec<f64> = omega.iter().map(|w| w.length() as f64).collect();
     let vorticity_mean = reduce::sum(n, |i| mags[i]) / n as f64;

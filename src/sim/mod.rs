@@ -20,7 +20,7 @@ pub mod surface_tension;
 pub mod turbulence;
 pub mod viscosity;
 
-use crate::scene::{FluidBlock, Scene, Sink, TurbulenceModel, ViscosityModel};
+use crate::scene::{FluidBlock, Scene, Sink, SolverKind, TurbulenceModel, ViscosityModel};
 use crate::{vec3, Real, Vec3};
 use bodies::Bodies;
 use boundary::BoundaryModel;
@@ -29,11 +29,13 @@ use glam::DVec3;
 use kernel::CubicSpline;
 use neighbors::{Grid, NeighborList};
 use particles::Fluid;
+use pressure::dfsph::{Dfsph, DfsphParams};
 use pressure::iisph::{Iisph, IisphParams, SolveStats};
 use rayon::prelude::*;
 use solid_mesh::SolidMesh;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use turbulence::micropolar::Micropolar;
 use turbulence::rankine::{Rankine, RefineReport};
 
 /// Neighbour lists of the fluid particles, built once per step and shared by every pass.
@@ -64,8 +66,10 @@ pub struct Params {
     pub surface_tension: Real,
     /// Vorticity confinement coefficient epsilon (m/s; 0: off).
     pub confinement: Real,
-    /// IISPH settings.
+    /// IISPH settings (used when `dfsph` is None).
     pub iisph: IisphParams,
+    /// DFSPH settings, when the scene selects `solver.kind = "dfsph"`.
+    pub dfsph: Option<DfsphParams>,
     /// CFL factor, smallest and largest step (s), or a fixed step (s).
     pub cfl: (f64, f64, f64, Option<f64>),
     /// Particles leaving this box (m) are removed.
@@ -82,6 +86,8 @@ pub struct Params {
     pub leak_depth: (f64, f64),
     /// Rankine refinement, when the scene asks for it.
     pub rankine: Option<Rankine>,
+    /// Micropolar model, when the scene asks for it.
+    pub micropolar: Option<Micropolar>,
 }
 
 /// The scene cannot be turned into a simulation.
@@ -135,8 +141,10 @@ pub struct Unstable {
 pub struct StepReport {
     /// Time step (s).
     pub dt: f64,
-    /// Pressure solve statistics.
+    /// Pressure (density) solve statistics.
     pub solve: SolveStats,
+    /// DFSPH divergence solve statistics (zero under IISPH).
+    pub divergence: SolveStats,
     /// Measured average compression after the step (fraction of rho0).
     pub avg_density_error: f64,
     /// Measured maximum compression after the step (fraction of rho0).
@@ -152,7 +160,7 @@ pub struct StageTimes {
     pub turbulence: Duration,
     /// Gravity and viscosity (advection).
     pub advection: Duration,
-    /// Pressure solve.
+    /// Pressure solve (with DFSPH: density and divergence solves).
     pub pressure: Duration,
     /// Time integration and stability checks.
     pub integration: Duration,
@@ -219,6 +227,7 @@ pub struct World {
     density_error: (f64, f64),
     last_refinement: RefineReport,
     iisph: Iisph,
+    dfsph: Dfsph,
     times: StageTimes,
 }
 
@@ -302,6 +311,15 @@ impl World {
         } else {
             20.0 * (2.0 * g * diag).sqrt() + 20.0 * v0 + 10.0
         };
+        let iisph = IisphParams {
+            rho0,
+            mass,
+            tolerance: sv.max_avg_density_error,
+            peak_tolerance: sv.peak_density_error,
+            min_iterations: sv.min_iterations,
+            max_iterations: sv.max_iterations,
+            omega: sv.omega as Real,
+        };
         let params = Params {
             particle_radius: r as Real,
             kernel,
@@ -324,25 +342,26 @@ impl World {
                     scene.surface_tension.coefficient as Real
                 }
             },
-            iisph: IisphParams {
-                rho0,
-                mass,
-                tolerance: sv.max_avg_density_error,
-                peak_tolerance: sv.peak_density_error,
-                min_iterations: sv.min_iterations,
-                max_iterations: sv.max_iterations,
-                omega: sv.omega as Real,
-            },
+            iisph,
+            dfsph: (sv.kind == SolverKind::Dfsph).then_some(DfsphParams {
+                density: iisph,
+                divergence_tolerance: sv.divergence_tolerance,
+            }),
             cfl: (sv.cfl_factor, sv.dt_min, scene.dt_max(), sv.dt),
             domain,
             max_speed,
             max_density_ratio: sv.max_density_ratio,
             leak_guard: sv.leak_guard,
             leak_depth: ((calm - r).max(0.0), h),
-            rankine: match scene.turbulence.model {
-                TurbulenceModel::None | TurbulenceModel::VorticityConfinement => None,
-                TurbulenceModel::Rankine => Some(Rankine::from_scene(&scene.turbulence)),
-            },
+            rankine: (scene.turbulence.model == TurbulenceModel::Rankine)
+                .then(|| Rankine::from_scene(&scene.turbulence)),
+            micropolar: (scene.turbulence.model == TurbulenceModel::Micropolar).then_some(
+                Micropolar {
+                    nu_t: scene.turbulence.nu_t as Real,
+                    inverse_inertia: scene.turbulence.inverse_inertia as Real,
+                    zeta: scene.turbulence.zeta as Real,
+                },
+            ),
         };
         let mut world = Self {
             params,
@@ -369,6 +388,7 @@ impl World {
             density_error: (0.0, 0.0),
             last_refinement: RefineReport::default(),
             iisph: Iisph::default(),
+            dfsph: Dfsph::default(),
             times: StageTimes::default(),
         };
         world
@@ -381,9 +401,10 @@ impl World {
     pub fn step(&mut self, max_dt: f64) -> Result<StepReport, Unstable> {
         self.update_neighborhood()?; // neighbours and densities at x^n (normally kept from the last step)
         let dt = self.time_step(max_dt);
+        let divergence = self.make_divergence_free(dt as Real); // DFSPH only: div v^n = 0
         self.refine_turbulence(dt as Real); // lines 1-6: omega^n, dOmega, r_c, dv, v^n += dv
-        let v_adv = self.advect(dt as Real); // line 8: gravity, viscosity, surface tension (and vorticity confinement)
-        let solve = self.project(&v_adv, dt as Real); // line 9: IISPH pressure projection
+        let v_adv = self.advect(dt as Real); // line 8: gravity, viscosity, surface tension (and micropolar or confinement)
+        let solve = self.project(&v_adv, dt as Real); // line 9: IISPH or DFSPH pressure projection
         self.integrate(&v_adv, dt)?; // line 10: v^{n+1}, x^{n+1} (jets keep the nozzle velocity)
         self.couple_solids(dt); // free solids: fluid pressure, gravity, contacts
         let near = self.near_solids(); // which solids each particle touched at x^n
@@ -395,6 +416,7 @@ impl World {
         Ok(StepReport {
             dt,
             solve,
+            divergence,
             avg_density_error: avg,
             max_density_error: max,
         })
@@ -579,18 +601,53 @@ impl World {
         self.times.turbulence += t.elapsed();
     }
 
-    /// Advected velocity v^adv = v + dt (g + a_viscosity + a_surface_tension) (Algorithm 1,
-    /// line 8).
+    /// DFSPH's divergence solve on the velocity at the start of the step (Bender & Koschier
+    /// 2017, Alg. 2); nothing under IISPH.
+    fn make_divergence_free(&mut self, dt: Real) -> SolveStats {
+        let Some(prm) = self.params.dfsph else {
+            return SolveStats::default();
+        };
+        let t = Instant::now();
+        self.dfsph.prepare(&prm, &self.nb, &self.boundary);
+        let stats = self.dfsph.solve_divergence(
+            &prm,
+            &self.nb,
+            &self.boundary,
+            &mut self.state.fluid.v,
+            dt,
+        );
+        self.vorticity_fresh = false;
+        self.times.pressure += t.elapsed();
+        stats
+    }
+
+    /// Advected velocity v^adv = v + dt (g + a_viscosity + a_surface_tension + a_turbulence)
+    /// (Algorithm 1, line 8).
     fn advect(&mut self, dt: Real) -> Vec<Vec3> {
         if self.params.confinement > 0.0 {
             self.update_vorticity();
         }
         let t = Instant::now();
         let p = &self.params;
-        let f = &self.state.fluid;
         let (model, coeff, nu_b) = p.viscosity;
-        let mut acc = vec![p.gravity; f.len()];
+        let mut acc = vec![p.gravity; self.state.fluid.len()];
         let h = p.kernel.support();
+        if let Some(mp) = p.micropolar {
+            let f = &mut self.state.fluid;
+            mp.step(
+                &p.kernel,
+                p.mass,
+                &f.x,
+                &f.v,
+                &self.rho,
+                &self.nb,
+                &self.boundary,
+                &mut f.spin,
+                &mut acc,
+                dt,
+            );
+        }
+        let f = &self.state.fluid;
         if p.confinement > 0.0 {
             turbulence::confinement::accelerate(
                 p.confinement,
@@ -659,18 +716,29 @@ impl World {
         v_adv
     }
 
-    /// IISPH pressure solve (Algorithm 1, line 9).
+    /// Pressure solve (Algorithm 1, line 9): IISPH, or DFSPH's density solver.
     fn project(&mut self, v_adv: &[Vec3], dt: Real) -> SolveStats {
         let t = Instant::now();
-        let stats = self.iisph.solve(
-            &self.params.iisph,
-            &self.nb,
-            &self.boundary,
-            &self.rho,
-            v_adv,
-            &mut self.state.fluid.p,
-            dt,
-        );
+        let stats = match self.params.dfsph {
+            None => self.iisph.solve(
+                &self.params.iisph,
+                &self.nb,
+                &self.boundary,
+                &self.rho,
+                v_adv,
+                &mut self.state.fluid.p,
+                dt,
+            ),
+            Some(prm) => self.dfsph.solve_density(
+                &prm,
+                &self.nb,
+                &self.boundary,
+                &self.rho,
+                v_adv,
+                &mut self.state.fluid.p,
+                dt,
+            ),
+        };
         self.times.pressure += t.elapsed();
         stats
     }
@@ -680,7 +748,10 @@ impl World {
     fn integrate(&mut self, v_adv: &[Vec3], dt_s: f64) -> Result<(), Unstable> {
         let t = Instant::now();
         let dt = dt_s as Real;
-        let a_p = &self.iisph.a_p;
+        let a_p = match self.params.dfsph {
+            None => &self.iisph.a_p,
+            Some(_) => &self.dfsph.a_p,
+        };
         let f = &mut self.state.fluid;
         let now = self.state.time;
         let jets: Vec<&Nozzle> = self.nozzles.iter().filter(|n| n.active(now)).collect();
@@ -975,9 +1046,16 @@ impl World {
     pub fn frame_energy(&mut self) -> Result<diagnostics::FrameEnergy, Unstable> {
         self.update_neighborhood()?;
         self.update_vorticity();
+        // Micropolar particles carry their own angular velocity; under the other models a
+        // particle turns with the fluid, at Omega = omega / 2.
+        let spin = self
+            .params
+            .micropolar
+            .map(|_| self.state.fluid.spin.as_slice());
         Ok(diagnostics::frame_energy(
             &self.state.fluid.x,
             &self.omega,
+            spin,
             self.params.mass,
             self.params.particle_radius as f64,
             self.params.gravity,

@@ -17,6 +17,9 @@ pub struct Fluid {
     pub p: Vec<Real>,
     /// Vorticity omega^{n-1} = curl v of the previous step (1/s), for the Rankine refinement.
     pub omega_prev: Vec<Vec3>,
+    /// Angular velocity w of each particle (rad/s), the micropolar model's own state; zero
+    /// under the other models.
+    pub spin: Vec<Vec3>,
 }
 
 impl Fluid {
@@ -36,6 +39,7 @@ impl Fluid {
         self.v.push(v);
         self.p.push(0.0);
         self.omega_prev.push(Vec3::ZERO);
+        self.spin.push(Vec3::ZERO);
     }
 
     /// Reorders every field: particle `k` becomes old particle `perm[k]`.
@@ -44,6 +48,7 @@ impl Fluid {
         self.v = permute(&self.v, perm);
         self.p = permute(&self.p, perm);
         self.omega_prev = permute(&self.omega_prev, perm);
+        self.spin = permute(&self.spin, perm);
     }
 
     /// Keeps the particles for which `keep[i]` is true, in order. Returns how many were removed.

@@ -1,6 +1,7 @@
 //! Turbulence models that act on the velocity before advection (Algorithm 1, lines 1-6).
 
 pub mod confinement;
+pub mod micropolar;
 pub mod rankine;
 
 use crate::sim::Neighborhood;

@@ -1,0 +1,99 @@
+//! `rankine study STUDY.toml [-o DIR] [--variant NAME] [--charts-only] [--force] [--threads N]`
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use rankine::study::{self, Event, Options};
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Study file (pipelines/studies/*.toml, see docs/study.md).
+    study: PathBuf,
+    /// Output folder (default: the study's `output`, or out/studies/<name>).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Simulate only this variant and draw no charts (one task of a farm's job array).
+    #[arg(long, conflicts_with = "charts_only")]
+    variant: Option<String>,
+    /// Simulate nothing: measure the variants' caches and draw the charts.
+    #[arg(long)]
+    charts_only: bool,
+    /// Start every variant over (deletes their caches).
+    #[arg(long)]
+    force: bool,
+    /// Worker threads (0 = all cores). Results are identical for any count.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Hide the progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    super::init_threads(args.threads)?;
+    let spec = study::load(&args.study)?;
+    let out = args.output.clone().unwrap_or_else(|| spec.output_dir());
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(0)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>16} {bar:30.cyan/blue} frame {pos}/{len}  {msg}")
+            .expect("valid template"),
+    );
+    let opts = Options {
+        only: args.variant.clone(),
+        charts_only: args.charts_only,
+        force: args.force,
+    };
+    let report = study::run(&spec, &args.study, &out, &opts, &mut |e| match e {
+        Event::Start {
+            variant,
+            scene,
+            dir,
+        } => {
+            bar.set_prefix(variant.name.clone());
+            bar.set_length(scene.last_frame());
+            bar.set_position(0);
+            bar.println(format!(
+                "variant {}: simulating into {}",
+                variant.name,
+                dir.display()
+            ));
+        }
+        Event::Frame(p) => {
+            bar.set_position(p.frame);
+            bar.set_message(format!("t = {:.2} s, {} particles", p.time, p.particles));
+        }
+        Event::Done {
+            variant,
+            skipped,
+            unstable,
+        } => match (unstable, skipped) {
+            (Some(m), _) => {
+                bar.println(format!("variant {}: UNSTABLE, recorded: {m}", variant.name))
+            }
+            (None, true) => bar.println(format!("variant {}: already complete", variant.name)),
+            (None, false) => bar.println(format!("variant {}: done", variant.name)),
+        },
+    });
+    bar.finish_and_clear();
+    let report = report.with_context(|| format!("study {}", args.study.display()))?;
+    for n in &report.notes {
+        println!("note: {n}");
+    }
+    if let Some(t) = &report.table {
+        println!("{}: {} variants", t.display(), report.variants);
+    }
+    if !report.unstable.is_empty() {
+        println!(
+            "unstable variants (recorded in study.csv): {}",
+            report.unstable.join(", ")
+        );
+    }
+    for c in &report.charts {
+        println!("chart: {}", c.display());
+    }
+    Ok(())
+}
