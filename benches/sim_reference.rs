@@ -147,15 +147,7 @@ fn peer(python: &Path, end_time: f64, threads: usize) -> Option<Run> {
     let script =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/peers/splishsplash_reference.py");
     let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/peers/run");
-    let gl = Command::new("sh")
-        .args([
-            "-c",
-            "ldconfig -p | awk '/libGLdispatch.so.0 /{print $NF; exit}'",
-        ])
-        .output()
-        .ok()
-        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-        .unwrap_or_default();
+    let gl = rankine::study::peer::gl_dispatch();
     let o = Command::new(python)
         .arg(&script)
         .arg(&out)

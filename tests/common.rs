@@ -121,3 +121,24 @@ pub fn scene_with_assets(text: &str) -> Scene {
     s.base_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     s
 }
+
+/// A disc of fluid 0.3 m across and 0.03 m (three particles of r = 5 mm) thick, in
+/// weightlessness, spinning rigidly at 3 rad/s about +z, with the `[turbulence]` table
+/// `turbulence` (TOML lines).
+pub fn spinning_disc(turbulence: &str) -> rankine::sim::World {
+    let scene = scene(&format!(
+        "particle_radius = 0.005\ngravity = [0.0, 0.0, 0.0]\n[output]\nend_time = 1.0\n\
+         [turbulence]\n{turbulence}\n\
+         [[fluid]]\nshape = \"box\"\nmin = [-0.15, -0.15, 0.0]\nmax = [0.15, 0.15, 0.03]\n"
+    ));
+    let mut w = rankine::sim::World::new(&scene).unwrap();
+    let mut state = w.state().clone();
+    let fluid = &mut state.fluid;
+    let keep: Vec<bool> = fluid.x.iter().map(|x| x.x.hypot(x.y) <= 0.15).collect();
+    fluid.retain(&keep);
+    for (x, v) in fluid.x.iter().zip(fluid.v.iter_mut()) {
+        *v = rankine::Vec3::new(-3.0 * x.y, 3.0 * x.x, 0.0);
+    }
+    w.restore(state).unwrap();
+    w
+}

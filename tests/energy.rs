@@ -105,20 +105,7 @@ fn stats_energies_are_consistent_and_total_energy_never_grows() {
 /// Kinetic energy (J) after `t` s of a 0.3 m disc of fluid, 3 particles thick, spinning rigidly
 /// at 3 rad/s in weightlessness, with turbulence model `model`.
 fn spinning_disc(model: &str, t: f64) -> (f64, f64) {
-    let scene = common::scene(&format!(
-        "particle_radius = 0.005\ngravity = [0.0, 0.0, 0.0]\n[output]\nend_time = {t}\n\
-         [turbulence]\nmodel = \"{model}\"\nepsilon = 0.05\n\
-         [[fluid]]\nshape = \"box\"\nmin = [-0.15, -0.15, 0.0]\nmax = [0.15, 0.15, 0.03]\n"
-    ));
-    let mut w = rankine::sim::World::new(&scene).unwrap();
-    let mut state = w.state().clone();
-    let fluid = &mut state.fluid;
-    let keep: Vec<bool> = fluid.x.iter().map(|x| x.x.hypot(x.y) <= 0.15).collect();
-    fluid.retain(&keep);
-    for (x, v) in fluid.x.iter().zip(fluid.v.iter_mut()) {
-        *v = rankine::Vec3::new(-3.0 * x.y, 3.0 * x.x, 0.0);
-    }
-    w.restore(state).unwrap();
+    let mut w = common::spinning_disc(&format!("model = \"{model}\"\nepsilon = 0.05"));
     let e0 = w.kinetic_energy();
     common::run_until(&mut w, t, |_| {});
     (e0, w.kinetic_energy())

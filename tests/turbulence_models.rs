@@ -133,20 +133,9 @@ fn micropolar_spin_follows_the_vorticity() {
     // One step of Bender et al.'s spin equation from w = 0 leaves only the source term,
     // w_i = dt (1/Theta) nu_t omega_i: the spin turns with the flow (sign) at the rate the
     // parameters give (magnitude). 1e-3: float rounding of the curl sums.
-    let scene = common::scene(
-        "particle_radius = 0.005\ngravity = [0.0, 0.0, 0.0]\n[output]\nend_time = 1.0\n\
-         [turbulence]\nmodel = \"micropolar\"\nnu_t = 0.1\ninverse_inertia = 20.0\nzeta = 0.01\n\
-         [[fluid]]\nshape = \"box\"\nmin = [-0.15, -0.15, 0.0]\nmax = [0.15, 0.15, 0.03]\n",
+    let mut w = common::spinning_disc(
+        "model = \"micropolar\"\nnu_t = 0.1\ninverse_inertia = 20.0\nzeta = 0.01",
     );
-    let mut w = World::new(&scene).unwrap();
-    let mut state = w.state().clone();
-    let fluid = &mut state.fluid;
-    let keep: Vec<bool> = fluid.x.iter().map(|x| x.x.hypot(x.y) <= 0.15).collect();
-    fluid.retain(&keep);
-    for (x, v) in fluid.x.iter().zip(fluid.v.iter_mut()) {
-        *v = Vec3::new(-3.0 * x.y, 3.0 * x.x, 0.0);
-    }
-    w.restore(state).unwrap();
     let f = w.frame_fields().unwrap();
     let expected: Vec<f64> = f.omega.iter().map(|o| o.z as f64).collect();
     let x0: Vec<Vec3> = f.x.to_vec();

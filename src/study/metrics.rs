@@ -122,26 +122,71 @@ pub fn read_series(dir: &Path) -> Result<Series, String> {
     Ok(s)
 }
 
-/// Front position Z = (max coordinate + r - origin) / width of every cached frame, with the
-/// frame times.
-pub fn front_series(
+/// What the study reads from the cached frames (as opposed to `stats.csv`); each part is
+/// measured only when asked for.
+#[derive(Clone, Debug, Default)]
+pub struct FrameMeasures {
+    /// Front position Z = (max coordinate + r - origin) / width per frame, (t, Z).
+    pub front: Vec<(f64, f64)>,
+    /// Mean |omega| (1/s) of the particles inside the wake region per frame (0 when the region
+    /// is empty), with the particle count inside: (t, mean, count).
+    pub wake: Vec<(f64, f64, usize)>,
+    /// Largest compression (rho - rho0) / rho0 over the particles of every frame: the
+    /// frame-sampled error, measured the same way as a peer's (fraction).
+    pub density_error: Option<f64>,
+}
+
+/// Reads every cached frame of `dir` once (frame k at `times[k]`) and measures the front
+/// (`front`, particle radius `radius` m), the wake (`wake`) and, with `rho0` (kg/m^3), the
+/// frame-sampled density error. Reads nothing when none is asked for.
+pub fn frame_measures(
     dir: &Path,
     times: &[f64],
-    front: &Front,
-    radius: f64,
-) -> Result<Vec<(f64, f64)>, String> {
+    front: Option<(&Front, f64)>,
+    wake: Option<&Region>,
+    rho0: Option<f64>,
+) -> Result<FrameMeasures, String> {
+    let mut out = FrameMeasures {
+        density_error: rho0.map(|_| 0.0),
+        ..Default::default()
+    };
+    if front.is_none() && wake.is_none() && rho0.is_none() {
+        return Ok(out);
+    }
     let cache = CacheDir::new(dir);
     let frames = cache.frames().map_err(|e| e.to_string())?;
-    let mut out = Vec::new();
-    for (k, f) in frames.iter().enumerate() {
-        let Some(&t) = times.get(k) else { break };
+    for (f, &t) in frames.iter().zip(times) {
         let cloud = cache.read_frame(*f).map_err(|e| e.to_string())?;
-        let far = cloud
-            .particles
-            .iter()
-            .map(|p| p.0[front.axis] as f64)
-            .fold(f64::MIN, f64::max);
-        out.push((t, (far + radius - front.origin) / front.width));
+        if let Some((front, radius)) = front {
+            let far = cloud
+                .particles
+                .iter()
+                .map(|p| p.0[front.axis] as f64)
+                .fold(f64::MIN, f64::max);
+            out.front
+                .push((t, (far + radius - front.origin) / front.width));
+        }
+        if let Some(region) = wake {
+            let (mut sum, mut n) = (0.0, 0usize);
+            for p in &cloud.particles {
+                let x = [p.0[0] as f64, p.0[1] as f64, p.0[2] as f64];
+                if (0..3).all(|d| region.min[d] <= x[d] && x[d] <= region.max[d]) {
+                    let w = [p.0[8] as f64, p.0[9] as f64, p.0[10] as f64];
+                    let m = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+                    if m.is_finite() {
+                        sum += m;
+                        n += 1;
+                    }
+                }
+            }
+            out.wake
+                .push((t, if n > 0 { sum / n as f64 } else { 0.0 }, n));
+        }
+        if let (Some(rho0), Some(worst)) = (rho0, out.density_error.as_mut()) {
+            for p in &cloud.particles {
+                *worst = worst.max((p.0[6] as f64 - rho0) / rho0);
+            }
+        }
     }
     Ok(out)
 }
@@ -165,36 +210,6 @@ pub fn front_error(front: &[(f64, f64)], width: f64, g: f64) -> Option<(f64, usi
     })
 }
 
-/// Mean |omega| (1/s) of the particles inside `region` in every cached frame (0 when the
-/// region is empty), with the frame times and the particle count inside.
-pub fn wake_series(
-    dir: &Path,
-    times: &[f64],
-    region: &Region,
-) -> Result<Vec<(f64, f64, usize)>, String> {
-    let cache = CacheDir::new(dir);
-    let frames = cache.frames().map_err(|e| e.to_string())?;
-    let mut out = Vec::new();
-    for (k, f) in frames.iter().enumerate() {
-        let Some(&t) = times.get(k) else { break };
-        let cloud = cache.read_frame(*f).map_err(|e| e.to_string())?;
-        let (mut sum, mut n) = (0.0, 0usize);
-        for p in &cloud.particles {
-            let x = [p.0[0] as f64, p.0[1] as f64, p.0[2] as f64];
-            if (0..3).all(|d| region.min[d] <= x[d] && x[d] <= region.max[d]) {
-                let w = [p.0[8] as f64, p.0[9] as f64, p.0[10] as f64];
-                let m = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
-                if m.is_finite() {
-                    sum += m;
-                    n += 1;
-                }
-            }
-        }
-        out.push((t, if n > 0 { sum / n as f64 } else { 0.0 }, n));
-    }
-    Ok(out)
-}
-
 /// The Pareto front of points (cost, error), both to minimise: indices of the points no other
 /// point beats in both, sorted by cost.
 pub fn pareto(points: &[(f64, f64)]) -> Vec<usize> {
@@ -216,18 +231,4 @@ pub fn pareto(points: &[(f64, f64)]) -> Vec<usize> {
         }
     }
     front
-}
-
-/// Largest compression (rho - rho0) / rho0 over the particles of every cached frame: the
-/// frame-sampled error, measured the same way as a peer's (fraction).
-pub fn frame_density_error(dir: &Path, rho0: f64) -> Result<f64, String> {
-    let cache = CacheDir::new(dir);
-    let mut worst: f64 = 0.0;
-    for f in cache.frames().map_err(|e| e.to_string())? {
-        let cloud = cache.read_frame(f).map_err(|e| e.to_string())?;
-        for p in &cloud.particles {
-            worst = worst.max((p.0[6] as f64 - rho0) / rho0);
-        }
-    }
-    Ok(worst)
 }

@@ -315,25 +315,22 @@ fn simulate_variant(
 fn measure(study: &Study, v: &Variant, scene: &Scene, dir: &Path) -> Result<VariantResult, String> {
     let series = metrics::read_series(dir)?;
     let g = glam::DVec3::from_array(scene.gravity).length();
-    let (front, front_error) = match &study.front {
-        Some(f) => {
-            let fr = metrics::front_series(dir, &series.time, f, scene.particle_radius)?;
-            let err = metrics::front_error(&fr, f.width, g).map(|e| e.0);
-            (fr, err)
-        }
-        None => (Vec::new(), None),
-    };
-    let wake = match &study.wake {
-        Some(w) => metrics::wake_series(dir, &series.time, w)?,
-        None => Vec::new(),
-    };
-    let frame_density_error = if study.charts.contains(&ChartKind::SpeedAccuracy) {
-        Some(metrics::frame_density_error(dir, scene.rest_density)?)
-    } else {
-        None
-    };
+    let frames = metrics::frame_measures(
+        dir,
+        &series.time,
+        study.front.as_ref().map(|f| (f, scene.particle_radius)),
+        study.wake.as_ref(),
+        study
+            .charts
+            .contains(&ChartKind::SpeedAccuracy)
+            .then_some(scene.rest_density),
+    )?;
+    let front_error = study
+        .front
+        .as_ref()
+        .and_then(|f| metrics::front_error(&frames.front, f.width, g).map(|e| e.0));
     Ok(VariantResult {
-        frame_density_error,
+        frame_density_error: frames.density_error,
         name: v.name.clone(),
         label: v.label().to_string(),
         unstable: std::fs::read_to_string(dir.join(UNSTABLE_FILE))
@@ -346,9 +343,9 @@ fn measure(study: &Study, v: &Variant, scene: &Scene, dir: &Path) -> Result<Vari
         particle_radius: scene.particle_radius,
         end_time: scene.output.end_time,
         series,
-        front,
+        front: frames.front,
         front_error,
-        wake,
+        wake: frames.wake,
     })
 }
 
@@ -458,24 +455,42 @@ fn study_table(results: &[VariantResult], peers: &[peer::PeerResult]) -> String 
         text.push_str(&fields.join(","));
         text.push('\n');
     }
+    let columns: Vec<&str> = STUDY_HEADER.split(',').collect();
     for p in peers {
-        let mut fields = vec![String::new(); STUDY_HEADER.split(',').count()];
-        fields[0] = p.name.clone();
-        fields[1] = csv_text(&p.tool);
-        fields[2] = "peer".into();
-        fields[3] = "none".into();
-        fields[4] = p.method.clone();
-        fields[5] = format!("{}", p.tolerance);
-        fields[7] = format!("{}", p.particle_radius);
-        fields[8] = format!("{}", p.particles);
-        fields[10] = format!("{}", p.simulated);
-        fields[11] = format!("{}", p.steps);
-        fields[12] = format!("{:.3}", p.wall);
-        fields[13] = format!("{:.4}", p.wall / p.simulated);
-        fields[14] = format!("{:.1}", p.ns_per_particle_step);
-        fields[15] = format!("{:.3}", p.iterations);
-        fields[18] = opt(p.front_error);
-        fields[29] = format!("{:.6e}", p.max_density_error);
+        let mut fields = vec![String::new(); columns.len()];
+        for (name, value) in [
+            ("variant", p.name.clone()),
+            ("label", csv_text(&p.tool)),
+            ("status", "peer".into()),
+            ("turbulence", "none".into()),
+            ("solver", p.method.clone()),
+            ("tolerance", format!("{}", p.tolerance)),
+            ("particle_radius", format!("{}", p.particle_radius)),
+            ("particles", format!("{}", p.particles)),
+            ("simulated_time", format!("{}", p.simulated)),
+            ("steps", format!("{}", p.steps)),
+            ("wall_seconds", format!("{:.3}", p.wall)),
+            (
+                "wall_per_simulated_second",
+                format!("{:.4}", p.wall / p.simulated),
+            ),
+            (
+                "ns_per_particle_step",
+                format!("{:.1}", p.ns_per_particle_step),
+            ),
+            ("pressure_iterations", format!("{:.3}", p.iterations)),
+            ("front_error", opt(p.front_error)),
+            (
+                "frame_density_error",
+                format!("{:.6e}", p.max_density_error),
+            ),
+        ] {
+            let k = columns
+                .iter()
+                .position(|c| *c == name)
+                .expect("a study.csv column");
+            fields[k] = value;
+        }
         text.push_str(&fields.join(","));
         text.push('\n');
     }

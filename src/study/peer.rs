@@ -4,8 +4,9 @@
 //! results, so a study works from any folder).
 //!
 //! Only scenes the peer can be given exactly are translated: one box of fluid in a container,
-//! artificial viscosity, no solids, no turbulence model. Anything else is refused with a note,
-//! and the chart shows rankine's points only.
+//! artificial viscosity, no other solids. Anything else is refused with a note, and the chart
+//! shows rankine's points only. The peer always runs plain SPH (no turbulence model), at the
+//! study's `[peer]` methods and tolerances.
 
 use crate::scene::{Boundary, FluidBlock, Scene, ViscosityModel};
 use crate::study::metrics;
@@ -56,8 +57,9 @@ fn python(study: &Study) -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("target/peers/venv/bin/python"))
 }
 
-/// The system's libGLdispatch, which the pysplishsplash wheel needs preloaded.
-fn gl_dispatch() -> String {
+/// The system's libGLdispatch (empty when absent), which the pysplishsplash wheel needs
+/// preloaded (`LD_PRELOAD`).
+pub fn gl_dispatch() -> String {
     Command::new("sh")
         .args([
             "-c",
@@ -100,16 +102,17 @@ fn spec(scene: &Scene, study: &Study, method: &str, tolerance: f64) -> Result<St
     ))
 }
 
-/// Runs every method x tolerance of the study's `[peer]` on `scene` (the first variant's scene
-/// with the turbulence model switched off). Err carries the note for the report.
+/// Runs every method x tolerance of the study's `[peer]` on the geometry, resolution, viscosity
+/// and time stepping of `scene` (the first variant's). Err carries the note for the report.
 pub fn run_all(study: &Study, scene: &Scene, out: &Path) -> Result<Vec<PeerResult>, String> {
     let Some(peer) = &study.peer else {
         return Ok(Vec::new());
     };
     let py = python(study);
+    let gl = gl_dispatch();
     let probe = Command::new(&py)
         .args(["-c", "import pysplishsplash"])
-        .env("LD_PRELOAD", gl_dispatch())
+        .env("LD_PRELOAD", &gl)
         .output();
     if !probe.is_ok_and(|o| o.status.success()) {
         return Err(format!(
@@ -137,7 +140,7 @@ pub fn run_all(study: &Study, scene: &Scene, out: &Path) -> Result<Vec<PeerResul
                 .arg(&spec_path)
                 .arg(&run_dir)
                 .env("OMP_NUM_THREADS", &threads)
-                .env("LD_PRELOAD", gl_dispatch())
+                .env("LD_PRELOAD", &gl)
                 .output()
                 .map_err(|e| format!("running {}: {e}", py.display()))?;
             let text = String::from_utf8_lossy(&o.stdout);

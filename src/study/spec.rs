@@ -49,8 +49,8 @@ pub struct Study {
     /// Wake vorticity measurement.
     #[serde(default)]
     pub wake: Option<Region>,
-    /// Add SPlisHSPlasH points to the speed-accuracy chart when `pysplishsplash` is installed
-    /// (see `pipelines/studies/peers/`). Default false.
+    /// SPlisHSPlasH points on the speed-accuracy chart, when `pysplishsplash` is importable
+    /// (see `pipelines/studies/peers/`). Default: none.
     #[serde(default)]
     pub peer: Option<Peer>,
     /// The variants, run in order.
