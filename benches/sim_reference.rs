@@ -1,5 +1,6 @@
-//! Reference-scene benchmark: rankine IISPH (with and without the Rankine refinement) against
-//! SPlisHSPlasH IISPH on the same dam break, alternating runs in one command.
+//! Reference-scene benchmark: every rankine model and solver against SPlisHSPlasH on the same dam
+//! break, alternating runs in one command: rankine IISPH plain, + Rankine refinement,
+//! + micropolar, + vorticity confinement, rankine DFSPH; SPlisHSPlasH IISPH and DFSPH.
 //!
 //!   cargo bench --bench sim_reference [-- --rounds N --end-time S --threads T --no-peer]
 //!
@@ -8,7 +9,7 @@
 //! `pysplishsplash` (created under `target/peers/venv` on first use, or `RANKINE_PEER_VENV`).
 //! Timing covers the stepping only (no setup, no output), wall clock, at the given thread count.
 
-use rankine::scene::TurbulenceModel;
+use rankine::scene::{SolverKind, TurbulenceModel};
 use rankine::sim::World;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -72,13 +73,35 @@ fn options() -> Options {
     o
 }
 
-fn ours(model: TurbulenceModel, end_time: f64) -> Run {
+/// What each rankine run of a round uses, in order.
+const OURS: [(&str, SolverKind, TurbulenceModel); 5] = [
+    ("rankine IISPH", SolverKind::Iisph, TurbulenceModel::None),
+    (
+        "rankine IISPH + Rankine",
+        SolverKind::Iisph,
+        TurbulenceModel::Rankine,
+    ),
+    (
+        "rankine IISPH + micropolar",
+        SolverKind::Iisph,
+        TurbulenceModel::Micropolar,
+    ),
+    (
+        "rankine IISPH + confinement",
+        SolverKind::Iisph,
+        TurbulenceModel::VorticityConfinement,
+    ),
+    ("rankine DFSPH", SolverKind::Dfsph, TurbulenceModel::None),
+];
+
+fn ours(label: &str, kind: SolverKind, model: TurbulenceModel, end_time: f64) -> Run {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/dam_break.toml");
     let mut scene = rankine::scene::load(&path).expect("reference scene");
     scene.output.end_time = end_time;
     scene.solver.dt = Some(0.001);
     scene.solver.max_avg_density_error = 0.001;
     scene.turbulence.model = model;
+    scene.solver.kind = kind;
     let mut world = World::new(&scene).expect("world");
     let (mut steps, mut its, mut avg_sum, mut max_err, mut max_sampled) =
         (0u64, 0u64, 0.0, 0.0f64, 0.0f64);
@@ -98,14 +121,7 @@ fn ours(model: TurbulenceModel, end_time: f64) -> Run {
     let wall = t0.elapsed().as_secs_f64();
     let n = world.particle_count();
     Run {
-        tool: format!(
-            "rankine IISPH{}",
-            if model == TurbulenceModel::Rankine {
-                " + Rankine"
-            } else {
-                ""
-            }
-        ),
+        tool: label.to_string(),
         fluid: n,
         boundary: world.boundary.len(),
         steps,
@@ -143,7 +159,7 @@ fn peer_venv() -> Option<PathBuf> {
     Some(python)
 }
 
-fn peer(python: &Path, end_time: f64, threads: usize) -> Option<Run> {
+fn peer(python: &Path, method: &str, end_time: f64, threads: usize) -> Option<Run> {
     let script =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/peers/splishsplash_reference.py");
     let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/peers/run");
@@ -151,7 +167,7 @@ fn peer(python: &Path, end_time: f64, threads: usize) -> Option<Run> {
     let o = Command::new(python)
         .arg(&script)
         .arg(&out)
-        .args(["--end-time", &end_time.to_string()])
+        .args(["--end-time", &end_time.to_string(), "--method", method])
         .env("OMP_NUM_THREADS", threads.to_string())
         .env("LD_PRELOAD", gl)
         .output()
@@ -173,7 +189,7 @@ fn peer(python: &Path, end_time: f64, threads: usize) -> Option<Run> {
             .expect("number")
     };
     Some(Run {
-        tool: "SPlisHSPlasH IISPH".into(),
+        tool: format!("SPlisHSPlasH {}", method.to_uppercase()),
         fluid: num("fluid_particles") as usize,
         boundary: num("boundary_particles") as usize,
         steps: num("steps") as u64,
@@ -202,12 +218,15 @@ fn main() {
     let mut runs: Vec<Run> = Vec::new();
     for round in 0..o.rounds {
         eprintln!("round {}/{}", round + 1, o.rounds);
-        runs.push(pool.install(|| ours(TurbulenceModel::None, o.end_time)));
-        runs.push(pool.install(|| ours(TurbulenceModel::Rankine, o.end_time)));
+        for (label, kind, model) in OURS {
+            runs.push(pool.install(|| ours(label, kind, model, o.end_time)));
+        }
         if let Some(p) = &python {
-            match peer(p, o.end_time, o.threads) {
-                Some(r) => runs.push(r),
-                None => eprintln!("peer run failed"),
+            for method in ["iisph", "dfsph"] {
+                match peer(p, method, o.end_time, o.threads) {
+                    Some(r) => runs.push(r),
+                    None => eprintln!("peer {method} run failed"),
+                }
             }
         }
     }
@@ -277,10 +296,20 @@ fn main() {
         );
     }
     let (plain, refined) = (med["rankine IISPH"], med["rankine IISPH + Rankine"]);
-    println!(
-        "Rankine refinement adds {:+.1} % per step",
-        100.0 * (refined / plain - 1.0)
-    );
+    for (label, _, model) in OURS.iter().skip(1) {
+        if *model != TurbulenceModel::None {
+            println!(
+                "{label}: {:+.1} % per step over plain IISPH",
+                100.0 * (med[*label] / plain - 1.0)
+            );
+        }
+    }
+    if let Some(p) = med.get("SPlisHSPlasH DFSPH") {
+        println!(
+            "rankine DFSPH against SPlisHSPlasH DFSPH: {:.2}x faster per particle-step",
+            p / med["rankine DFSPH"]
+        );
+    }
     if let Some(p) = med.get("SPlisHSPlasH IISPH") {
         println!(
             "speed-up over SPlisHSPlasH IISPH: {:.2}x (plain), {:.2}x (with refinement)",

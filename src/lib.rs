@@ -14,17 +14,20 @@
 //! * [`io`]: file formats (binary PLY point clouds).
 //! * [`simulate`]: the simulation stage end to end (scene -> cache), used by the CLI.
 //! * [`study`]: variants of a scene run side by side, measured from their caches and charted.
+//! * [`farm`]: a shot or a study as render-farm jobs (Slurm), and their progress.
 
 // Casts between Real and f32/f64 are no-ops in one precision and needed in the other.
 #![allow(clippy::unnecessary_cast)]
 
 pub mod cache;
+pub mod farm;
 pub mod io;
 pub mod meshing;
 pub mod pipeline;
 pub mod scene;
 pub mod sim;
 pub mod simulate;
+pub mod stop;
 pub mod study;
 pub mod surface;
 

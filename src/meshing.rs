@@ -20,7 +20,8 @@ pub enum Format {
 }
 
 impl Format {
-    fn ext(self) -> &'static str {
+    /// File extension (also the `--format` value).
+    pub fn ext(self) -> &'static str {
         match self {
             Format::Ply => "ply",
             Format::Obj => "obj",
@@ -70,6 +71,14 @@ pub enum MeshError {
     /// Reading a frame or the cache failed.
     #[error(transparent)]
     Cache(#[from] CacheError),
+    /// A stop was requested ([`crate::stop`]) and the job ended between two meshes.
+    #[error("stopped on request after {written} new meshes in {}; run the same command again to mesh the rest", output.display())]
+    Stopped {
+        /// Meshes written by this run.
+        written: usize,
+        /// Output folder.
+        output: PathBuf,
+    },
     /// Writing a mesh failed.
     #[error("{}: {source}", path.display())]
     Io {
@@ -194,7 +203,7 @@ fn check_positions(p: &[[f32; 3]], path: &Path, cube: f64) -> Result<(), MeshErr
         let (lo, hi) = p
             .iter()
             .fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x[k]), b.max(x[k])));
-        if p.len() > 0 && ((hi - lo) as f64 / cube) >= (1u64 << 20) as f64 - 64.0 {
+        if !p.is_empty() && ((hi - lo) as f64 / cube) >= (1u64 << 20) as f64 - 64.0 {
             return Err(bad(
                 format!(
                     "the particles span {:.1} m along axis {k}, more than 2^20 cubes of {cube} m",
@@ -276,6 +285,12 @@ pub fn run(
                 skipped: true,
             });
             continue;
+        }
+        if crate::stop::requested() {
+            return Err(MeshError::Stopped {
+                written: summary.written,
+                output: job.output.clone(),
+            });
         }
         let cloud = cache::read_point_cloud(&path)?;
         check_positions(&cloud.positions(), &path, params.cube())?;

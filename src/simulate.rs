@@ -95,6 +95,14 @@ pub enum SimulateError {
         /// Cause.
         cause: BuildError,
     },
+    /// A stop was requested ([`crate::stop`]) and the run ended after a complete frame.
+    #[error("stopped on request after frame {frame}; frames 0..={frame} are complete in {}. Continue with --resume", dir.display())]
+    Stopped {
+        /// Last frame written.
+        frame: u64,
+        /// Cache folder.
+        dir: PathBuf,
+    },
     /// The simulation became unstable.
     #[error("{cause}\n  while computing frame {frame}; frames 0..={kept} are kept in {} and stay valid. Fix the scene, then rerun with --force", dir.display())]
     Unstable {
@@ -281,6 +289,12 @@ pub fn run(
             particles: world.particle_count(),
             max_density_error: row.max_density_error,
         });
+        if frame < last_frame && crate::stop::requested() {
+            return Err(SimulateError::Stopped {
+                frame,
+                dir: out.to_path_buf(),
+            });
+        }
     }
     if summary.steps > 0 {
         summary.mean_iterations = iterations_total as f64 / summary.steps as f64;

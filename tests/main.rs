@@ -6,6 +6,7 @@ mod common;
 mod determinism;
 mod emitters;
 mod energy;
+mod farm_cli;
 mod geometry_sources;
 mod hydrostatic;
 mod kernel;

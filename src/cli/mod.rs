@@ -1,5 +1,6 @@
 //! Command-line parsing and dispatch; one module per subcommand.
 
+mod farm;
 mod mesh;
 mod run;
 mod simulate;
@@ -29,6 +30,8 @@ enum Command {
     Run(run::Args),
     /// Run a study's variants, write study.csv and its charts (PNG and SVG).
     Study(study::Args),
+    /// Submit a pipeline or a study to a render farm (Slurm), or report a farm run's progress.
+    Farm(farm::Args),
 }
 
 /// Parses the arguments, runs the command, prints errors with their causes.
@@ -38,11 +41,23 @@ pub fn main() -> ExitCode {
         .format_timestamp(None)
         .format_target(false)
         .init();
+    // SIGTERM (Slurm's preempt, requeue and cancel) and SIGINT finish the frame in progress and
+    // stop cleanly; a second signal ends the process at once.
+    let stop = rankine::stop::flag();
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        let registered =
+            signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, stop.clone())
+                .and_then(|_| signal_hook::flag::register(sig, stop.clone()));
+        if let Err(e) = registered {
+            log::warn!("cannot install the handler for signal {sig}: {e}");
+        }
+    }
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(args),
         Command::Mesh(args) => mesh::run(args),
         Command::Run(args) => run::run(args),
         Command::Study(args) => study::run(args),
+        Command::Farm(args) => farm::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -51,7 +66,13 @@ pub fn main() -> ExitCode {
             for cause in e.chain().skip(1) {
                 eprintln!("  caused by: {cause}");
             }
-            ExitCode::FAILURE
+            // A requested stop is not a success (a farm must not start the jobs that wait for
+            // this one), and 128 + SIGTERM tells a scheduler the job was stopped, not broken.
+            if rankine::stop::requested() {
+                ExitCode::from(143)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

@@ -110,6 +110,12 @@ impl Nozzle {
         self.speed * self.area
     }
 
+    /// Volume requested between times `t0` and `t1` (m^3): u A times the time the nozzle is on.
+    pub fn volume_between(&self, t0: f64, t1: f64) -> f64 {
+        let on = (t1.min(self.stop) - t0.max(self.start)).max(0.0);
+        self.volume_rate() * on
+    }
+
     /// Jet velocity (m/s).
     pub fn velocity(&self) -> Vec3 {
         let v = self.dir * self.speed;

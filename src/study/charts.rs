@@ -216,11 +216,15 @@ where
         };
         chart.draw_series(std::iter::once(Circle::new((*x, *y), size, style)))?;
         if !label.is_empty() {
-            chart.draw_series(std::iter::once(Text::new(
-                label.clone(),
-                (*x, *y),
-                (FONT, 12).into_font().color(&col),
-            )))?;
+            // Beside the marker (pixels right and up), not on it.
+            chart.draw_series(std::iter::once(
+                EmptyElement::at((*x, *y))
+                    + Text::new(
+                        label.clone(),
+                        (size as i32 + 3, -6),
+                        (FONT, 12).into_font().color(&col),
+                    ),
+            ))?;
         }
     }
     if legend {

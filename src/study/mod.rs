@@ -217,7 +217,7 @@ pub fn run(
     }
     report.variants = results.len();
     let peers = if study.charts.contains(&ChartKind::SpeedAccuracy) && study.peer.is_some() {
-        match peer::run_all(study, &scenes[0], out) {
+        match peer::run_all(study, &scenes[0], out, opts.force) {
             Ok(p) => p,
             Err(note) => {
                 report.notes.push(note);

@@ -103,8 +103,15 @@ fn spec(scene: &Scene, study: &Study, method: &str, tolerance: f64) -> Result<St
 }
 
 /// Runs every method x tolerance of the study's `[peer]` on the geometry, resolution, viscosity
-/// and time stepping of `scene` (the first variant's). Err carries the note for the report.
-pub fn run_all(study: &Study, scene: &Scene, out: &Path) -> Result<Vec<PeerResult>, String> {
+/// and time stepping of `scene` (the first variant's). Like a variant, a finished peer run is
+/// kept (`OUT/peer/NAME/result.json`) and reused unless `force`, so redrawing the charts does not
+/// re-time the peer on a different run than the variants. Err carries the note for the report.
+pub fn run_all(
+    study: &Study,
+    scene: &Scene,
+    out: &Path,
+    force: bool,
+) -> Result<Vec<PeerResult>, String> {
     let Some(peer) = &study.peer else {
         return Ok(Vec::new());
     };
@@ -132,28 +139,43 @@ pub fn run_all(study: &Study, scene: &Scene, out: &Path) -> Result<Vec<PeerResul
             let run_dir = dir.join(&name);
             std::fs::create_dir_all(&run_dir).map_err(|e| format!("{}: {e}", run_dir.display()))?;
             let spec_path = run_dir.join("spec.json");
-            std::fs::write(&spec_path, spec(scene, study, method, tolerance)?)
-                .map_err(|e| format!("{}: {e}", spec_path.display()))?;
-            let threads = rayon::current_num_threads().to_string();
-            let o = Command::new(&py)
-                .arg(&script)
-                .arg(&spec_path)
-                .arg(&run_dir)
-                .env("OMP_NUM_THREADS", &threads)
-                .env("LD_PRELOAD", &gl)
-                .output()
-                .map_err(|e| format!("running {}: {e}", py.display()))?;
-            let text = String::from_utf8_lossy(&o.stdout);
-            let Some(line) = text.lines().find_map(|l| l.strip_prefix("RESULT ")) else {
-                return Err(format!(
-                    "SPlisHSPlasH {method} at {tolerance} failed: {}",
-                    String::from_utf8_lossy(&o.stderr)
-                        .lines()
-                        .last()
-                        .unwrap_or("no output")
-                ));
+            let spec_text = spec(scene, study, method, tolerance)?;
+            let result_path = run_dir.join("result.json");
+            let kept = match (force, std::fs::read_to_string(&spec_path)) {
+                (false, Ok(old)) if old == spec_text => std::fs::read_to_string(&result_path).ok(),
+                _ => None,
             };
-            let v: serde_json::Value = serde_json::from_str(line)
+            let line = match kept {
+                Some(line) => line,
+                None => {
+                    let _ = std::fs::remove_file(&result_path);
+                    std::fs::write(&spec_path, &spec_text)
+                        .map_err(|e| format!("{}: {e}", spec_path.display()))?;
+                    let threads = rayon::current_num_threads().to_string();
+                    let o = Command::new(&py)
+                        .arg(&script)
+                        .arg(&spec_path)
+                        .arg(&run_dir)
+                        .env("OMP_NUM_THREADS", &threads)
+                        .env("LD_PRELOAD", &gl)
+                        .output()
+                        .map_err(|e| format!("running {}: {e}", py.display()))?;
+                    let text = String::from_utf8_lossy(&o.stdout);
+                    let Some(line) = text.lines().find_map(|l| l.strip_prefix("RESULT ")) else {
+                        return Err(format!(
+                            "SPlisHSPlasH {method} at {tolerance} failed: {}",
+                            String::from_utf8_lossy(&o.stderr)
+                                .lines()
+                                .last()
+                                .unwrap_or("no output")
+                        ));
+                    };
+                    crate::cache::atomic::write_bytes(&result_path, line.as_bytes())
+                        .map_err(|e| format!("{}: {e}", result_path.display()))?;
+                    line.to_string()
+                }
+            };
+            let v: serde_json::Value = serde_json::from_str(&line)
                 .map_err(|e| format!("SPlisHSPlasH {method} result: {e}"))?;
             let number = |key: &str| v[key].as_f64().unwrap_or(f64::NAN);
             let front: Vec<(f64, f64)> = v["front"]

@@ -50,7 +50,8 @@ def yup(p):
 
 def main():
     spec = json.load(open(sys.argv[1]))
-    out = sys.argv[2]
+    # SPlisHSPlasH resolves a relative scene path against its own executable's folder.
+    out = os.path.abspath(sys.argv[2])
     os.makedirs(out, exist_ok=True)
     box = os.path.join(out, "UnitBox.obj")
     with open(box, "w") as f:
@@ -99,7 +100,7 @@ def main():
         fm = sim.getFluidModel(0)
         n = fm.numActiveParticles()
         rho = np.array(fm.getFieldBuffer("density"), copy=True)[:n] / fm.getDensity0()
-        x = np.array(fm.getPositionBuffer(), copy=True).reshape(-1, 3)[:n]
+        x = np.array(fm.getFieldBuffer("position"), copy=True).reshape(-1, 3)[:n]
         rec["max_rho"] = max(rec["max_rho"], float(rho.max()))
         rec["front"].append((t, float(x[:, axis].max()) + r - spec["front_origin"]))
 

@@ -1,0 +1,332 @@
+//! `rankine farm`: the plan `--dry-run` prints (jobs, dependencies, frame chunks), refusals of
+//! impossible requests, `farm status`, and the clean stop on SIGTERM that makes a simulation
+//! job requeue-safe. The real scheduler is exercised by `tests/farm/run.sh`.
+
+use crate::common;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn rankine_in(cwd: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rankine"))
+        .args(args)
+        .current_dir(cwd)
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("rankine runs")
+}
+
+fn repo(p: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(p)
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// (name, sbatch command) of every submission line `NAME=$(sbatch ...)`.
+fn submissions(out: &str) -> Vec<(String, String)> {
+    out.lines()
+        .filter_map(|l| {
+            let (name, rest) = l.split_once("=$(")?;
+            let cmd = rest.strip_suffix(')')?;
+            cmd.starts_with("sbatch --parsable ")
+                .then(|| (name.to_string(), cmd.to_string()))
+        })
+        .collect()
+}
+
+/// Every `--frames A..B` of the printed scripts.
+fn frame_ranges(out: &str) -> Vec<(u64, u64)> {
+    let mut r: Vec<(u64, u64)> = out
+        .split("--frames ")
+        .skip(1)
+        .map(|s| {
+            let range = s.split_whitespace().next().unwrap();
+            let (a, b) = range.split_once("..").unwrap();
+            (a.parse().unwrap(), b.parse().unwrap())
+        })
+        .collect();
+    r.sort_unstable();
+    r
+}
+
+#[test]
+fn dry_run_of_a_shot_plans_simulate_then_mesh_chunks_covering_every_frame_once() {
+    let dir = common::tempdir();
+    let pipe = common::write(
+        dir.path(),
+        "shot.toml",
+        &format!(
+            "scene = \"{}\"\noutput = \"shot_out\"\n[mesh]\nformat = \"obj\"\nnormals = false\n",
+            repo("scenes/default_shot.toml")
+        ),
+    );
+    let o = rankine_in(
+        dir.path(),
+        &[
+            "farm",
+            "slurm",
+            pipe.to_str().unwrap(),
+            "--dry-run",
+            "--chunk",
+            "7",
+            "--cpus",
+            "3",
+            "--blender",
+            "/opt/blender/blender",
+            "--partition",
+            "render",
+        ],
+    );
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let subs = submissions(&text);
+    let names: Vec<&str> = subs.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, ["simulate", "mesh", "assemble"], "{text}");
+    assert!(!subs[0].1.contains("--dependency"), "{}", subs[0].1);
+    assert!(
+        subs[1].1.contains("--dependency=afterok:$simulate "),
+        "{}",
+        subs[1].1
+    );
+    assert!(
+        subs[2].1.contains("--dependency=afterok:$mesh "),
+        "{}",
+        subs[2].1
+    );
+
+    // The default shot has 2 s at 25 fps: frames 0..=50, so 8 chunks of at most 7 frames.
+    let ranges = frame_ranges(&text);
+    assert_eq!(ranges.len(), 8, "{ranges:?}");
+    assert!(text.contains("#SBATCH --array=0-7"), "{text}");
+    let mut next = 0;
+    for &(a, b) in &ranges {
+        assert_eq!(
+            a, next,
+            "frames must follow on without gap or overlap: {ranges:?}"
+        );
+        assert!(b >= a && b - a < 7, "{ranges:?}");
+        next = b + 1;
+    }
+    assert_eq!(next, 51, "{ranges:?}");
+
+    // Absolute paths, the exact binary, explicit resources, requeue safety.
+    let out_dir = dir.path().join("shot_out");
+    let bin = std::fs::canonicalize(env!("CARGO_BIN_EXE_rankine")).unwrap();
+    for line in text.lines().filter(|l| l.trim_start().starts_with("exec ")) {
+        let program = line.trim_start()["exec ".len()..]
+            .split(' ')
+            .next()
+            .unwrap();
+        assert!(Path::new(program).is_absolute(), "{line}");
+    }
+    assert!(
+        text.contains(&format!(
+            "exec {} simulate {} -o {} --resume",
+            bin.display(),
+            std::fs::canonicalize(repo("scenes/default_shot.toml"))
+                .unwrap()
+                .display(),
+            out_dir.join("cache").display()
+        )),
+        "{text}"
+    );
+    assert!(text.contains(&format!("-o {} --frames", out_dir.join("meshes").display())));
+    assert!(
+        text.contains("--format obj") && !text.contains("--normals"),
+        "{text}"
+    );
+    for d in [
+        "#SBATCH --cpus-per-task=3",
+        "#SBATCH --partition=render",
+        "#SBATCH --requeue",
+        "#SBATCH --kill-on-invalid-dep=yes",
+        "#SBATCH --time=1-00:00:00",
+        "--threads 3",
+        "/opt/blender/blender -b --python",
+    ] {
+        assert!(text.contains(d), "missing `{d}` in\n{text}");
+    }
+    assert!(text.contains("#SBATCH --mem="), "{text}");
+    assert!(!out_dir.exists(), "--dry-run must not write anything");
+}
+
+#[test]
+fn dry_run_of_a_study_is_one_array_task_per_variant_then_the_charts() {
+    let dir = common::tempdir();
+    let o = rankine_in(
+        dir.path(),
+        &[
+            "farm",
+            "slurm",
+            &repo("tests/farm/study.toml"),
+            "--dry-run",
+            "--cpus",
+            "1",
+        ],
+    );
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let subs = submissions(&text);
+    let names: Vec<&str> = subs.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, ["variants", "charts"], "{text}");
+    assert!(subs[1].1.contains("--dependency=afterok:$variants "));
+    assert!(text.contains("#SBATCH --array=0-2"), "{text}");
+    let out = dir.path().join("out/studies/farm_ci");
+    for v in ["iisph", "rankine", "dfsph"] {
+        assert_eq!(
+            text.matches(&format!("-o {} --variant {v} ", out.display()))
+                .count(),
+            1,
+            "variant {v} in\n{text}"
+        );
+    }
+    assert_eq!(text.matches("--charts-only").count(), 1, "{text}");
+    assert!(!out.exists(), "--dry-run must not write anything");
+}
+
+#[test]
+fn impossible_farm_requests_are_refused_with_the_fix() {
+    let dir = common::tempdir();
+    let pipe = repo("pipelines/default.toml");
+    for (flag, value, needle) in [
+        ("--chunk", "0", "--chunk 0"),
+        ("--cpus", "0", "--cpus 0"),
+        ("--time", "4h", "--time `4h`"),
+        ("--mem", "0", "--mem 0"),
+    ] {
+        let o = rankine_in(
+            dir.path(),
+            &["farm", "slurm", &pipe, "--dry-run", flag, value],
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{flag} {value} must be refused");
+        assert!(
+            err.contains(needle) && err.contains("fix:"),
+            "{flag}: {err}"
+        );
+    }
+    let o = rankine_in(dir.path(), &["farm", "slurm", "missing.toml", "--dry-run"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("missing.toml"), "{err}");
+    let bad = common::write(
+        dir.path(),
+        "bad.toml",
+        "scene = \"nope.toml\"\noutput = \"o\"\n",
+    );
+    let o = rankine_in(
+        dir.path(),
+        &["farm", "slurm", bad.to_str().unwrap(), "--dry-run"],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && err.contains("nope.toml")
+            && err.contains("relative to the pipeline"),
+        "{err}"
+    );
+    let o = rankine_in(
+        dir.path(),
+        &["farm", "status", dir.path().to_str().unwrap()],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("fix:"), "{err}");
+}
+
+const SCENE: &str = "particle_radius = 0.01\n[output]\nfps = 20\nend_time = 1.5\n\
+    [[fluid]]\nshape = \"box\"\nmin = [0, 0, 0]\nmax = [0.2, 0.2, 0.3]\n\
+    [[boundary]]\nshape = \"container\"\nmin = [0, 0, 0]\nmax = [0.5, 0.2, 0.4]\n";
+
+#[test]
+fn sigterm_stops_a_simulation_on_a_complete_frame_and_it_resumes_identically() {
+    let dir = common::tempdir();
+    let scene = common::write(dir.path(), "s.toml", SCENE);
+    let reference = dir.path().join("reference");
+    let o = common::simulate(&scene, &reference, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let out = dir.path().join("stopped");
+    let child = Command::new(env!("CARGO_BIN_EXE_rankine"))
+        .args([
+            "simulate",
+            scene.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--quiet",
+        ])
+        .env("RUST_LOG", "warn")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("rankine starts");
+    let third = out.join("frames").join("frame_0003.ply");
+    let t0 = std::time::Instant::now();
+    while !third.exists() {
+        assert!(t0.elapsed().as_secs() < 120, "no frame 3 after 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    // SAFETY: kill(2) on the pid of a child we own; no memory is involved.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+    let o = child.wait_with_output().expect("rankine ends");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        o.status.code(),
+        Some(143),
+        "a stopped run exits 128 + SIGTERM: {err}"
+    );
+    let stopped_at: u64 = err
+        .split("stopped on request after frame ")
+        .nth(1)
+        .and_then(|s| s.split(';').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no stop message: {err}"));
+    assert!(
+        (3..30).contains(&stopped_at),
+        "stopped after frame {stopped_at}"
+    );
+    let frames = rankine::cache::CacheDir::new(&out).frames().unwrap();
+    assert_eq!(
+        frames,
+        (0..=stopped_at).collect::<Vec<_>>(),
+        "the cache ends on the frame the message names"
+    );
+
+    let o = common::simulate(&scene, &out, &["--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        common::frame_bytes(&out),
+        common::frame_bytes(&reference),
+        "a stopped and resumed run is bit-identical to an uninterrupted one"
+    );
+}
+
+#[test]
+fn status_reports_what_a_shot_has_finished() {
+    let dir = common::tempdir();
+    let scene = common::write(
+        dir.path(),
+        "s.toml",
+        &SCENE.replace("end_time = 1.5", "end_time = 0.2"),
+    );
+    let pipe = common::write(
+        dir.path(),
+        "p.toml",
+        &format!("scene = \"{}\"\noutput = \"shot\"\n", scene.display()),
+    );
+    let o = rankine_in(dir.path(), &["run", pipe.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let shot = dir.path().join("shot");
+    let o = rankine_in(dir.path(), &["farm", "status", "shot", "--check"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(text.contains("simulation: 5/5 frames, complete"), "{text}");
+    assert!(text.contains("meshes:     5/5 frames, complete"), "{text}");
+
+    std::fs::remove_file(shot.join("meshes").join("fluid_0002.ply")).unwrap();
+    let o = rankine_in(dir.path(), &["farm", "status", "shot", "--check"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(!o.status.success(), "a missing mesh is incomplete: {text}");
+    assert!(text.contains("meshes:     4/5 frames, missing 2"), "{text}");
+}
