@@ -60,6 +60,13 @@ fn dry_run_of_a_shot_plans_simulate_then_mesh_chunks_covering_every_frame_once()
             repo("scenes/default_shot.toml")
         ),
     );
+    // A stand-in Blender: the farm only needs an executable file to name.
+    let blender = common::write(dir.path(), "blender", "#!/bin/sh\n");
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&blender, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+    let blender = std::fs::canonicalize(&blender).unwrap();
     let o = rankine_in(
         dir.path(),
         &[
@@ -72,7 +79,7 @@ fn dry_run_of_a_shot_plans_simulate_then_mesh_chunks_covering_every_frame_once()
             "--cpus",
             "3",
             "--blender",
-            "/opt/blender/blender",
+            blender.to_str().unwrap(),
             "--partition",
             "render",
         ],
@@ -142,10 +149,17 @@ fn dry_run_of_a_shot_plans_simulate_then_mesh_chunks_covering_every_frame_once()
         "#SBATCH --kill-on-invalid-dep=yes",
         "#SBATCH --time=1-00:00:00",
         "--threads 3",
-        "/opt/blender/blender -b --python",
     ] {
         assert!(text.contains(d), "missing `{d}` in\n{text}");
     }
+    // Blender must fail the job when the import script fails.
+    assert!(
+        text.contains(&format!(
+            "exec {} -b --python-exit-code 1 --python",
+            blender.display()
+        )),
+        "{text}"
+    );
     assert!(text.contains("#SBATCH --mem="), "{text}");
     assert!(!out_dir.exists(), "--dry-run must not write anything");
 }

@@ -90,7 +90,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 fn submit(a: SlurmArgs) -> anyhow::Result<()> {
     let binary = match &a.binary {
-        Some(b) => rankine::farm::absolute(b)?,
+        Some(b) => program(b).with_context(|| format!("--binary {}", b.display()))?,
         None => std::env::current_exe()
             .and_then(std::fs::canonicalize)
             .context("locating the rankine binary (pass --binary)")?,
@@ -101,13 +101,7 @@ fn submit(a: SlurmArgs) -> anyhow::Result<()> {
             .unwrap_or(1)
     });
     let blender = match &a.blender {
-        Some(b) if b.components().count() > 1 => Some(rankine::farm::absolute(b)?),
-        Some(b) => Some(which(b).with_context(|| {
-            format!(
-                "--blender {}: not found on PATH; give its full path",
-                b.display()
-            )
-        })?),
+        Some(b) => Some(program(b).with_context(|| format!("--blender {}", b.display()))?),
         None => None,
     };
     let opts = Options {
@@ -203,11 +197,26 @@ fn submit(a: SlurmArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Finds `name` on PATH.
-fn which(name: &std::path::Path) -> Option<PathBuf> {
-    std::env::var_os("PATH").and_then(|paths| {
-        std::env::split_paths(&paths)
-            .map(|d| d.join(name))
-            .find(|p| p.is_file())
-    })
+/// The absolute, canonical path of an executable: a bare name is looked up on PATH, a path is
+/// taken as it is. Farm nodes run exactly this file.
+fn program(name: &std::path::Path) -> anyhow::Result<PathBuf> {
+    use std::os::unix::fs::PermissionsExt;
+    let executable = |p: &std::path::Path| {
+        std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+    };
+    let found = if name.components().count() > 1 {
+        Some(name.to_path_buf()).filter(|p| executable(p))
+    } else {
+        std::env::var_os("PATH").and_then(|paths| {
+            std::env::split_paths(&paths)
+                .map(|d| d.join(name))
+                .find(|p| executable(p))
+        })
+    };
+    let found = found.ok_or_else(|| {
+        anyhow::anyhow!(
+            "not an executable file (a bare name is looked up on PATH); give its full path"
+        )
+    })?;
+    Ok(std::fs::canonicalize(&found)?)
 }

@@ -347,8 +347,11 @@ fn plan_pipeline(source: &Path, opts: &Options) -> Result<Plan, FarmError> {
         if is_python {
             argv.push(path_arg(&script));
         } else {
+            // Blender exits 0 after a failing --python script unless told otherwise.
             argv.extend([
                 "-b".into(),
+                "--python-exit-code".into(),
+                "1".into(),
                 "--python".into(),
                 path_arg(&script),
                 "--".into(),

@@ -9,7 +9,8 @@
 //!   scheduler's SIGTERM reaches rankine itself: a simulation finishes the frame in progress and
 //!   exits with status 143, and the requeued job resumes from that frame;
 //! * asks for SIGTERM two minutes before its time limit (`--signal=B:TERM@120`), so a job that
-//!   runs out of time also stops on a complete frame;
+//!   runs out of time also stops on a complete frame. Slurm does not requeue a job at its time
+//!   limit: it ends as failed, its dependants are cancelled, and submitting again resumes it;
 //! * when it waits for other jobs, is cancelled if one of them fails (`--kill-on-invalid-dep`),
 //!   so no mesh is made from a broken cache.
 
@@ -79,16 +80,18 @@ pub fn script(plan: &Plan, index: usize, opts: &SlurmOptions) -> String {
     directive("--ntasks=1".into());
     directive(format!("--mem={}M", job.resources.mem_mb));
     directive(format!("--time={}", job.resources.time));
+    // Slurm expands %j, %a, ... in --output: a literal % in the folder must be doubled.
+    let log_dir = logs.to_string_lossy().replace('%', "%%");
     if job.is_array() {
         directive(format!("--array=0-{}", job.tasks.len() - 1));
         directive(format!(
             "--output={}",
-            sh_quote(&logs.join(format!("{}_%a.log", job.name)).to_string_lossy())
+            sh_quote(&format!("{log_dir}/{}_%a.log", job.name))
         ));
     } else {
         directive(format!(
             "--output={}",
-            sh_quote(&logs.join(format!("{}.log", job.name)).to_string_lossy())
+            sh_quote(&format!("{log_dir}/{}.log", job.name))
         ));
     }
     directive("--open-mode=append".into());
@@ -313,7 +316,11 @@ pub fn submit(plan: &Plan, opts: &SlurmOptions) -> Result<Record, FarmError> {
         jobs,
     };
     let json = serde_json::to_string_pretty(&record).expect("a record serialises");
-    write(&record_path(&plan.output), &json)?;
+    if let Err(e) = write(&record_path(&plan.output), &json) {
+        // Unrecorded jobs could not be watched or guarded against a second submission.
+        cancel(&record.jobs);
+        return Err(e);
+    }
     Ok(record)
 }
 

@@ -84,10 +84,18 @@ impl Report {
                     return false;
                 };
                 let all = |v: &[u64]| missing(v, *last).is_empty();
-                let wants_blend = record
+                // The assembly job's label is the .blend it writes.
+                let blend_done = match record
                     .as_ref()
-                    .is_some_and(|r| r.jobs.iter().any(|j| j.name == "assemble"));
-                all(simulated) && all(meshed) && (!wants_blend || !blends.is_empty())
+                    .and_then(|r| r.jobs.iter().find(|j| j.name == "assemble"))
+                {
+                    Some(job) => job
+                        .labels
+                        .first()
+                        .is_some_and(|b| blends.iter().any(|p| p == Path::new(b))),
+                    None => true,
+                };
+                all(simulated) && all(meshed) && blend_done
             }
             Report::Study {
                 variants,

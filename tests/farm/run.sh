@@ -15,9 +15,8 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$(cd "$here/../.." && pwd)"
 rankine="$repo/target/release/rankine"
-if [[ ! -x "$rankine" ]]; then
-    (cd "$repo" && cargo build --release)
-fi
+# Always the current build (a no-op when nothing changed).
+(cd "$repo" && cargo build --release --quiet)
 
 missing=0
 for c in slurmctld slurmd sbatch squeue scontrol scancel sinfo; do
@@ -156,17 +155,18 @@ wait_done() { # wait_done TIMEOUT_S ID...: until Slurm lists none of the jobs as
     squeue -j "$ids" >&2 || true
     fail "jobs $ids still queued after ${timeout} s"
 }
-requeue_now() { # requeue_now ID: requeue a running job or task and let it start again at once
+requeue() { # requeue ID: requeue a running job or task and wait until it is pending again
     scontrol requeue "$1"
-    # A requeued job is held for its credential lifetime (BeginTime, about 2 min) unless
-    # released once it is back in the queue.
-    for _ in $(seq 100); do
-        if [[ "$(squeue -h -j "$1" -o %T 2>/dev/null)" == PENDING ]]; then
-            scontrol update jobid="$1" starttime=now && return 0
-        fi
+    # A task finishes the mesh in progress first (up to KillWait, 30 s, as COMPLETING).
+    for _ in $(seq 450); do
+        [[ "$(squeue -h -j "$1" -o %T 2>/dev/null)" == PENDING ]] && return 0
         sleep 0.1
     done
     fail "requeued job $1 did not return to the queue"
+}
+release() { # release ID: a requeued job is held for its credential lifetime (BeginTime, about
+    # 2 min) unless told to start now
+    scontrol update jobid="$1" starttime=now || fail "could not release job $1"
 }
 
 # --- 1. The default shot: simulate + 3 mesh chunks ------------------------------------------
@@ -197,7 +197,8 @@ for _ in $(seq 600); do
     sleep 0.1
 done
 ((n >= 5 && n <= last)) || fail "simulation: $n frames before the requeue"
-requeue_now "$sim"
+requeue "$sim"
+release "$sim"
 echo "farm test: simulation requeued after $n frames"
 
 # Requeue mesh chunk 1 (frames 17..33) once it has written some of its frames but not all.
@@ -216,11 +217,13 @@ for _ in $(seq 3000); do
     sleep 0.05
 done
 ((caught)) || fail "mesh chunk 1 finished ($n frames) before it could be requeued mid-way"
-requeue_now "${mesh}_1"
+requeue "${mesh}_1"
+# What chunk 1 finished before the requeue, recorded before it may run again.
 before="$(cd "$meshes" && for f in $(seq 17 33); do
     p=$(printf 'fluid_%04d.ply' "$f")
     if [[ -f $p ]]; then stat -c '%n %i' "$p"; fi
 done)"
+release "${mesh}_1"
 echo "farm test: mesh chunk 1 requeued after $(echo "$before" | wc -l) of its 17 frames"
 
 wait_done 600 "$sim" "$mesh"
