@@ -174,19 +174,11 @@ fn peer(python: &Path, method: &str, end_time: f64, threads: usize) -> Option<Ru
         .ok()?;
     let text = String::from_utf8_lossy(&o.stdout);
     let line = text.lines().find_map(|l| l.strip_prefix("RESULT "))?;
+    let v: serde_json::Value = serde_json::from_str(line).expect("the peer prints JSON");
     let num = |key: &str| -> f64 {
-        let at = line
-            .find(&format!("\"{key}\": "))
+        v[key]
+            .as_f64()
             .unwrap_or_else(|| panic!("peer result lacks {key}"))
-            + key.len()
-            + 4;
-        line[at..]
-            .split([',', '}'])
-            .next()
-            .unwrap()
-            .trim()
-            .parse()
-            .expect("number")
     };
     Some(Run {
         tool: format!("SPlisHSPlasH {}", method.to_uppercase()),
