@@ -1,15 +1,15 @@
-//! Energy: a sloshing closed tank with the Rankine refinement on comes to rest. The refinement
-//! only converts rotational energy the particles lost into linear energy (its energy budget), so
-//! it must not sustain the motion: the kinetic energy at the end is below 1 % of its peak (the
-//! issue's bound), as without refinement. (Without the budget the dissipated-magnitude variant
-//! pumped this tank to 27 % of its peak after 8 s: this test is what caught it.)
+//! Energy: a sloshing closed tank with the Rankine refinement at its strongest (beta 1) comes to
+//! rest. The refinement gives back at most beta^2 of what each step dissipated, so it must not
+//! sustain the motion: the kinetic energy at the end is below 1e-4 of its peak (the issue's
+//! bound), as without refinement. (An earlier dissipated-magnitude variant, without the lattice
+//! bound on the core, pumped this tank to 27 % of its peak after 8 s: this test caught it.)
 
 use crate::common;
 use rankine::sim::World;
 
 fn slosh(model: &str) -> (f64, f64, f64) {
     let scene = common::scene(&format!(
-        "particle_radius = 0.0075\n[output]\nend_time = 8.0\n[turbulence]\nmodel = \"{model}\"\n\
+        "particle_radius = 0.0075\n[output]\nend_time = 8.0\n[turbulence]\nmodel = \"{model}\"\nbeta = 1.0\n\
          [[fluid]]\nshape = \"box\"\nmin = [0, 0, 0]\nmax = [0.15, 0.09, 0.2]\n\
          [[boundary]]\nshape = \"container\"\nmin = [0, 0, 0]\nmax = [0.4, 0.09, 0.3]\n"
     ));
@@ -37,16 +37,17 @@ fn sloshing_tank_with_refinement_comes_to_rest() {
         100.0 * end0 / peak0
     );
     assert!(
-        peak > 0.0 && end < 0.01 * peak,
-        "kinetic energy at the end is {:.2} % of its peak",
+        peak > 0.0 && end < 1e-4 * peak,
+        "kinetic energy at the end is {:.4} % of its peak",
         100.0 * end / peak
     );
 }
 
 #[test]
 fn stats_energies_are_consistent_and_total_energy_never_grows() {
-    // A small dam break without refinement: stats.csv's total energy (kinetic + rotational +
-    // potential) may only fall, as viscosity and the pressure solve dissipate; it may rise by
+    // A small dam break without refinement: stats.csv's total energy (kinetic + potential; the
+    // rotational column is the particles' share of the kinetic energy, not an extra degree of
+    // freedom, outside micropolar SPH) may only fall, as viscosity and the pressure solve dissipate; it may rise by
     // no more than the elastic energy the 0.1 % compression tolerance can store (bounded here by
     // 0.1 % of the potential energy drop from the initial state). The columns must add up.
     let dir = common::tempdir();
@@ -81,7 +82,8 @@ fn stats_energies_are_consistent_and_total_energy_never_grows() {
         worst_rise = worst_rise.max(w[1][tot] - w[0][tot]);
     }
     for r in &rows {
-        assert!((r[ke] + r[rot] + r[pot] - r[tot]).abs() <= 1e-6 * r[tot].abs().max(1.0));
+        assert!((r[ke] + r[pot] - r[tot]).abs() <= 1e-6 * r[tot].abs().max(1.0));
+        assert!(r[rot] >= 0.0);
         assert!(r[col("vorticity_p99")] >= 0.0 && r[col("vorticity_mean")] >= 0.0);
     }
     let last = rows.last().unwrap();

@@ -21,4 +21,5 @@ mod scenes;
 mod study_cli;
 mod surface;
 mod surface_tension;
+mod taylor_green;
 mod turbulence_models;

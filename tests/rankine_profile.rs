@@ -1,13 +1,14 @@
 //! The Rankine vortex refinement (Wang et al. 2020, Eqs. 9-15): the induced velocity profile, its
-//! direction, what it must not do (uniform dOmega, rigid rotation) and beta = 0 identity.
+//! direction, what it must not do (uniform dOmega, rigid rotation), beta = 0 identity, and the
+//! lattice feedback gain of the shipped operator (at most beta^2, so it cannot amplify).
 
 use crate::common;
-use rankine::scene::{Turbulence, TurbulenceModel};
+use glam::DVec3;
 use rankine::sim::kernel::CubicSpline;
 use rankine::sim::neighbors::{self, NeighborList};
 use rankine::sim::turbulence::{
     self,
-    rankine::{velocity_correction, Rankine},
+    rankine::{gain, velocity_correction, Rankine},
 };
 use rankine::sim::Neighborhood;
 use rankine::{Real, Vec3};
@@ -23,14 +24,14 @@ fn neighborhood(points: &[Vec3], support: Real) -> Neighborhood {
     }
 }
 
+/// The refinement with Eq. (11)'s core, nu = 0.05 m^2/s and alpha = 1.25643, uncapped (the
+/// lattice bound r_c* is set far above it).
 fn rankine(beta: f64) -> Rankine {
-    Rankine::from_scene(&Turbulence {
-        model: TurbulenceModel::Rankine,
-        beta,
-        nu: 0.05,
-        alpha: 1.25643,
-        ..Default::default()
-    })
+    Rankine {
+        beta: beta as Real,
+        unit_core: 1.0,
+        oseen: Some((1.25643, 0.05)),
+    }
 }
 
 /// The unit values of physics.md: a vortex with dOmega = z at the origin, beta = 1,
@@ -141,12 +142,12 @@ fn rigid_rotation_gets_no_correction() {
             .collect();
         let mut w = Vec::new();
         turbulence::vorticity(mass, &v, &rho, &nb, &mut w);
-        (x, v, nb, w)
+        (x, v, nb, w, rho)
     };
     let dt = 1e-3;
-    let (x0, _, _, w0) = state(0.0);
+    let (x0, _, _, w0, _) = state(0.0);
     let turned = glam::Mat3A::from_rotation_z(spin.z * dt);
-    let (x1, mut v1, nb1, w1) = state(spin.z * dt);
+    let (x1, mut v1, nb1, w1, rho1) = state(spin.z * dt);
     for (i, p) in x1.iter().enumerate() {
         if p.abs().max_element() <= 2.0 * s + 1e-6 {
             let rho = mass
@@ -185,7 +186,7 @@ fn rigid_rotation_gets_no_correction() {
         .collect();
     let v_before = v1.clone();
     rankine(1.0).refine(
-        &x1, &mut v1, &w1, &mut prev, true, &nb1, dt as Real, mass, s,
+        mass, &x1, &mut v1, &rho1, &w1, &mut prev, true, &nb1, dt as Real,
     );
     let scale = spin.length() * s; // rotation speed at one spacing from the axis
     for (i, p) in x1.iter().enumerate() {
@@ -219,4 +220,105 @@ fn beta_zero_is_bit_identical_to_no_turbulence() {
     }
     assert_eq!(frames[0].len(), 6);
     assert!(frames[0] == frames[1], "beta = 0 changed the frames");
+}
+
+/// Every support factor the scene accepts (2.5..8, `support_factor`), at its ends and between.
+const SUPPORT_FACTORS: [f64; 6] = [2.5, 3.0, 4.0, 5.0, 6.0, 8.0];
+
+/// The lattice gain of the shipped core radius r_c = beta r_c* satisfies |g| <= beta^2 (+1e-3
+/// for the search's resolution) at every wavenumber: every mode's step factor s + g (1 - s)
+/// then has magnitude at most 1 for any s in [0, 1], so the refinement cannot amplify. Checked on an
+/// independent 25^3 grid over the whole positive octant of the Brillouin zone (the gain is even
+/// in each component of k), not the start-up search's own points.
+#[test]
+fn lattice_gain_of_the_shipped_core_is_at_most_beta_squared() {
+    let r = 0.01;
+    let d = 2.0 * r;
+    for f in SUPPORT_FACTORS {
+        let kernel = CubicSpline::new((f * r) as Real);
+        let unit = gain::unit_core_radius(&kernel, d);
+        assert!(unit > 0.0 && unit < d, "support {f} r: r_c* = {unit} m not below one spacing");
+        for beta in [0.2, 0.6, 1.0] {
+            let rc = beta * unit;
+            let n = 24;
+            let (mut hi, mut lo) = (f64::MIN, f64::MAX);
+            for a in 0..=n {
+                for b in 0..=n {
+                    for c in 0..=n {
+                        let k = DVec3::new(a as f64, b as f64, c as f64) * (std::f64::consts::PI / d / n as f64);
+                        for g in [gain::gain(&kernel, d, rc, k), gain::gain_with_edge(&kernel, d, rc, k)] {
+                            hi = hi.max(g);
+                            lo = lo.min(g);
+                        }
+                    }
+                }
+            }
+            println!("support {f} r: r_c* = {:.4} r, beta {beta}: gain in [{lo:.4}, {hi:.4}]", unit / r);
+            assert!(hi <= beta * beta + 1e-3, "support {f} r, beta {beta}: peak gain {hi}");
+            assert!(lo >= -(beta * beta) - 1e-3, "support {f} r, beta {beta}: gain {lo} below -beta^2");
+        }
+        // The start-up search finds the peak: exactly 1 at r_c*, to the search's precision.
+        let (peak, _) = gain::peak_gain(&kernel, d, unit);
+        assert!((peak - 1.0).abs() < 1e-6, "support {f} r: peak |gain| at r_c* is {peak}");
+    }
+}
+
+/// The gain formula is the shipped operator's: a vorticity-change mode dOmega = A sin(k . x)
+/// on a lattice, fed through `velocity_correction` and measured with the SPH curl (Eq. 6), comes
+/// back as g(k) A sin(k . x) at every particle whose neighbours' neighbours are all present. The
+/// bound 1e-3 of the largest |curl| is single-precision rounding of the two sums. Support factors
+/// with a lattice shell exactly on the support sphere (4, 6, 8) are left out: which of those
+/// pairs the search keeps is decided by rounding, and the start-up bound covers both outcomes.
+#[test]
+fn lattice_gain_is_what_the_operator_does() {
+    let r: Real = 0.01;
+    let d = 2.0 * r;
+    for f in [2.5, 3.0, 5.0] {
+        let h = f as Real * r;
+        let kernel = CubicSpline::new(h);
+        let rc = gain::unit_core_radius(&kernel, d as f64) as Real;
+        let n = (2.0 * h / d).ceil() as i32 + 3;
+        // Sorted with the grid's own cell size, as the neighbour grid requires.
+        let pts = lattice(n, d);
+        let pts = neighbors::permute(&pts, &neighbors::z_order(&pts, h));
+        let nb = neighborhood(&pts, h);
+        let mass = 1000.0 / rankine::sim::boundary::lattice_sum(&kernel, d as f64) as Real;
+        let rho: Vec<Real> = (0..pts.len())
+            .map(|i| {
+                mass * (kernel.w_zero()
+                    + nb.fluid.of(i).iter().map(|&j| kernel.w((pts[i] - pts[j as usize]).length())).sum::<Real>())
+            })
+            .collect();
+        let kmax = std::f64::consts::PI / d as f64;
+        for (k, a) in [
+            (DVec3::new(0.5 * kmax, 0.0, 0.0), Vec3::Z),
+            (DVec3::new(0.3 * kmax, 0.3 * kmax, 0.0), Vec3::Z),
+            (DVec3::splat(0.25 * kmax), Vec3::new(1.0, -1.0, 0.0).normalize()),
+        ] {
+            let g = gain::gain(&kernel, d as f64, rc as f64, k);
+            let kf = Vec3::new(k.x as Real, k.y as Real, k.z as Real);
+            let d_omega: Vec<Vec3> = pts.iter().map(|&x| a * kf.dot(x).sin()).collect();
+            let dv: Vec<Vec3> = (0..pts.len())
+                .map(|i| velocity_correction(i, &pts, &d_omega, &nb, rc * rc))
+                .collect();
+            let mut curl = Vec::new();
+            turbulence::vorticity(mass, &dv, &rho, &nb, &mut curl);
+            let margin = (n as Real) * d - 2.0 * h - 1e-6;
+            let scale = curl.iter().map(|c| c.length()).fold(0.0, Real::max);
+            assert!(scale > 0.0);
+            let mut checked = 0;
+            for (i, x) in pts.iter().enumerate() {
+                if x.abs().max_element() <= margin {
+                    let expect = a * (g as Real * kf.dot(*x).sin());
+                    assert!(
+                        (curl[i] - expect).length() <= 1e-3 * scale,
+                        "support {f} r, k {k:?}: curl {:?} vs g A sin = {expect:?} (g = {g})",
+                        curl[i]
+                    );
+                    checked += 1;
+                }
+            }
+            assert!(checked > 0);
+        }
+    }
 }

@@ -1,66 +1,114 @@
-//! Turbulence models where methods fail: the Rankine refinement recovers dissipated vorticity
-//! without creating energy, returns a splash to rest like plain IISPH and stays bounded under
-//! violent settings; micropolar particles spin at the fluid's angular velocity.
+//! Turbulence models where methods fail: the Rankine refinement restores wake vorticity (rising
+//! with beta) at the flow's energy, leaves fluid at rest at rest, returns a splash to rest like
+//! plain IISPH and stays bounded under violent settings; micropolar particles spin at the
+//! fluid's angular velocity.
 
 use crate::common;
 use rankine::sim::World;
 use rankine::Vec3;
 
-/// A Lamb-Oseen vortex (circulation 0.5 m^2/s, core radius 0.05 m) in a 0.3 m disc of fluid,
-/// three particles thick, in weightlessness, with artificial viscosity 0.01 m^2/s so that it
-/// decays. Returns the kinetic energy at the start and after every step up to `t`.
-fn lamb_oseen(model: &str, t: f64) -> (f64, Vec<f64>) {
-    let scene = common::scene(&format!(
-        "particle_radius = 0.005\ngravity = [0.0, 0.0, 0.0]\n[output]\nend_time = {t}\n\
-         [viscosity]\nmodel = \"artificial\"\ncoefficient = 0.01\n\
-         [turbulence]\nmodel = \"{model}\"\nbeta = 0.6\n\
-         [[fluid]]\nshape = \"box\"\nmin = [-0.15, -0.15, 0.0]\nmax = [0.15, 0.15, 0.03]\n\
-         [[boundary]]\nshape = \"container\"\nmin = [-0.15, -0.15, 0.0]\nmax = [0.15, 0.15, 0.03]\n"
-    ));
-    let mut w = World::new(&scene).unwrap();
-    let mut state = w.state().clone();
-    let fluid = &mut state.fluid;
-    let (gamma, core) = (0.5f32, 0.05f32);
-    for (x, v) in fluid.x.iter().zip(fluid.v.iter_mut()) {
-        let r = x.x.hypot(x.y).max(1e-6);
-        let speed = gamma / (2.0 * std::f32::consts::PI * r) * (1.0 - (-(r / core).powi(2)).exp());
-        *v = Vec3::new(-x.y / r, x.x / r, 0.0) * speed;
+/// Mean and median |omega| (1/s) of the fluid in the wake box behind the pillar of
+/// `scenes/pillar_flow.toml` (the box of `pipelines/studies/wake.toml`), and the mean kinetic
+/// energy (J) of the whole fluid, over samples every 0.1 s from 1.5 s (the wake is established)
+/// to 3 s, under the Rankine refinement with core control `beta` (0: plain IISPH).
+fn wake(beta: f64) -> (f64, f64, f64) {
+    let mut scene = common::shipped("pillar_flow.toml");
+    if beta == 0.0 {
+        scene.turbulence.model = rankine::scene::TurbulenceModel::None;
     }
-    w.restore(state).unwrap();
-    let e0 = w.kinetic_energy();
-    let mut energies = Vec::new();
-    common::run_until(&mut w, t, |w| energies.push(w.kinetic_energy()));
-    (e0, energies)
+    scene.turbulence.beta = beta;
+    let mut w = World::new(&scene).unwrap();
+    let (lo, hi) = (Vec3::new(0.55, 0.0, 0.0), Vec3::new(0.95, 0.06, 0.25));
+    let (mut means, mut medians, mut energies) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..=15 {
+        common::run_until(&mut w, 1.5 + 0.1 * k as f64, |_| {});
+        energies.push(w.kinetic_energy());
+        let f = w.frame_fields().unwrap();
+        let mut mags: Vec<f64> = f
+            .x
+            .iter()
+            .zip(f.omega)
+            .filter(|(x, _)| x.cmpge(lo).all() && x.cmple(hi).all())
+            .map(|(_, o)| o.length() as f64)
+            .collect();
+        assert!(mags.len() > 50, "only {} particles in the wake box", mags.len());
+        mags.sort_by(f64::total_cmp);
+        means.push(mags.iter().sum::<f64>() / mags.len() as f64);
+        medians.push(mags[mags.len() / 2]);
+    }
+    let avg = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    (avg(&means), avg(&medians), avg(&energies))
+}
+
+/// Open defect (`cargo test --release -- --ignored`): measured 2026-12-16 at preview resolution
+/// (r = 1 cm), mean wake |omega| 5.554, 5.566, 5.606, 5.844 1/s and median 4.405, 4.468, 4.419,
+/// 4.607 1/s at beta 0, 0.2, 0.6, 1: the mean rises with beta but beta 1 is only +5.2 % (the
+/// issue asks +15 %) and the median is not monotone, at the same kinetic energy (11.08 against
+/// 11.05 J). See docs/study.md.
+#[test]
+#[ignore = "open defect: beta 1 raises the pillar wake vorticity 5 %, the issue asks 15 % (docs/study.md)"]
+fn wake_vorticity_rises_with_beta_at_the_same_energy() {
+    let betas = [0.0, 0.2, 0.6, 1.0];
+    let runs: Vec<(f64, f64, f64)> = betas.iter().map(|&b| wake(b)).collect();
+    for (b, (mean, median, e)) in betas.iter().zip(&runs) {
+        println!("pillar wake, beta {b}: mean |omega| {mean:.3} 1/s, median {median:.3} 1/s, mean kinetic energy {e:.4} J");
+    }
+    for k in 1..betas.len() {
+        assert!(runs[k].0 > runs[k - 1].0, "mean wake vorticity fell from beta {} to {}", betas[k - 1], betas[k]);
+        assert!(runs[k].1 > runs[k - 1].1, "median wake vorticity fell from beta {} to {}", betas[k - 1], betas[k]);
+    }
+    let (plain, full) = (runs[0], runs[3]);
+    // The issue's acceptance: beta 1 at least +15 % over plain, the flow's energy within 10 %
+    // (the refinement restores vorticity, it does not drive the flow).
+    assert!(full.0 >= 1.15 * plain.0, "beta 1 mean wake vorticity only {:.1} % over plain", 100.0 * (full.0 / plain.0 - 1.0));
+    assert!((full.2 / plain.2 - 1.0).abs() <= 0.1, "kinetic energy {} J vs plain {} J", full.2, plain.2);
+}
+
+/// Kinetic energy (J) of `scenes/hydrostatic.toml` after 2 s, plain or with the refinement at
+/// beta 1.
+fn column_energy(model: rankine::scene::TurbulenceModel) -> f64 {
+    let mut scene = common::shipped("hydrostatic.toml");
+    scene.turbulence.model = model;
+    scene.turbulence.beta = 1.0;
+    let mut w = World::new(&scene).unwrap();
+    common::run_until(&mut w, 2.0, |_| {});
+    w.kinetic_energy()
 }
 
 #[test]
-fn lamb_oseen_refinement_never_creates_energy() {
-    let t = 0.4;
-    let (e0, plain) = lamb_oseen("none", t);
-    let (_, refined) = lamb_oseen("rankine", t);
-    let (end_plain, end_refined) = (*plain.last().unwrap(), *refined.last().unwrap());
-    let peak = refined.iter().copied().fold(0.0, f64::max);
-    let plain_peak = plain.iter().copied().fold(0.0, f64::max);
-    println!(
-        "Lamb-Oseen vortex: kinetic energy {e0:.5} J at start; after {t} s {end_plain:.5} J plain (peak {plain_peak:.5} J), {end_refined:.5} J with the Rankine refinement (peak {peak:.5} J)"
-    );
-    // The refinement never gives back more than there was: the energy-conversion principle of
-    // Sect. 4.1.
-    assert!(
-        peak <= e0,
-        "the refinement raised the kinetic energy above its start"
-    );
+fn a_column_at_rest_stays_at_rest_with_refinement() {
+    use rankine::scene::TurbulenceModel;
+    let plain = column_energy(TurbulenceModel::None);
+    let refined = column_energy(TurbulenceModel::Rankine);
+    println!("hydrostatic column after 2 s: kinetic energy {plain:.3e} J plain, {refined:.3e} J with the refinement at beta 1");
+    // The issue's bound: settling noise at most 3x plain's (the restoring vector sign pumped
+    // this column to 0.12 J).
+    assert!(refined <= 3.0 * plain, "refined {refined} J vs plain {plain} J");
 }
 
-/// Open defect, kept as a failing test (`cargo test --release -- --ignored`): in this walled
-/// vortex the refinement ends with 5 % less kinetic energy than plain IISPH (0.0731 J against
-/// 0.0773 J after 0.4 s, 2026-12-16), where the paper expects it to keep more.
+/// Largest fluid speed (m/s) over the first second of the reference dam break.
+fn dam_break_peak_speed(model: rankine::scene::TurbulenceModel) -> f64 {
+    let mut scene = common::shipped("dam_break.toml");
+    scene.turbulence.model = model;
+    scene.turbulence.beta = 1.0;
+    let mut w = World::new(&scene).unwrap();
+    let mut vmax: f64 = 0.0;
+    common::run_until(&mut w, 1.0, |w| {
+        vmax = vmax.max(rankine::sim::diagnostics::max_speed(&w.state().fluid.v))
+    });
+    vmax
+}
+
 #[test]
-#[ignore = "open defect: the refinement keeps less energy than plain IISPH here (docs/study.md)"]
-fn lamb_oseen_refinement_keeps_more_energy_than_plain() {
-    let (_, plain) = lamb_oseen("none", 0.4);
-    let (_, refined) = lamb_oseen("rankine", 0.4);
-    assert!(refined.last().unwrap() > plain.last().unwrap());
+fn dam_break_at_beta_one_is_stable_without_a_limiter() {
+    use rankine::scene::TurbulenceModel;
+    let plain = dam_break_peak_speed(TurbulenceModel::None);
+    let refined = dam_break_peak_speed(TurbulenceModel::Rankine);
+    println!("dam break over 1 s: largest speed {plain:.2} m/s plain, {refined:.2} m/s at beta 1");
+    // An amplifying feedback grows without bound (the old operator's alternating-sign blow-up
+    // reached 700 1/s vorticity, BENCHMARKS.md); a stable refinement may make splashes livelier
+    // but keeps them of the flow's own speed: within twice plain IISPH's.
+    assert!(refined < 2.0 * plain, "beta 1 reached {refined} m/s, plain {plain} m/s");
 }
 
 /// Kinetic energy at the end of the coarse blocks_fall scene (r = 2 cm) under `model`/`beta`,
@@ -92,8 +140,8 @@ fn falling_blocks_return_to_rest_with_refinement() {
     for (e, p) in [(iisph, iisph_peak), (b06, b06_peak), (b1, b1_peak)] {
         assert!(e < 0.1 * p, "the fluid did not settle: {e} J of {p} J");
     }
-    // ... and with the refinement within a factor of 1.5 of plain IISPH's (the refinement's
-    // budget is what the step dissipated, so it can only slow the decay, not reverse it).
+    // ... and with the refinement within a factor of 1.5 of plain IISPH's (the refinement gives
+    // back a part of what each step dissipated, so it can only slow the decay, not reverse it).
     for e in [b06, b1] {
         assert!(
             e < 1.5 * iisph,

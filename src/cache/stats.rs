@@ -22,10 +22,12 @@
 //!   leak guard has put back out of solids so far (`solver.leak_guard`; a measure of how often
 //!   the boundary alone would have leaked). `emitted_particles`, `sunk_particles`: particles
 //!   added by nozzles and deleted by sinks so far.
-//! * energies (J) at the frame: `rotational_energy` sum 1/2 I |omega/2|^2 with I = m (2r)^2 / 6
-//!   (the fluid's angular velocity Omega = omega/2 on a particle of the simulation's spacing),
-//!   `potential_energy` sum -m g . x (zero at the world origin), `total_energy` = kinetic +
-//!   rotational + potential; `vorticity_mean` and `vorticity_p99` (1/s): the mean and the 99th
+//! * energies (J) at the frame: `rotational_energy` sum 1/2 I |Omega|^2 with I = m (2r)^2 / 6,
+//!   Omega the micropolar particle spin under that model, otherwise the fluid's angular velocity
+//!   omega/2 on a particle of the simulation's spacing (a diagnostic: that motion is part of the
+//!   linear kinetic energy already); `potential_energy` sum -m g . x (zero at the world origin);
+//!   `total_energy` = kinetic + potential, plus rotational under micropolar SPH only, where the
+//!   spin is a degree of freedom of its own; `vorticity_mean` and `vorticity_p99` (1/s): the mean and the 99th
 //!   percentile of |omega| over the particles.
 
 /// The header line of `solids.csv`: one row per moving solid (scripted or free) per frame.
@@ -108,7 +110,7 @@ impl FrameStats {
             self.sunk_particles,
             self.energy.rotational,
             self.energy.potential,
-            self.kinetic_energy + self.energy.rotational + self.energy.potential,
+            self.energy.total(self.kinetic_energy),
             self.energy.vorticity_mean,
             self.energy.vorticity_p99,
             self.divergence_iterations

@@ -255,28 +255,26 @@ pub struct Turbulence {
     /// `"none"`.
     #[serde(default = "defaults::turbulence_model")]
     pub model: TurbulenceModel,
-    /// Viscous-core control beta (0..1), Eq. (11): r_c = beta sqrt(4 alpha nu dt). Default 0.6,
-    /// the value the paper uses throughout.
+    /// Viscous-core control beta (0..1): the core radius is r_c = beta r_c*, where r_c* is the
+    /// radius at which the refinement's peak lattice feedback gain is 1 (computed at start-up for
+    /// the kernel and support factor in use; about 0.95 r at the default support). The peak gain,
+    /// the fraction of a step's dissipation given back at the most restored wavelength, is
+    /// beta^2. Default 0.6, the value the paper uses throughout.
     #[serde(default = "defaults::beta")]
     pub beta: f64,
-    /// Oseen parameter alpha, Eq. (10). Default 1.25643 (solves e^a = 1 + 2a).
+    /// How the core radius is chosen: `"lattice"`, r_c = beta r_c*, independent of the time
+    /// step; `"oseen"`, Eq. (11) as a cap, r_c = beta min(sqrt(4 alpha nu dt), r_c*). Default
+    /// `"lattice"`.
+    #[serde(default)]
+    pub core: CoreRadius,
+    /// Oseen parameter alpha, Eq. (10); used by `core = "oseen"`. Default 1.25643 (solves
+    /// e^a = 1 + 2a).
     #[serde(default = "defaults::alpha")]
     pub alpha: f64,
-    /// Kinematic viscosity nu (m^2/s) of the vortex core, Eq. (10). Default 0.05 (the paper's).
-    #[serde(default = "defaults::nu")]
-    pub nu: f64,
-    /// Which vorticity change dOmega is fed back (Alg. 1, line 3): `"restoring"`, the vector
-    /// omega^{n-1} - omega^n (gives back what the step dissipated, Sect. 4.1); `"dissipated"`, only
-    /// the magnitude lost, max(0, |omega^{n-1}| - |omega^n|) along omega^n; `"literal"`, Eq. (7)
-    /// as printed, omega^n - omega^{n-1}. Default `"restoring"`.
-    #[serde(default = "defaults::vorticity_change")]
-    pub vorticity_change: VorticityChange,
-    /// Limit the kinetic energy the refinement adds to the rotational kinetic energy the particles
-    /// lost in the step (Omega = omega/2 on a particle of the simulation's spacing), the paper's
-    /// energy-conversion principle. Default true; false runs Algorithm 1 unbounded, which is
-    /// unstable in our measurements (BENCHMARKS.md).
-    #[serde(default = "defaults::yes")]
-    pub energy_budget: bool,
+    /// Kinematic viscosity nu (m^2/s) of Eq. (11); used by `core = "oseen"`. Default: the fluid's
+    /// own (`viscosity.coefficient` of the artificial viscosity).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nu: Option<f64>,
     /// Vorticity confinement coefficient epsilon (m/s): a = epsilon (N x omega). Used by
     /// `model = "vorticity_confinement"` only. Default 0.05.
     #[serde(default = "defaults::epsilon")]
@@ -309,16 +307,15 @@ pub enum TurbulenceModel {
     Micropolar,
 }
 
-/// The vorticity change the Rankine refinement feeds back.
-#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+/// How the Rankine refinement chooses its core radius.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
-pub enum VorticityChange {
-    /// dOmega = max(0, |omega^{n-1}| - |omega^n|) omega^n / |omega^n|.
-    Dissipated,
-    /// dOmega = omega^{n-1} - omega^n.
-    Restoring,
-    /// dOmega = omega^n - omega^{n-1} (Eq. 7 as printed).
-    Literal,
+pub enum CoreRadius {
+    /// r_c = beta r_c*: the peak lattice gain is beta^2 at any time step.
+    #[default]
+    Lattice,
+    /// r_c = beta min(sqrt(4 alpha nu dt), r_c*): Eq. (11), capped at the lattice bound.
+    Oseen,
 }
 
 impl Default for Turbulence {
@@ -326,10 +323,9 @@ impl Default for Turbulence {
         Self {
             model: defaults::turbulence_model(),
             beta: defaults::beta(),
+            core: CoreRadius::default(),
             alpha: defaults::alpha(),
-            nu: defaults::nu(),
-            vorticity_change: defaults::vorticity_change(),
-            energy_budget: true,
+            nu: None,
             epsilon: defaults::epsilon(),
             nu_t: defaults::nu_t(),
             inverse_inertia: defaults::inverse_inertia(),
@@ -879,12 +875,6 @@ mod defaults {
     }
     pub fn alpha() -> f64 {
         1.25643
-    }
-    pub fn nu() -> f64 {
-        0.05
-    }
-    pub fn vorticity_change() -> VorticityChange {
-        VorticityChange::Restoring
     }
     pub fn yes() -> bool {
         true

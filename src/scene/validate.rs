@@ -359,7 +359,20 @@ pub(super) fn check(s: &Scene) -> Problems {
         );
     }
     c.positive("turbulence.alpha", t.alpha, "dimensionless", "1.25643");
-    c.non_negative("turbulence.nu", t.nu, "m^2/s");
+    if let Some(nu) = t.nu {
+        c.non_negative("turbulence.nu", nu, "m^2/s");
+    }
+    if t.model == TurbulenceModel::Rankine
+        && t.core == CoreRadius::Oseen
+        && t.nu.is_none()
+        && s.viscosity.model != ViscosityModel::Artificial
+    {
+        c.fail(
+            "turbulence.nu",
+            "is needed by core = \"oseen\" (Eq. 11), and the fluid has no kinematic viscosity to default to (viscosity.model is not \"artificial\")",
+            "set turbulence.nu in m^2/s, or use the default core = \"lattice\"",
+        );
+    }
     c.non_negative("turbulence.epsilon", t.epsilon, "m/s");
     c.non_negative("turbulence.nu_t", t.nu_t, "m^2/s");
     c.non_negative("turbulence.inverse_inertia", t.inverse_inertia, "1/m^2");

@@ -31,12 +31,29 @@ pub struct FrameEnergy {
     /// cube of side 2r spinning at its angular velocity Omega: the micropolar angular velocity
     /// under that model, otherwise the fluid's own, Omega = omega / 2 (J).
     pub rotational: f64,
+    /// Whether `rotational` is a degree of freedom of its own (micropolar SPH's particle spin)
+    /// and so part of the total energy; otherwise it is the share of the linear kinetic energy
+    /// that turns with the fluid, already counted there.
+    pub independent_spin: bool,
     /// Potential energy sum_i -m g . x_i (J), zero at the world origin.
     pub potential: f64,
     /// Mean vorticity magnitude |omega| (1/s).
     pub vorticity_mean: f64,
     /// 99th percentile of |omega| (1/s): the magnitude below which 99 % of the particles lie.
     pub vorticity_p99: f64,
+}
+
+impl FrameEnergy {
+    /// Total energy (J) for the linear kinetic energy `kinetic` (J): kinetic + potential, plus
+    /// the rotational energy where it is an independent degree of freedom.
+    pub fn total(&self, kinetic: f64) -> f64 {
+        let spin = if self.independent_spin {
+            self.rotational
+        } else {
+            0.0
+        };
+        kinetic + self.potential + spin
+    }
 }
 
 /// The energies and vorticity statistics of particles at `x` (m) with vorticity `omega` (1/s),
@@ -69,6 +86,7 @@ pub fn frame_energy(
     let p99 = mags[((0.99 * n as f64).ceil() as usize).clamp(1, n) - 1];
     FrameEnergy {
         rotational,
+        independent_spin: spin.is_some(),
         potential,
         vorticity_mean,
         vorticity_p99: p99,

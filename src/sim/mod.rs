@@ -353,8 +353,14 @@ impl World {
             max_density_ratio: sv.max_density_ratio,
             leak_guard: sv.leak_guard,
             leak_depth: ((calm - r).max(0.0), h),
-            rankine: (scene.turbulence.model == TurbulenceModel::Rankine)
-                .then(|| Rankine::from_scene(&scene.turbulence)),
+            rankine: (scene.turbulence.model == TurbulenceModel::Rankine).then(|| {
+                Rankine::new(
+                    &scene.turbulence,
+                    &kernel,
+                    spacing as Real,
+                    scene.viscosity.coefficient,
+                )
+            }),
             micropolar: (scene.turbulence.model == TurbulenceModel::Micropolar).then_some(
                 Micropolar {
                     nu_t: scene.turbulence.nu_t as Real,
@@ -583,17 +589,16 @@ impl World {
         self.update_vorticity();
         let t = Instant::now();
         let s = &mut self.state;
-        let (mass, spacing) = (self.params.mass, 2.0 * self.params.particle_radius);
         let report = rankine.refine(
+            self.params.mass,
             &s.fluid.x,
             &mut s.fluid.v,
+            &self.rho,
             &self.omega,
             &mut s.fluid.omega_prev,
             s.has_omega_prev,
             &self.nb,
             dt,
-            mass,
-            spacing,
         );
         self.last_refinement = report;
         s.has_omega_prev = true;

@@ -15,7 +15,8 @@ pub struct Fluid {
     pub v: Vec<Vec3>,
     /// Pressure p of the last step (Pa), the IISPH warm start.
     pub p: Vec<Real>,
-    /// Vorticity omega^{n-1} = curl v of the previous step (1/s), for the Rankine refinement.
+    /// Refined vorticity of the previous step, omega~^{n-1} = omega^{n-1} + curl(dv^{n-1}) (1/s),
+    /// for the Rankine refinement.
     pub omega_prev: Vec<Vec3>,
     /// Angular velocity w of each particle (rad/s), the micropolar model's own state; zero
     /// under the other models.

@@ -269,7 +269,7 @@ pub fn energy(dir: &Path, title: &str, results: &[VariantResult]) -> Result<Vec<
             Panel {
                 title: format!("{title}: total energy of the fluid"),
                 x_label: "time (s)",
-                y_label: "kinetic + rotational + potential (J)",
+                y_label: "kinetic + potential (+ micropolar spin) (J)",
                 lines: over_time(results, |r| zip(&r.series.time, &r.series.total)),
                 points: vec![],
                 log_x: false,

@@ -1,0 +1,199 @@
+//! The lattice feedback gain g(k) of the Rankine refinement, and the core radius r_c* at which
+//! its peak is exactly 1.
+//!
+//! Feed a vorticity change that is one lattice mode, dOmega_j = A sin(k . x_j) with A
+//! perpendicular to k (vorticity is solenoidal), through the refinement's induced velocity
+//!
+//!   dv_i = sum_j 1/2 min(1, r_c^2 / r_ij^2) dOmega_j x x_ij
+//!
+//! and measure the result with the SPH curl of Eq. (6),
+//! curl(dv)_i = (m/rho_i) sum_j (dv_i - dv_j) x gradW_ij. On a cubic lattice of spacing d (the
+//! seeding lattice, at rest density, so m/rho = V = 1/(W(0) + sum_y W(|y|))) both sums are
+//! convolutions, and with the neighbour offsets y = x_j - x_i
+//!
+//!   P(k) = sum_y 1/2 min(1, r_c^2/|y|^2) y sin(k . y)     (m)
+//!   Q(k) = sum_y gradW(y) sin(k . y)                      (1/m^4; gradW(y) = W'(|y|) y/|y|)
+//!
+//! give dv = -i (A x P) e^{ik.x} and curl(dv) = V (A x P) x Q e^{ik.x}
+//! = V [P (A . Q) - A (P . Q)] e^{ik.x}. On the plane perpendicular to Q (which, by the
+//! lattice's symmetry, is the plane of solenoidal A for the modes that matter) the map is the
+//! scalar
+//!
+//!   g(k) = -V P(k) . Q(k),
+//!
+//! and its only other eigenvalue is 0. g is band-pass: 0 at k = 0 (a uniform change induces
+//! nothing) and at the lattice cut-off (sin(k . y) = 0 on every site), with its peak near a
+//! 4 d wavelength.
+//!
+//! Why it matters: the refinement gives back a fraction of what a step dissipated. If a mode
+//! keeps the factor s of its refined vorticity over the step (0 < s <= 1), the dissipated
+//! change is (1 - s) and the refinement returns g (1 - s) of it, so the step's factor becomes
+//!
+//!   s + g (1 - s)  in [s, 1]  for 0 <= g <= 1:
+//!
+//! an effective viscosity nu (1 - g) >= 0, the paper's own stability criterion (nu_t <= nu,
+//! Sect. 5); for -1 <= g < 0 the factor lies in [2s - 1, s], extra damping, still of magnitude at
+//! most 1. With |g| > 1 the same loop amplifies, with alternating sign when the pre-refinement
+//! vorticity is kept as the previous state. Every neighbour of a lattice site lies at least d
+//! away, so for r_c < d every term of P is 1/2 r_c^2 y/|y|^2 and g is exactly proportional to
+//! r_c^2: with r_c* = 1 / sqrt(max_k |g_1(k)|), g_1 the gain at r_c = 1 m (formally), the core
+//! radius r_c = beta r_c* has |g| <= beta^2 <= 1 at every wavenumber.
+
+use crate::sim::kernel::CubicSpline;
+use glam::DVec3;
+use std::f64::consts::PI;
+
+/// The neighbour offsets y (m) of a lattice site of spacing `d` within the kernel's support, and
+/// the lattice volume V = 1/(W(0) + sum_y W(|y|)) (m^3).
+///
+/// `edge` marks the offsets that lie on the support sphere itself (|y| = h to rounding, e.g. the
+/// shell at 2d for the default support 4r): W and gradW vanish there, but the Rankine weight
+/// 1/2 r_c^2/|y|^2 does not, and whether the neighbour search keeps such a pair is decided by the
+/// last bit of the positions. Both outcomes are analysed.
+struct Lattice {
+    offsets: Vec<DVec3>,
+    grad: Vec<DVec3>,
+    edge: Vec<bool>,
+    volume: f64,
+}
+
+impl Lattice {
+    fn new(kernel: &CubicSpline, d: f64) -> Self {
+        let h = kernel.support() as f64;
+        let n = (h / d).ceil() as i64;
+        let (mut offsets, mut grad, mut edge) = (Vec::new(), Vec::new(), Vec::new());
+        let mut sum = kernel.w_zero() as f64;
+        for a in -n..=n {
+            for b in -n..=n {
+                for c in -n..=n {
+                    let y = DVec3::new(a as f64, b as f64, c as f64) * d;
+                    let r = y.length();
+                    let on_edge = (r - h).abs() <= 1e-6 * h;
+                    if r > 0.0 && (r < h || on_edge) {
+                        let g = if on_edge {
+                            DVec3::ZERO
+                        } else {
+                            sum += kernel.w(r as crate::Real) as f64;
+                            let g = kernel.grad_w(crate::vec3(y.to_array()), r as crate::Real);
+                            DVec3::new(g.x as f64, g.y as f64, g.z as f64)
+                        };
+                        offsets.push(y);
+                        grad.push(g);
+                        edge.push(on_edge);
+                    }
+                }
+            }
+        }
+        Self {
+            offsets,
+            grad,
+            edge,
+            volume: 1.0 / sum,
+        }
+    }
+
+    /// g(k) for core radius squared `rc2` (m^2), with or without the pairs on the support sphere.
+    fn gain_with(&self, k: DVec3, rc2: f64, with_edge: bool) -> f64 {
+        let (mut p, mut q) = (DVec3::ZERO, DVec3::ZERO);
+        for ((y, g), &on_edge) in self.offsets.iter().zip(&self.grad).zip(&self.edge) {
+            if on_edge && !with_edge {
+                continue;
+            }
+            let s = k.dot(*y).sin();
+            let r2 = y.length_squared();
+            let f = if r2 <= rc2 { 0.5 } else { 0.5 * rc2 / r2 };
+            p += *y * (f * s);
+            q += *g * s;
+        }
+        -self.volume * p.dot(q)
+    }
+
+    /// g(k) without the pairs on the support sphere (the neighbour search's strict r < h).
+    fn gain(&self, k: DVec3, rc2: f64) -> f64 {
+        self.gain_with(k, rc2, false)
+    }
+
+    /// The larger |g(k)| of the two outcomes for the pairs on the support sphere.
+    fn worst(&self, k: DVec3, rc2: f64) -> f64 {
+        let open = self.gain_with(k, rc2, false).abs();
+        if self.edge.iter().any(|&e| e) {
+            open.max(self.gain_with(k, rc2, true).abs())
+        } else {
+            open
+        }
+    }
+
+    /// The largest |g(k)| (of either outcome on the support sphere) over the Brillouin zone [-pi/d, pi/d]^3 and the k where it is reached:
+    /// a grid over the zone's irreducible wedge (kx >= ky >= kz >= 0; the lattice's cubic symmetry
+    /// gives the rest), then a pattern search with halving steps from the best grid points.
+    fn peak(&self, d: f64, rc2: f64) -> (f64, DVec3) {
+        const N: usize = 16;
+        let kmax = PI / d;
+        let step = kmax / N as f64;
+        let mut candidates: Vec<(f64, DVec3)> = Vec::new();
+        for i in 1..=N {
+            for j in 0..=i {
+                for l in 0..=j {
+                    let k = DVec3::new(i as f64, j as f64, l as f64) * step;
+                    candidates.push((self.worst(k, rc2), k));
+                }
+            }
+        }
+        candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let clamp = |k: DVec3| k.clamp(DVec3::splat(-kmax), DVec3::splat(kmax));
+        let mut best = candidates[0];
+        for &(g0, k0) in candidates.iter().take(4) {
+            let (mut g, mut k, mut h) = (g0, k0, step);
+            while h > 1e-7 * kmax {
+                let mut moved = false;
+                for axis in [DVec3::X, DVec3::Y, DVec3::Z] {
+                    for sign in [-1.0, 1.0] {
+                        let trial = clamp(k + axis * (sign * h));
+                        let gt = self.worst(trial, rc2);
+                        if gt > g {
+                            (g, k, moved) = (gt, trial, true);
+                        }
+                    }
+                }
+                if !moved {
+                    h *= 0.5;
+                }
+            }
+            if g > best.0 {
+                best = (g, k);
+            }
+        }
+        best
+    }
+}
+
+/// g(k) (dimensionless) of the refinement with core radius `rc` (m) on the seeding lattice of
+/// spacing `spacing` (m) with `kernel`, for a solenoidal vorticity mode of wavenumber `k`
+/// (rad/m), with neighbours strictly inside the support (pairs exactly on it left out).
+pub fn gain(kernel: &CubicSpline, spacing: f64, rc: f64, k: DVec3) -> f64 {
+    Lattice::new(kernel, spacing).gain(k, rc * rc)
+}
+
+/// The same with the pairs exactly on the support sphere kept (zero kernel weight, nonzero
+/// Rankine weight): what the operator does when rounding puts them inside.
+pub fn gain_with_edge(kernel: &CubicSpline, spacing: f64, rc: f64, k: DVec3) -> f64 {
+    Lattice::new(kernel, spacing).gain_with(k, rc * rc, true)
+}
+
+/// The largest lattice gain magnitude |g| over all wavenumbers for core radius `rc` (m), and the
+/// wavenumber (rad/m) where it is reached. (g is positive where it matters; the cubic spline at
+/// some support factors has a small negative lobe, -0.19 at 3 r, which damps those modes a
+/// little more and is harmless while |g| <= 1.)
+pub fn peak_gain(kernel: &CubicSpline, spacing: f64, rc: f64) -> (f64, DVec3) {
+    Lattice::new(kernel, spacing).peak(spacing, rc * rc)
+}
+
+/// r_c* (m): the core radius whose peak lattice gain magnitude is exactly 1, for `kernel` on the lattice of
+/// spacing `spacing` (m). About 0.95 r (0.47 d) for the cubic spline with support 4r; below one
+/// spacing for every support factor the scene accepts (tested), where g scales with r_c^2, so it
+/// follows from the peak gain at any core radius below one spacing.
+pub fn unit_core_radius(kernel: &CubicSpline, spacing: f64) -> f64 {
+    let probe = 0.5 * spacing;
+    let (g, _) = Lattice::new(kernel, spacing).peak(spacing, probe * probe);
+    probe / g.sqrt()
+}

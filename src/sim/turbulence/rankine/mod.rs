@@ -1,0 +1,184 @@
+//! Rankine vortex turbulence refinement (Wang, Liu, Ban, Xu, Zhou, Kosinka, The Visual Computer
+//! 2020), Algorithm 1 lines 1-6, in a form that feeds back only what the step dissipated and
+//! provably cannot amplify.
+//!
+//! Each fluid particle j is the core of a Rankine vortex whose strength is the vorticity the
+//! last step dissipated there, dOmega_j. Its induced velocity at a neighbour i (Eqs. 9, 13-15) is
+//!
+//!   dv_{j->i} = 1/2 dOmega_j x x_ij                  for r = |x_ij| <= r_c   (rigid core)
+//!   dv_{j->i} = r_c^2 / (2 r) dOmega_j x e_ij         for r > r_c             (Eq. 15)
+//!
+//! i.e. dv_i = sum_j 1/2 min(1, r_c^2/r^2) dOmega_j x x_ij (m/s), with e_ij = x_ij / r the
+//! radial unit vector from the vortex centre x_j to x_i (the velocity direction e' of Eq. 12 is
+//! then perpendicular to both e_ij and dOmega_j, as the paper requires), gathered over fluid
+//! neighbours only (boundary particles carry no vorticity, Sect. 4.3).
+//!
+//! **One step** (the four choices below are where this reading of the paper is made precise):
+//! 1. omega_i^n by Eq. (6) over fluid neighbours (1/s).
+//! 2. The dissipated vorticity, measured against the *refined* previous state omega~^{n-1}
+//!    (Fig. 8: refine "the dissipated vorticity field", green, not the vorticity itself, yellow):
+//!
+//!      dOmega_i = max(0, |omega~_i^{n-1}| - |omega_i^n|) omega_i^n / |omega_i^n|      (1/s)
+//!
+//!    Only a loss of magnitude is fed back, along the vorticity the particle has now: vorticity
+//!    that the flow produces (at obstacles, at impacts) or turns is left alone, and a fluid at
+//!    rest stays at rest. (The vector difference omega^{n-1} - omega^n of Eq. (7) opposes every
+//!    change, production included, and pumped a hydrostatic column; measured, docs/study.md.)
+//! 3. The core radius r_c = beta r_c*, where r_c* is computed at start-up for the kernel and
+//!    support factor in use so that the refinement's peak lattice feedback gain is exactly 1
+//!    ([`gain`]; about 0.95 r for the cubic spline at h = 4r). With `core = "oseen"` Eq. (11)
+//!    stays visible as a cap: r_c = beta min(sqrt(4 alpha nu dt), r_c*). The paper's own
+//!    condition, r_c smaller than the particle radius (Sect. 4.3), holds for every beta.
+//! 4. v^n += dv, with dv from dOmega by the gather sum above; then the refined state
+//!    omega~^n = omega^n + curl(dv) (Eq. 6 applied to dv: one more linear pass over the same
+//!    neighbour lists) becomes the previous state of the next step.
+//!
+//! **Why it cannot amplify.** Per lattice mode the step keeps a factor s of the refined
+//! vorticity, dOmega is (1 - s) of it, and the refinement gives back g (1 - s) where g <= beta^2
+//! is the lattice gain of [`gain`]. The mode's factor per step is s + g (1 - s), between s and 1:
+//! an effective viscosity nu (1 - g) >= 0, the criterion the paper applies to micropolar SPH
+//! (nu_t <= nu, Sect. 5). No energy cap is needed, and none is applied: beta sets which fraction
+//! of the dissipation is restored (beta^2 at the gain's peak), independent of the time step.
+//!
+//! A uniform dOmega over a symmetric neighbourhood and a rigid rotation (dOmega = 0) both add
+//! nothing; beta = 0 gives r_c = 0 and leaves the velocity bit for bit unchanged.
+
+pub mod gain;
+
+use crate::scene::{CoreRadius, Turbulence};
+use crate::sim::kernel::CubicSpline;
+use crate::sim::reduce;
+use crate::sim::Neighborhood;
+use crate::{Real, Vec3};
+use rayon::prelude::*;
+
+/// The refinement's parameters.
+#[derive(Clone, Copy, Debug)]
+pub struct Rankine {
+    /// Viscous-core control beta (0..1): r_c = beta r_c*.
+    pub beta: Real,
+    /// r_c* (m): the core radius whose peak lattice gain is 1 ([`gain::unit_core_radius`]).
+    pub unit_core: Real,
+    /// Eq. (11) cap sqrt(4 alpha nu dt) on the core, with the Oseen parameter alpha and the
+    /// kinematic viscosity nu (m^2/s), when the scene asks for `core = "oseen"`.
+    pub oseen: Option<(Real, Real)>,
+}
+
+/// What one refinement did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RefineReport {
+    /// Core radius r_c of the step (m).
+    pub core_radius: f64,
+    /// Kinetic energy the correction added (J); negative where it redirected motion.
+    pub added: f64,
+}
+
+impl Rankine {
+    /// From the scene's `[turbulence]` table, for `kernel` on the seeding lattice of spacing
+    /// `spacing` (m); `fluid_nu` (m^2/s) is the fluid's kinematic viscosity, the default of
+    /// `turbulence.nu` under `core = "oseen"`.
+    pub fn new(t: &Turbulence, kernel: &CubicSpline, spacing: Real, fluid_nu: f64) -> Self {
+        Self {
+            beta: t.beta as Real,
+            unit_core: gain::unit_core_radius(kernel, spacing as f64) as Real,
+            oseen: (t.core == CoreRadius::Oseen)
+                .then(|| (t.alpha as Real, t.nu.unwrap_or(fluid_nu) as Real)),
+        }
+    }
+
+    /// Core radius r_c (m) for a step of `dt` s: beta r_c*, or with the Oseen cap
+    /// beta min(sqrt(4 alpha nu dt), r_c*) (Eq. 11).
+    pub fn core_radius(&self, dt: Real) -> Real {
+        let core = match self.oseen {
+            Some((alpha, nu)) => (4.0 * alpha * nu * dt).sqrt().min(self.unit_core),
+            None => self.unit_core,
+        };
+        self.beta * core
+    }
+
+    /// dOmega_i = max(0, |omega~_prev| - |omega|) omega / |omega| (1/s): the magnitude the step
+    /// dissipated, along the current vorticity.
+    #[inline]
+    pub fn dissipated(refined_prev: Vec3, omega: Vec3) -> Vec3 {
+        let (before, now) = (refined_prev.length(), omega.length());
+        if before > now && now > 0.0 {
+            omega * ((before - now) / now)
+        } else {
+            Vec3::ZERO
+        }
+    }
+
+    /// Algorithm 1, lines 3-6: v += dv for the vorticity `omega` of this step (Eq. 6) and the
+    /// refined vorticity of the last step in `omega_prev`, which is then replaced by this step's
+    /// refined vorticity omega + curl(dv). Without a previous state (the first step) nothing is
+    /// added. `mass` (kg) and `rho` (kg/m^3) are the SPH volumes of the curl.
+    #[allow(clippy::too_many_arguments)]
+    pub fn refine(
+        &self,
+        mass: Real,
+        x: &[Vec3],
+        v: &mut [Vec3],
+        rho: &[Real],
+        omega: &[Vec3],
+        omega_prev: &mut [Vec3],
+        has_prev: bool,
+        nb: &Neighborhood,
+        dt: Real,
+    ) -> RefineReport {
+        let rc = self.core_radius(dt);
+        let mut report = RefineReport {
+            core_radius: rc as f64,
+            added: 0.0,
+        };
+        if !has_prev || rc <= 0.0 {
+            omega_prev.copy_from_slice(omega);
+            return report;
+        }
+        let d_omega: Vec<Vec3> = omega_prev
+            .par_iter()
+            .zip(omega)
+            .map(|(&p, &w)| Self::dissipated(p, w))
+            .collect();
+        let rc2 = rc * rc;
+        let dv: Vec<Vec3> = (0..x.len())
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|i| velocity_correction(i, x, &d_omega, nb, rc2))
+            .collect();
+        report.added = 0.5
+            * mass as f64
+            * reduce::sum(v.len(), |i| {
+                ((v[i] + dv[i]).length_squared() - v[i].length_squared()) as f64
+            });
+        v.par_iter_mut().zip(&dv).for_each(|(vi, &d)| *vi += d);
+        let mut curl = Vec::new();
+        super::vorticity(mass, &dv, rho, nb, &mut curl);
+        omega_prev
+            .par_iter_mut()
+            .zip(omega)
+            .zip(&curl)
+            .for_each(|((p, &w), &c)| *p = w + c);
+        report
+    }
+}
+
+/// dv_i = sum_j 1/2 min(1, r_c^2 / r^2) dOmega_j x x_ij (m/s): the velocity induced at fluid
+/// particle `i` by the Rankine vortices of its fluid neighbours, for core radius squared `rc2`.
+#[inline]
+pub fn velocity_correction(
+    i: usize,
+    x: &[Vec3],
+    d_omega: &[Vec3],
+    nb: &Neighborhood,
+    rc2: Real,
+) -> Vec3 {
+    let mut dv = Vec3::ZERO;
+    for &j in nb.fluid.of(i) {
+        let j = j as usize;
+        let xij = x[i] - x[j];
+        let r2 = xij.length_squared();
+        let f = if r2 <= rc2 { 0.5 } else { 0.5 * rc2 / r2 };
+        dv += d_omega[j].cross(xij) * f;
+    }
+    dv
+}

@@ -1,0 +1,139 @@
+//! Taylor-Green vortices decaying in a free-slip box: the Rankine refinement must give back part
+//! of what SPH dissipates (kinetic energy rises with beta) and never more than viscosity allows
+//! (never above the analytic viscous decay exp(-4 nu k^2 t)).
+//!
+//! Setup (the issue's): r = 5 mm (d = 1 cm), cells of side L = `cell` d holding one vortex each,
+//! u = U sin(kx) cos(ky), v = -U cos(kx) sin(ky), k = pi / L, U = 0.1 m/s, in a closed box
+//! 6 d deep (every mid-plane particle has its full kernel support), zero gravity, free-slip
+//! walls, artificial viscosity nu = 0.002 m^2/s, fixed dt = 2.5 ms. The velocity field is set
+//! through the library (`World::restore`).
+
+use crate::common;
+use rankine::sim::World;
+use rankine::Vec3;
+
+const NU: f64 = 0.002;
+const U: f64 = 0.1;
+const D: f64 = 0.01;
+
+/// Kinetic energy E(t)/E(0) at `times` (s) and the analytic viscous decay there, for `n` x `n`
+/// cells of side `cell` d under turbulence `model` with core control `beta`.
+fn taylor_green(cell: f64, n: usize, model: &str, beta: f64, times: &[f64]) -> Vec<(f64, f64)> {
+    let (lc, depth) = (cell * D, 6.0 * D);
+    let l = n as f64 * lc;
+    let scene = common::scene(&format!(
+        "particle_radius = {r}\ngravity = [0.0, 0.0, 0.0]\n[output]\nend_time = {end}\n\
+         [viscosity]\nmodel = \"artificial\"\ncoefficient = {NU}\n[solver]\ndt = 0.0025\n\
+         [turbulence]\nmodel = \"{model}\"\nbeta = {beta}\n\
+         [[fluid]]\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l}, {l}, {depth}]\n\
+         [[boundary]]\nshape = \"container\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l}, {l}, {depth}]\n",
+        r = 0.5 * D,
+        end = times.last().unwrap(),
+    ));
+    let mut w = World::new(&scene).unwrap();
+    let mut state = w.state().clone();
+    let k = std::f64::consts::PI / lc;
+    for (x, v) in state.fluid.x.iter().zip(state.fluid.v.iter_mut()) {
+        let (sx, cx) = (k * x.x as f64).sin_cos();
+        let (sy, cy) = (k * x.y as f64).sin_cos();
+        *v = Vec3::new((U * sx * cy) as f32, (-U * cx * sy) as f32, 0.0);
+    }
+    w.restore(state).unwrap();
+    let e0 = w.kinetic_energy();
+    times
+        .iter()
+        .map(|&t| {
+            common::run_until(&mut w, t, |_| {});
+            (w.kinetic_energy() / e0, (-4.0 * NU * k * k * t).exp())
+        })
+        .collect()
+}
+
+/// E/E0 at every sample time for each beta (beta 0 = plain IISPH, `model = "none"`).
+fn sweep(cell: f64, n: usize, betas: &[f64], times: &[f64]) -> Vec<Vec<(f64, f64)>> {
+    betas
+        .iter()
+        .map(|&b| taylor_green(cell, n, if b == 0.0 { "none" } else { "rankine" }, b, times))
+        .collect()
+}
+
+fn print(name: &str, betas: &[f64], times: &[f64], runs: &[Vec<(f64, f64)>]) {
+    for (b, run) in betas.iter().zip(runs) {
+        let row: Vec<String> = times
+            .iter()
+            .zip(run)
+            .map(|(t, (e, a))| format!("t {t}: {e:.4} (analytic {a:.4})"))
+            .collect();
+        println!("{name}, beta {b}: E/E0 {}", row.join(", "));
+    }
+}
+
+const BETAS: [f64; 4] = [0.0, 0.2, 0.6, 1.0];
+
+#[test]
+fn energy_rises_with_beta_and_stays_below_the_viscous_decay() {
+    let times = [0.25, 0.5, 0.75, 1.0];
+    let runs = sweep(20.0, 1, &BETAS, &times);
+    print("Taylor-Green 20 d cell", &BETAS, &times, &runs);
+    for s in 0..times.len() {
+        for b in 1..BETAS.len() {
+            assert!(
+                runs[b][s].0 > runs[b - 1][s].0,
+                "at t = {} s beta {} keeps {} <= beta {}'s {}",
+                times[s],
+                BETAS[b],
+                runs[b][s].0,
+                BETAS[b - 1],
+                runs[b - 1][s].0
+            );
+        }
+        for (b, run) in BETAS.iter().zip(&runs) {
+            assert!(
+                run[s].0 <= run[s].1,
+                "beta {b} keeps {} at t = {} s, above the viscous decay {}",
+                run[s].0,
+                times[s],
+                run[s].1
+            );
+        }
+    }
+}
+
+/// The gap between plain IISPH and the analytic decay closed by beta 1 at the last sample.
+fn closed_gap(runs: &[Vec<(f64, f64)>]) -> f64 {
+    let (plain, full) = (runs[0].last().unwrap(), runs[BETAS.len() - 1].last().unwrap());
+    (full.0 - plain.0) / (plain.1 - plain.0)
+}
+
+/// Open defect (`cargo test --release -- --ignored`): beta 1 closes 17.7 % of the gap to the
+/// analytic decay at 1 s (plain 0.0219, beta 1 0.0426, analytic 0.1389; 2026-12-16), where the
+/// issue asks for 25 %. Most of plain IISPH's loss here is the pressure solve's (docs/study.md).
+#[test]
+#[ignore = "open defect: beta 1 closes 18 % of the gap, the issue asks for 25 % (docs/study.md)"]
+fn beta_one_closes_a_quarter_of_the_gap_for_20d_cells() {
+    let times = [0.5, 1.0];
+    let runs = sweep(20.0, 1, &[0.0, 1.0], &times);
+    let gap = closed_gap(&runs);
+    println!("Taylor-Green 20 d cell: beta 1 closes {:.1} % of the gap", 100.0 * gap);
+    assert!(gap >= 0.25);
+}
+
+/// Open defect (`cargo test --release -- --ignored`): on 6 d cells (4 x 4 of them) beta 1
+/// closes 40 % of the gap at 0.1 s (plain 0.0174, beta 1 0.0549, analytic 0.1116) and
+/// overshoots the analytic decay at 0.05 s (0.379 against 0.334; 2026-12-16): at a 12 d
+/// wavelength the lattice gain is close to 1, so the refinement also gives back most of the
+/// physical viscous loss, which it cannot tell from the numerical one.
+#[test]
+#[ignore = "open defect: beta 1 overshoots the viscous decay on 6 d cells (docs/study.md)"]
+fn beta_one_closes_half_the_gap_for_6d_cells_without_overshoot() {
+    let times = [0.05, 0.1];
+    let runs = sweep(6.0, 4, &[0.0, 1.0], &times);
+    print("Taylor-Green 6 d cells", &[0.0, 1.0], &times, &runs);
+    let gap = closed_gap(&runs);
+    assert!(gap >= 0.5, "beta 1 closes {:.1} % of the gap", 100.0 * gap);
+    for run in &runs {
+        for &(e, a) in run {
+            assert!(e <= a, "E/E0 {e} above the viscous decay {a}");
+        }
+    }
+}
