@@ -207,3 +207,21 @@ fn vdb_sphere_matches_the_analytic_sphere() {
     assert_eq!(v.inside_solids().unwrap(), 0);
     assert_eq!(v.state().removed, 0);
 }
+
+/// A box of fluid declared flush inside a container holds exactly its volume, (L / 2r)^3 sites,
+/// at every resolution: the sites against a wall lie exactly r from it, and single precision
+/// must not drop them. (At r = 2.5 mm, 0.2 m from the origin, a whole layer was lost per wall
+/// before the seeding tolerance was widened; at r = 1 cm the propeller scene lost 1,185 sites.)
+#[test]
+fn a_flush_box_holds_its_whole_lattice_at_any_resolution() {
+    for (r, side) in [(0.01f64, 0.6f64), (0.005, 0.2), (0.0025, 0.2), (0.005 / 1.5, 0.2)] {
+        let scene = common::scene(&format!(
+            "particle_radius = {r}\n[output]\nend_time = 0.1\n\
+             [[fluid]]\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [{side}, {side}, {side}]\n\
+             [[boundary]]\nshape = \"container\"\nmin = [0.0, 0.0, 0.0]\nmax = [{side}, {side}, {side}]\n"
+        ));
+        let n = (side / (2.0 * r) + 1e-6).floor() as usize;
+        let w = World::new(&scene).unwrap();
+        assert_eq!(w.particle_count(), n * n * n, "r = {r} m, side {side} m");
+    }
+}

@@ -147,7 +147,7 @@ fn rigid_rotation_gets_no_correction() {
     let dt = 1e-3;
     let (x0, _, _, w0, _) = state(0.0);
     let turned = glam::Mat3A::from_rotation_z(spin.z * dt);
-    let (x1, mut v1, nb1, w1, rho1) = state(spin.z * dt);
+    let (x1, mut v1, nb1, w1, _) = state(spin.z * dt);
     for (i, p) in x1.iter().enumerate() {
         if p.abs().max_element() <= 2.0 * s + 1e-6 {
             let rho = mass
@@ -174,7 +174,7 @@ fn rigid_rotation_gets_no_correction() {
         }
     }
     // omega^{n-1} of each particle of the turned state: the particle it was before turning.
-    let mut prev: Vec<Vec3> = x1
+    let prev: Vec<Vec3> = x1
         .iter()
         .map(|&p| {
             let j = x0
@@ -185,9 +185,7 @@ fn rigid_rotation_gets_no_correction() {
         })
         .collect();
     let v_before = v1.clone();
-    rankine(1.0).refine(
-        mass, &x1, &mut v1, &rho1, &w1, &mut prev, true, &nb1, dt as Real,
-    );
+    rankine(1.0).refine(mass, &x1, &mut v1, &w1, &prev, true, &nb1, dt as Real);
     let scale = spin.length() * s; // rotation speed at one spacing from the axis
     for (i, p) in x1.iter().enumerate() {
         if p.abs().max_element() <= 2.0 * s + 1e-6 {

@@ -99,17 +99,18 @@ fn energy_rises_with_beta_and_stays_below_the_viscous_decay() {
     }
 }
 
-/// The gap between plain IISPH and the analytic decay closed by beta 1 at the last sample.
+/// The gap between plain IISPH (the first run) and the analytic decay closed by the last run
+/// (beta 1) at the last sample.
 fn closed_gap(runs: &[Vec<(f64, f64)>]) -> f64 {
-    let (plain, full) = (runs[0].last().unwrap(), runs[BETAS.len() - 1].last().unwrap());
+    let (plain, full) = (runs[0].last().unwrap(), runs.last().unwrap().last().unwrap());
     (full.0 - plain.0) / (plain.1 - plain.0)
 }
 
-/// Open defect (`cargo test --release -- --ignored`): beta 1 closes 17.7 % of the gap to the
-/// analytic decay at 1 s (plain 0.0219, beta 1 0.0426, analytic 0.1389; 2026-12-16), where the
+/// Open defect (`cargo test --release -- --ignored`): beta 1 closes 17.4 % of the gap to the
+/// analytic decay at 1 s (plain 0.0219, beta 1 0.0423, analytic 0.1389; 2026-12-16), where the
 /// issue asks for 25 %. Most of plain IISPH's loss here is the pressure solve's (docs/study.md).
 #[test]
-#[ignore = "open defect: beta 1 closes 18 % of the gap, the issue asks for 25 % (docs/study.md)"]
+#[ignore = "open defect: beta 1 closes 17 % of the gap, the issue asks for 25 % (docs/study.md)"]
 fn beta_one_closes_a_quarter_of_the_gap_for_20d_cells() {
     let times = [0.5, 1.0];
     let runs = sweep(20.0, 1, &[0.0, 1.0], &times);
@@ -136,4 +137,33 @@ fn beta_one_closes_half_the_gap_for_6d_cells_without_overshoot() {
             assert!(e <= a, "E/E0 {e} above the viscous decay {a}");
         }
     }
+}
+
+/// `scenes/taylor_green.toml` (its `[initial_velocity]` table) is this file's 20 d setup: the
+/// same particles with the same starting energy, decaying the same way. 1e-6: the two paths set
+/// the same f32 velocities, so only the order of float operations in the restore may differ.
+#[test]
+fn the_shipped_scene_is_the_tested_setup() {
+    let scene = common::shipped("taylor_green.toml");
+    let mut w = World::new(&scene).unwrap();
+    let k = std::f64::consts::PI / (20.0 * D);
+    let e_expected: f64 = w
+        .state()
+        .fluid
+        .x
+        .iter()
+        .map(|x| {
+            let (sx, cx) = (k * x.x as f64).sin_cos();
+            let (sy, cy) = (k * x.y as f64).sin_cos();
+            let (u, v) = ((U * sx * cy) as f32 as f64, (-U * cx * sy) as f32 as f64);
+            0.5 * w.params.mass as f64 * (u * u + v * v)
+        })
+        .sum();
+    let e0 = w.kinetic_energy();
+    assert!((e0 / e_expected - 1.0).abs() < 1e-6, "start energy {e0} J vs {e_expected} J");
+    common::run_until(&mut w, 0.25, |_| {});
+    let from_scene = w.kinetic_energy() / e0;
+    let from_library = taylor_green(20.0, 1, "none", 0.0, &[0.25])[0].0;
+    println!("Taylor-Green at 0.25 s: E/E0 {from_scene:.6} from the scene, {from_library:.6} through the library");
+    assert!((from_scene / from_library - 1.0).abs() < 1e-6);
 }

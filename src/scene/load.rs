@@ -174,7 +174,12 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
 
 /// A fix suggestion for a parser message.
 fn fix_for(message: &str) -> String {
-    if message.contains("unknown field") {
+    if message.contains("unknown field `vorticity_change`")
+        || message.contains("unknown field `energy_budget`")
+    {
+        "delete the line: since 2026-12-16 the Rankine refinement always feeds back the dissipated vorticity magnitude and its core radius bounds its feedback gain, so it needs neither option (docs/study.md)"
+            .into()
+    } else if message.contains("unknown field") {
         "remove or rename the field; the accepted names are listed above and in scenes/README.md"
             .into()
     } else if message.contains("missing field") {

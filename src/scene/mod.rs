@@ -50,6 +50,10 @@ pub struct Scene {
     /// Fluid volumes seeded at t = 0.
     #[serde(default)]
     pub fluid: Vec<FluidBlock>,
+    /// A velocity field added to every seeded fluid particle at t = 0 (validation flows).
+    /// Default: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_velocity: Option<InitialVelocity>,
     /// Solid boundaries (static or scripted), sampled into Akinci boundary particles.
     #[serde(default)]
     pub boundary: Vec<Boundary>,
@@ -291,6 +295,44 @@ pub struct Turbulence {
     /// 0.1 (SPlisHSPlasH).
     #[serde(default = "defaults::zeta")]
     pub zeta: f64,
+}
+
+/// A velocity field given to the fluid at t = 0, on top of each block's own `velocity`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum InitialVelocity {
+    /// Taylor-Green vortices in the x-y plane, one per square cell of side `cell`:
+    /// u = U sin(k (x - x0)) cos(k (y - y0)), v = -U cos(k (x - x0)) sin(k (y - y0)), w = 0,
+    /// k = pi / cell. Cell walls (x - x0 and y - y0 multiples of `cell`) are streamlines, so a
+    /// container whose sides lie on them holds whole vortices. Its kinetic energy decays as
+    /// exp(-4 nu k^2 t) under viscosity nu.
+    TaylorGreen {
+        /// Peak speed U (m/s).
+        speed: f64,
+        /// Cell side (m): half the wavelength.
+        cell: f64,
+        /// Cell corner (x0, y0, z0) (m). Default [0, 0, 0].
+        #[serde(default)]
+        origin: [f64; 3],
+    },
+}
+
+impl InitialVelocity {
+    /// The field's velocity (m/s) at `x` (m).
+    pub fn at(&self, x: [f64; 3]) -> [f64; 3] {
+        match self {
+            InitialVelocity::TaylorGreen {
+                speed,
+                cell,
+                origin,
+            } => {
+                let k = std::f64::consts::PI / cell;
+                let (sx, cx) = (k * (x[0] - origin[0])).sin_cos();
+                let (sy, cy) = (k * (x[1] - origin[1])).sin_cos();
+                [speed * sx * cy, -speed * cx * sy, 0.0]
+            }
+        }
+    }
 }
 
 /// Turbulence models.

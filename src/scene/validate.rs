@@ -350,6 +350,28 @@ pub(super) fn check(s: &Scene) -> Problems {
             "set a coefficient, e.g. 0.5, or remove the [surface_tension] table",
         );
     }
+    if let Some(InitialVelocity::TaylorGreen {
+        speed,
+        cell,
+        origin,
+    }) = &s.initial_velocity
+    {
+        if !speed.is_finite() {
+            c.fail(
+                "initial_velocity.speed",
+                format!("must be a finite speed (m/s), got {speed}"),
+                "give the vortices' peak speed, e.g. 0.1",
+            );
+        }
+        c.positive("initial_velocity.cell", *cell, "m", "0.2");
+        if origin.iter().any(|o| !o.is_finite()) {
+            c.fail(
+                "initial_velocity.origin",
+                format!("must be a finite point (m), got {origin:?}"),
+                "give the cell corner, e.g. [0, 0, 0]",
+            );
+        }
+    }
     let t = &s.turbulence;
     if !(t.beta.is_finite() && (0.0..=1.0).contains(&t.beta)) {
         c.fail(

@@ -278,7 +278,11 @@ impl World {
             });
         }
         let mut fluid = Fluid::default();
-        for (x, v) in x.into_iter().zip(v) {
+        for (x, mut v) in x.into_iter().zip(v) {
+            if let Some(field) = &scene.initial_velocity {
+                let p = x.to_array().map(|c| c as f64);
+                v += vec3(field.at(p));
+            }
             fluid.push(x, v);
         }
         let mass = (scene.rest_density / boundary::lattice_sum(&kernel, spacing)) as Real;
@@ -409,7 +413,7 @@ impl World {
         let dt = self.time_step(max_dt);
         let divergence = self.make_divergence_free(dt as Real); // DFSPH only: div v^n = 0
         self.refine_turbulence(dt as Real); // lines 1-6: omega^n, dOmega, r_c, dv, v^n += dv
-        let v_adv = self.advect(dt as Real); // line 8: gravity, viscosity, surface tension (and micropolar or confinement)
+        let v_adv = self.advect(dt as Real); // line 8: gravity, viscosity, surface tension (and micropolar or confinement; with the refinement, the refined vorticity of line 6 for the next step)
         let solve = self.project(&v_adv, dt as Real); // line 9: IISPH or DFSPH pressure projection
         self.integrate(&v_adv, dt)?; // line 10: v^{n+1}, x^{n+1} (jets keep the nozzle velocity)
         self.couple_solids(dt); // free solids: fluid pressure, gravity, contacts
@@ -593,9 +597,8 @@ impl World {
             self.params.mass,
             &s.fluid.x,
             &mut s.fluid.v,
-            &self.rho,
             &self.omega,
-            &mut s.fluid.omega_prev,
+            &s.fluid.omega_prev,
             s.has_omega_prev,
             &self.nb,
             dt,
@@ -652,6 +655,12 @@ impl World {
                 dt,
             );
         }
+        // The Rankine refinement's refined vorticity, curl of the refined velocity (Eq. 6),
+        // becomes the next step's previous state; the viscosity pass sums it on the way.
+        let mut refined = p.rankine.map(|_| std::mem::take(&mut self.state.fluid.omega_prev));
+        if let Some(w) = &mut refined {
+            w.resize(self.state.fluid.len(), Vec3::ZERO);
+        }
         let f = &self.state.fluid;
         if p.confinement > 0.0 {
             turbulence::confinement::accelerate(
@@ -689,6 +698,7 @@ impl World {
                     &self.nb,
                     &self.boundary,
                     &mut acc,
+                    refined.as_deref_mut(),
                 );
                 let vs = viscosity::xsph(coeff, &p.kernel, p.mass, &f.x, &f.v, &self.rho, &self.nb);
                 vs.par_iter().zip(&acc).map(|(&v, &a)| v + a * dt).collect()
@@ -710,6 +720,7 @@ impl World {
                     &self.nb,
                     &self.boundary,
                     &mut acc,
+                    refined.as_deref_mut(),
                 );
                 f.v.par_iter()
                     .zip(&acc)
@@ -717,6 +728,9 @@ impl World {
                     .collect()
             }
         };
+        if let Some(w) = refined {
+            self.state.fluid.omega_prev = w;
+        }
         self.times.advection += t.elapsed();
         v_adv
     }

@@ -56,7 +56,11 @@ pub fn seed(
                         continue;
                     }
                     let pv = vec3(p);
-                    if solid_distance(pv) < r * (1.0 - 1e-6) {
+                    // A site of a block declared flush against a wall lies exactly r from it;
+                    // its single-precision position can sit up to ~1e-5 r closer at fine
+                    // resolutions (r = 2.5 mm at 0.2 m from the origin lost a whole layer with
+                    // 1e-6 of slack). 1e-3 r keeps those sites and still drops any that overlap.
+                    if solid_distance(pv) < r * (1.0 - 1e-3) {
                         continue;
                     }
                     x.push(pv);

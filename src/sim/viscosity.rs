@@ -15,7 +15,10 @@ use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use rayon::prelude::*;
 
-/// Artificial-viscosity acceleration of every fluid particle (m/s^2), added to `acc`.
+/// Artificial-viscosity acceleration of every fluid particle (m/s^2), added to `acc`. With
+/// `curl`, the same pass also writes the SPH vorticity of `v`, Eq. (6) of Wang et al. 2020,
+/// omega_i = (m/rho_i) sum_j (v_i - v_j) x gradW_ij over fluid neighbours (1/s): it visits the
+/// same pairs, so the Rankine refinement's refined vorticity costs no pass of its own.
 #[allow(clippy::too_many_arguments)]
 pub fn artificial(
     nu: Real,
@@ -28,36 +31,56 @@ pub fn artificial(
     nb: &Neighborhood,
     bnd: &BoundaryModel,
     acc: &mut [Vec3],
+    curl: Option<&mut [Vec3]>,
 ) {
     let eps = 0.01 * h * h;
     let c = 10.0 * nu;
     let cb = 10.0 * nu_boundary;
-    acc.par_iter_mut()
-        .enumerate()
-        .with_min_len(256)
-        .for_each(|(i, a)| {
-            let mut sum = Vec3::ZERO;
-            if c != 0.0 {
-                for k in nb.fluid.range(i) {
-                    let j = nb.fluid.index[k] as usize;
+    // The viscous sum (and, with `want_curl`, the curl sum) of particle i.
+    let sums = |i: usize, want_curl: bool| {
+        let (mut sum, mut rot) = (Vec3::ZERO, Vec3::ZERO);
+        if c != 0.0 || want_curl {
+            for k in nb.fluid.range(i) {
+                let j = nb.fluid.index[k] as usize;
+                let vij = v[i] - v[j];
+                if want_curl {
+                    rot += vij.cross(nb.fluid.grad[k]);
+                }
+                if c != 0.0 {
                     let xij = x[i] - x[j];
-                    let vij = v[i] - v[j];
                     sum += nb.fluid.grad[k]
                         * (c * (mass / rho[j]) * vij.dot(xij) / (xij.length_squared() + eps));
                 }
             }
-            if cb != 0.0 {
-                for k in nb.boundary.range(i) {
-                    let b = nb.boundary.index[k] as usize;
-                    let xib = x[i] - bnd.x[b];
-                    let vib = v[i] - bnd.v[b];
-                    sum += nb.boundary.grad[k]
-                        * (cb * (bnd.psi[b] / rho[i]) * vib.dot(xib)
-                            / (xib.length_squared() + eps));
-                }
+        }
+        if cb != 0.0 {
+            for k in nb.boundary.range(i) {
+                let b = nb.boundary.index[k] as usize;
+                let xib = x[i] - bnd.x[b];
+                let vib = v[i] - bnd.v[b];
+                sum += nb.boundary.grad[k]
+                    * (cb * (bnd.psi[b] / rho[i]) * vib.dot(xib) / (xib.length_squared() + eps));
             }
-            *a += sum;
-        });
+        }
+        (sum, rot * (mass / rho[i]))
+    };
+    match curl {
+        Some(curl) => acc
+            .par_iter_mut()
+            .zip(curl.par_iter_mut())
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(i, (a, w))| {
+                let (sum, rot) = sums(i, true);
+                *a += sum;
+                *w = rot;
+            }),
+        None => acc
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(i, a)| *a += sums(i, false).0),
+    }
 }
 
 /// XSPH-smoothed velocities with coefficient `eps` (dimensionless).

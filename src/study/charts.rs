@@ -416,31 +416,11 @@ pub fn speed_accuracy(
     title: &str,
     points: &[SpeedPoint],
 ) -> Result<Vec<PathBuf>, String> {
-    let mut groups: Vec<&str> = Vec::new();
-    for p in points {
-        if !groups.contains(&p.group.as_str()) {
-            groups.push(&p.group);
-        }
-    }
+    let groups = groups_of(points.iter().map(|p| p.group.as_str()));
     let panel = |name: String, y_label: &'static str, pick: fn(&SpeedPoint) -> f64| {
         let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.cost, pick(p))).collect();
         let front = metrics::pareto(&xy);
-        let mut lines: Vec<Line> = groups
-            .iter()
-            .enumerate()
-            .map(|(k, g)| Line {
-                label: g,
-                points: vec![],
-                color: k + 1,
-                dashed: false,
-            })
-            .collect();
-        lines.push(Line {
-            label: "Pareto front",
-            points: front.iter().map(|&i| xy[i]).collect(),
-            color: 0,
-            dashed: true,
-        });
+        let lines = legend_and_front(&groups, front.iter().map(|&i| xy[i]).collect());
         let scatter = points
             .iter()
             .enumerate()
@@ -474,4 +454,111 @@ pub fn speed_accuracy(
             ),
         ],
     )
+}
+
+/// A variant on the retained-vorticity-against-cost chart.
+#[derive(Clone, Debug)]
+pub struct VorticityPoint {
+    /// Legend group (the turbulence model); one colour per group.
+    pub group: String,
+    /// Short text beside the point (the variant's label).
+    pub tag: String,
+    /// Wall time per simulated second (s/s).
+    pub cost: f64,
+    /// Mean |omega| in the wake box over the frames (1/s), or without a wake box the kinetic
+    /// energy at the end over the start.
+    pub retained: f64,
+    /// The variant gained energy it was never given: kept off the Pareto front.
+    pub gains_energy: bool,
+}
+
+/// What was retained (mean wake vorticity with `wake`, else the kinetic energy at the end over
+/// the start) against wall time per simulated second. The Pareto front (least cost, most
+/// retained) is drawn as a line through its points, which are filled: a model is worth its cost
+/// where it lies on the front left of the finer plain resolution. Variants that gained energy
+/// are named in the title and left off the plot, whose scale they would otherwise set.
+pub fn vorticity_cost(
+    dir: &Path,
+    title: &str,
+    points: &[VorticityPoint],
+    wake: bool,
+) -> Result<Vec<PathBuf>, String> {
+    let left_out: Vec<&str> = points
+        .iter()
+        .filter(|p| p.gains_energy)
+        .map(|p| p.tag.as_str())
+        .collect();
+    let points: Vec<VorticityPoint> = points.iter().filter(|p| !p.gains_energy).cloned().collect();
+    let points = points.as_slice();
+    let groups = groups_of(points.iter().map(|p| p.group.as_str()));
+    // Minimise cost and maximise what is retained: the front of (cost, -retained).
+    let negated: Vec<(f64, f64)> = points.iter().map(|p| (p.cost, -p.retained)).collect();
+    let front = metrics::pareto(&negated);
+    let lines = legend_and_front(
+        &groups,
+        front.iter().map(|&i| (points[i].cost, points[i].retained)).collect(),
+    );
+    let scatter = points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let g = groups.iter().position(|g| *g == p.group).unwrap_or(0);
+            (p.cost, p.retained, g + 1, front.contains(&i), p.tag.clone())
+        })
+        .collect();
+    let (what, y_label) = if wake {
+        ("retained wake vorticity", "mean |curl v| in the wake box (1/s)")
+    } else {
+        ("retained kinetic energy", "kinetic energy at the end / at the start")
+    };
+    let note = if left_out.is_empty() {
+        String::new()
+    } else {
+        format!(" (not shown: {})", left_out.join(", "))
+    };
+    write(
+        dir,
+        "vorticity_cost",
+        &[Panel {
+            title: format!("{title}: {what} against cost{note}"),
+            x_label: "wall seconds per simulated second (log)",
+            y_label,
+            lines,
+            points: scatter,
+            log_x: true,
+        }],
+    )
+}
+
+/// The distinct legend groups of a scatter chart, in first-seen order.
+fn groups_of<'a>(groups: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
+    let mut out: Vec<&str> = Vec::new();
+    for g in groups {
+        if !out.contains(&g) {
+            out.push(g);
+        }
+    }
+    out
+}
+
+/// One legend entry per group (colour k + 1, no points of its own: the scatter draws them) and
+/// the dashed Pareto-front line through `front`.
+fn legend_and_front<'a>(groups: &[&'a str], front: Vec<(f64, f64)>) -> Vec<Line<'a>> {
+    let mut lines: Vec<Line> = groups
+        .iter()
+        .enumerate()
+        .map(|(k, g)| Line {
+            label: g,
+            points: vec![],
+            color: k + 1,
+            dashed: false,
+        })
+        .collect();
+    lines.push(Line {
+        label: "Pareto front",
+        points: front,
+        color: 0,
+        dashed: true,
+    });
+    lines
 }

@@ -248,6 +248,12 @@ pub fn run(
             ChartKind::SpeedAccuracy => {
                 charts::speed_accuracy(&dir, title, &speed_points(&results, &peers))
             }
+            ChartKind::VorticityCost => charts::vorticity_cost(
+                &dir,
+                title,
+                &vorticity_points(&results),
+                study.wake.is_some(),
+            ),
         }
         .map_err(RunError::Output)?;
         report.charts.extend(files);
@@ -536,6 +542,46 @@ fn series_table(results: &[VariantResult]) -> String {
         }
     }
     text
+}
+
+/// One point per stable variant: its cost and what it retained, the mean wake vorticity
+/// (1/s) with a `[wake]` box, otherwise the kinetic energy at the end over the start (a
+/// decaying flow such as the Taylor-Green vortex). A variant whose peak kinetic energy exceeds
+/// every plain (`turbulence = none`) variant's by more than 10 % gained energy it was never
+/// given: it is marked and kept off the Pareto front, since what it shows is not retained.
+fn vorticity_points(results: &[VariantResult]) -> Vec<charts::VorticityPoint> {
+    let peak = |r: &VariantResult| r.series.kinetic.iter().copied().fold(f64::NAN, f64::max);
+    let plain_peak = results
+        .iter()
+        .filter(|r| r.unstable.is_none() && r.turbulence == "none")
+        .map(peak)
+        .fold(f64::NAN, f64::max);
+    results
+        .iter()
+        .filter(|r| r.unstable.is_none())
+        .filter_map(|r| {
+            let (_, _, per_second, _) = cost(&r.series);
+            let retained = if r.wake.is_empty() {
+                let k = &r.series.kinetic;
+                let (first, last) = (*k.first()?, *k.last()?);
+                (first > 0.0).then(|| last / first)?
+            } else {
+                mean_of(&r.wake.iter().map(|w| w.1).collect::<Vec<_>>())
+            };
+            let gains_energy = plain_peak.is_finite() && peak(r) > 1.1 * plain_peak;
+            Some(charts::VorticityPoint {
+                group: r.turbulence.clone(),
+                tag: if gains_energy {
+                    format!("{} (gains energy)", r.label)
+                } else {
+                    r.label.clone()
+                },
+                cost: per_second,
+                retained,
+                gains_energy,
+            })
+        })
+        .collect()
 }
 
 fn speed_points(results: &[VariantResult], peers: &[peer::PeerResult]) -> Vec<charts::SpeedPoint> {

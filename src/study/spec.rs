@@ -6,7 +6,7 @@
 //! output = "out/studies/energy"         # default out/studies/<name>, relative to the cwd
 //! end_time = 3.0                        # s; overrides the scene's output.end_time
 //! resolution = 1.0                      # divides the scene's particle radius
-//! charts = ["energy", "energy_split"]   # energy | energy_split | sweep | speed_accuracy | wake
+//! charts = ["energy", "energy_split"]   # energy | energy_split | sweep | speed_accuracy | wake | vorticity_cost
 //!
 //! [[variant]]
 //! name = "rankine_b06"                  # folder name under variants/ and legend entry
@@ -92,6 +92,9 @@ pub enum ChartKind {
     SpeedAccuracy,
     /// Vorticity in the wake region over time (paper Fig. 4).
     Wake,
+    /// Retained wake vorticity against wall time per simulated second, one point per variant
+    /// (needs `[wake]`): does a turbulence model beat simply refining the resolution?
+    VorticityCost,
 }
 
 /// The dam-break front: the largest coordinate of the fluid along `axis` (plus a particle

@@ -30,8 +30,9 @@
 //!    stays visible as a cap: r_c = beta min(sqrt(4 alpha nu dt), r_c*). The paper's own
 //!    condition, r_c smaller than the particle radius (Sect. 4.3), holds for every beta.
 //! 4. v^n += dv, with dv from dOmega by the gather sum above; then the refined state
-//!    omega~^n = omega^n + curl(dv) (Eq. 6 applied to dv: one more linear pass over the same
-//!    neighbour lists) becomes the previous state of the next step.
+//!    omega~^n = omega^n + curl(dv) = curl(v^n + dv) (Eq. 6 is linear) becomes the previous
+//!    state of the next step. It is summed in the viscosity pass that follows, which visits the
+//!    same pairs, so it costs no neighbour pass of its own.
 //!
 //! **Why it cannot amplify.** Per lattice mode the step keeps a factor s of the refined
 //! vorticity, dOmega is (1 - s) of it, and the refinement gives back g (1 - s) where g <= beta^2
@@ -109,18 +110,18 @@ impl Rankine {
     }
 
     /// Algorithm 1, lines 3-6: v += dv for the vorticity `omega` of this step (Eq. 6) and the
-    /// refined vorticity of the last step in `omega_prev`, which is then replaced by this step's
-    /// refined vorticity omega + curl(dv). Without a previous state (the first step) nothing is
-    /// added. `mass` (kg) and `rho` (kg/m^3) are the SPH volumes of the curl.
+    /// refined vorticity of the last step in `omega_prev`. Without a previous state (the first
+    /// step) nothing is added. The caller then stores this step's refined vorticity, the curl of
+    /// the refined velocity (omega^n + curl(dv), by linearity), in `omega_prev`: the simulation
+    /// takes it from the viscosity pass, which visits the same pairs ([`crate::sim::viscosity`]).
     #[allow(clippy::too_many_arguments)]
     pub fn refine(
         &self,
         mass: Real,
         x: &[Vec3],
         v: &mut [Vec3],
-        rho: &[Real],
         omega: &[Vec3],
-        omega_prev: &mut [Vec3],
+        omega_prev: &[Vec3],
         has_prev: bool,
         nb: &Neighborhood,
         dt: Real,
@@ -131,7 +132,6 @@ impl Rankine {
             added: 0.0,
         };
         if !has_prev || rc <= 0.0 {
-            omega_prev.copy_from_slice(omega);
             return report;
         }
         let d_omega: Vec<Vec3> = omega_prev
@@ -151,13 +151,6 @@ impl Rankine {
                 ((v[i] + dv[i]).length_squared() - v[i].length_squared()) as f64
             });
         v.par_iter_mut().zip(&dv).for_each(|(vi, &d)| *vi += d);
-        let mut curl = Vec::new();
-        super::vorticity(mass, &dv, rho, nb, &mut curl);
-        omega_prev
-            .par_iter_mut()
-            .zip(omega)
-            .zip(&curl)
-            .for_each(|((p, &w), &c)| *p = w + c);
         report
     }
 }
