@@ -214,7 +214,12 @@ fn vdb_sphere_matches_the_analytic_sphere() {
 /// before the seeding tolerance was widened; at r = 1 cm the propeller scene lost 1,185 sites.)
 #[test]
 fn a_flush_box_holds_its_whole_lattice_at_any_resolution() {
-    for (r, side) in [(0.01f64, 0.6f64), (0.005, 0.2), (0.0025, 0.2), (0.005 / 1.5, 0.2)] {
+    for (r, side) in [
+        (0.01f64, 0.6f64),
+        (0.005, 0.2),
+        (0.0025, 0.2),
+        (0.005 / 1.5, 0.2),
+    ] {
         let scene = common::scene(&format!(
             "particle_radius = {r}\n[output]\nend_time = 0.1\n\
              [[fluid]]\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [{side}, {side}, {side}]\n\

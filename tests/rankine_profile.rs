@@ -235,7 +235,10 @@ fn lattice_gain_of_the_shipped_core_is_at_most_beta_squared() {
     for f in SUPPORT_FACTORS {
         let kernel = CubicSpline::new((f * r) as Real);
         let unit = gain::unit_core_radius(&kernel, d);
-        assert!(unit > 0.0 && unit < d, "support {f} r: r_c* = {unit} m not below one spacing");
+        assert!(
+            unit > 0.0 && unit < d,
+            "support {f} r: r_c* = {unit} m not below one spacing"
+        );
         for beta in [0.2, 0.6, 1.0] {
             let rc = beta * unit;
             let n = 24;
@@ -243,21 +246,37 @@ fn lattice_gain_of_the_shipped_core_is_at_most_beta_squared() {
             for a in 0..=n {
                 for b in 0..=n {
                     for c in 0..=n {
-                        let k = DVec3::new(a as f64, b as f64, c as f64) * (std::f64::consts::PI / d / n as f64);
-                        for g in [gain::gain(&kernel, d, rc, k), gain::gain_with_edge(&kernel, d, rc, k)] {
+                        let k = DVec3::new(a as f64, b as f64, c as f64)
+                            * (std::f64::consts::PI / d / n as f64);
+                        for g in [
+                            gain::gain(&kernel, d, rc, k),
+                            gain::gain_with_edge(&kernel, d, rc, k),
+                        ] {
                             hi = hi.max(g);
                             lo = lo.min(g);
                         }
                     }
                 }
             }
-            println!("support {f} r: r_c* = {:.4} r, beta {beta}: gain in [{lo:.4}, {hi:.4}]", unit / r);
-            assert!(hi <= beta * beta + 1e-3, "support {f} r, beta {beta}: peak gain {hi}");
-            assert!(lo >= -(beta * beta) - 1e-3, "support {f} r, beta {beta}: gain {lo} below -beta^2");
+            println!(
+                "support {f} r: r_c* = {:.4} r, beta {beta}: gain in [{lo:.4}, {hi:.4}]",
+                unit / r
+            );
+            assert!(
+                hi <= beta * beta + 1e-3,
+                "support {f} r, beta {beta}: peak gain {hi}"
+            );
+            assert!(
+                lo >= -(beta * beta) - 1e-3,
+                "support {f} r, beta {beta}: gain {lo} below -beta^2"
+            );
         }
         // The start-up search finds the peak: exactly 1 at r_c*, to the search's precision.
         let (peak, _) = gain::peak_gain(&kernel, d, unit);
-        assert!((peak - 1.0).abs() < 1e-6, "support {f} r: peak |gain| at r_c* is {peak}");
+        assert!(
+            (peak - 1.0).abs() < 1e-6,
+            "support {f} r: peak |gain| at r_c* is {peak}"
+        );
     }
 }
 
@@ -284,14 +303,21 @@ fn lattice_gain_is_what_the_operator_does() {
         let rho: Vec<Real> = (0..pts.len())
             .map(|i| {
                 mass * (kernel.w_zero()
-                    + nb.fluid.of(i).iter().map(|&j| kernel.w((pts[i] - pts[j as usize]).length())).sum::<Real>())
+                    + nb.fluid
+                        .of(i)
+                        .iter()
+                        .map(|&j| kernel.w((pts[i] - pts[j as usize]).length()))
+                        .sum::<Real>())
             })
             .collect();
         let kmax = std::f64::consts::PI / d as f64;
         for (k, a) in [
             (DVec3::new(0.5 * kmax, 0.0, 0.0), Vec3::Z),
             (DVec3::new(0.3 * kmax, 0.3 * kmax, 0.0), Vec3::Z),
-            (DVec3::splat(0.25 * kmax), Vec3::new(1.0, -1.0, 0.0).normalize()),
+            (
+                DVec3::splat(0.25 * kmax),
+                Vec3::new(1.0, -1.0, 0.0).normalize(),
+            ),
         ] {
             let g = gain::gain(&kernel, d as f64, rc as f64, k);
             let kf = Vec3::new(k.x as Real, k.y as Real, k.z as Real);

@@ -102,7 +102,10 @@ fn energy_rises_with_beta_and_stays_below_the_viscous_decay() {
 /// The gap between plain IISPH (the first run) and the analytic decay closed by the last run
 /// (beta 1) at the last sample.
 fn closed_gap(runs: &[Vec<(f64, f64)>]) -> f64 {
-    let (plain, full) = (runs[0].last().unwrap(), runs.last().unwrap().last().unwrap());
+    let (plain, full) = (
+        runs[0].last().unwrap(),
+        runs.last().unwrap().last().unwrap(),
+    );
     (full.0 - plain.0) / (plain.1 - plain.0)
 }
 
@@ -115,7 +118,10 @@ fn beta_one_closes_a_quarter_of_the_gap_for_20d_cells() {
     let times = [0.5, 1.0];
     let runs = sweep(20.0, 1, &[0.0, 1.0], &times);
     let gap = closed_gap(&runs);
-    println!("Taylor-Green 20 d cell: beta 1 closes {:.1} % of the gap", 100.0 * gap);
+    println!(
+        "Taylor-Green 20 d cell: beta 1 closes {:.1} % of the gap",
+        100.0 * gap
+    );
     assert!(gap >= 0.25);
 }
 
@@ -160,7 +166,10 @@ fn the_shipped_scene_is_the_tested_setup() {
         })
         .sum();
     let e0 = w.kinetic_energy();
-    assert!((e0 / e_expected - 1.0).abs() < 1e-6, "start energy {e0} J vs {e_expected} J");
+    assert!(
+        (e0 / e_expected - 1.0).abs() < 1e-6,
+        "start energy {e0} J vs {e_expected} J"
+    );
     common::run_until(&mut w, 0.25, |_| {});
     let from_scene = w.kinetic_energy() / e0;
     let from_library = taylor_green(20.0, 1, "none", 0.0, &[0.25])[0].0;

@@ -25,14 +25,17 @@ fn wake(beta: f64) -> (f64, f64, f64) {
         common::run_until(&mut w, 1.5 + 0.1 * k as f64, |_| {});
         energies.push(w.kinetic_energy());
         let f = w.frame_fields().unwrap();
-        let mut mags: Vec<f64> = f
-            .x
-            .iter()
-            .zip(f.omega)
-            .filter(|(x, _)| x.cmpge(lo).all() && x.cmple(hi).all())
-            .map(|(_, o)| o.length() as f64)
-            .collect();
-        assert!(mags.len() > 100, "only {} particles in the wake box", mags.len());
+        let mut mags: Vec<f64> =
+            f.x.iter()
+                .zip(f.omega)
+                .filter(|(x, _)| x.cmpge(lo).all() && x.cmple(hi).all())
+                .map(|(_, o)| o.length() as f64)
+                .collect();
+        assert!(
+            mags.len() > 100,
+            "only {} particles in the wake box",
+            mags.len()
+        );
         mags.sort_by(f64::total_cmp);
         means.push(mags.iter().sum::<f64>() / mags.len() as f64);
         medians.push(mags[mags.len() / 2]);
@@ -55,13 +58,32 @@ fn assert_rises_with_beta(betas: &[f64], runs: &[(f64, f64, f64)]) {
         println!("river wake, beta {b}: mean |omega| {mean:.3} 1/s, median {median:.3} 1/s, mean kinetic energy {e:.3} J");
     }
     for k in 1..betas.len() {
-        assert!(runs[k].0 > runs[k - 1].0, "mean wake vorticity fell from beta {} to {}", betas[k - 1], betas[k]);
-        assert!(runs[k].1 > runs[k - 1].1, "median wake vorticity fell from beta {} to {}", betas[k - 1], betas[k]);
+        assert!(
+            runs[k].0 > runs[k - 1].0,
+            "mean wake vorticity fell from beta {} to {}",
+            betas[k - 1],
+            betas[k]
+        );
+        assert!(
+            runs[k].1 > runs[k - 1].1,
+            "median wake vorticity fell from beta {} to {}",
+            betas[k - 1],
+            betas[k]
+        );
     }
     let (plain, full) = (runs[0], runs[betas.len() - 1]);
     // The refinement restores vorticity, it does not drive the flow: energy within 10 %.
-    assert!(full.0 >= 1.15 * plain.0, "beta 1 mean wake vorticity only {:.1} % over plain", 100.0 * (full.0 / plain.0 - 1.0));
-    assert!((full.2 / plain.2 - 1.0).abs() <= 0.1, "kinetic energy {} J vs plain {} J", full.2, plain.2);
+    assert!(
+        full.0 >= 1.15 * plain.0,
+        "beta 1 mean wake vorticity only {:.1} % over plain",
+        100.0 * (full.0 / plain.0 - 1.0)
+    );
+    assert!(
+        (full.2 / plain.2 - 1.0).abs() <= 0.1,
+        "kinetic energy {} J vs plain {} J",
+        full.2,
+        plain.2
+    );
 }
 
 /// Open defect (`cargo test --release -- --ignored`): the same with beta 0.2 in the sweep, as the
@@ -95,7 +117,10 @@ fn a_column_at_rest_stays_at_rest_with_refinement() {
     println!("hydrostatic column after 2 s: kinetic energy {plain:.3e} J plain, {refined:.3e} J with the refinement at beta 1");
     // The bound: settling noise at most 3x plain's (the restoring vector sign pumped
     // this column to 0.12 J).
-    assert!(refined <= 3.0 * plain, "refined {refined} J vs plain {plain} J");
+    assert!(
+        refined <= 3.0 * plain,
+        "refined {refined} J vs plain {plain} J"
+    );
 }
 
 /// Largest fluid speed (m/s) over the first second of the reference dam break.
@@ -120,7 +145,10 @@ fn dam_break_at_beta_one_is_stable_without_a_limiter() {
     // An amplifying feedback grows without bound (the old operator's alternating-sign blow-up
     // reached 700 1/s vorticity, BENCHMARKS.md); a stable refinement may make splashes livelier
     // but keeps them of the flow's own speed: within twice plain IISPH's.
-    assert!(refined < 2.0 * plain, "beta 1 reached {refined} m/s, plain {plain} m/s");
+    assert!(
+        refined < 2.0 * plain,
+        "beta 1 reached {refined} m/s, plain {plain} m/s"
+    );
 }
 
 /// Kinetic energy at the end of the coarse blocks_fall scene (r = 2 cm) under `model`/`beta`,

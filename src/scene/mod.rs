@@ -261,7 +261,7 @@ pub struct Turbulence {
     pub model: TurbulenceModel,
     /// Viscous-core control beta (0..1): the core radius is r_c = beta r_c*, where r_c* is the
     /// radius at which the refinement's peak lattice feedback gain is 1 (computed at start-up for
-    /// the kernel and support factor in use; about 0.95 r at the default support). The peak gain,
+    /// the kernel and support factor in use; 0.899 r at the default support). The peak gain,
     /// the fraction of a step's dissipation given back at the most restored wavelength, is
     /// beta^2. Default 0.6, the value the paper uses throughout.
     #[serde(default = "defaults::beta")]

@@ -657,7 +657,9 @@ impl World {
         }
         // The Rankine refinement's refined vorticity, curl of the refined velocity (Eq. 6),
         // becomes the next step's previous state; the viscosity pass sums it on the way.
-        let mut refined = p.rankine.map(|_| std::mem::take(&mut self.state.fluid.omega_prev));
+        let mut refined = p
+            .rankine
+            .map(|_| std::mem::take(&mut self.state.fluid.omega_prev));
         if let Some(w) = &mut refined {
             w.resize(self.state.fluid.len(), Vec3::ZERO);
         }

@@ -496,7 +496,10 @@ pub fn vorticity_cost(
     let front = metrics::pareto(&negated);
     let lines = legend_and_front(
         &groups,
-        front.iter().map(|&i| (points[i].cost, points[i].retained)).collect(),
+        front
+            .iter()
+            .map(|&i| (points[i].cost, points[i].retained))
+            .collect(),
     );
     let scatter = points
         .iter()
@@ -507,9 +510,15 @@ pub fn vorticity_cost(
         })
         .collect();
     let (what, y_label) = if wake {
-        ("retained wake vorticity", "mean |curl v| in the wake box (1/s)")
+        (
+            "retained wake vorticity",
+            "mean |curl v| in the wake box (1/s)",
+        )
     } else {
-        ("retained kinetic energy", "kinetic energy at the end / at the start")
+        (
+            "retained kinetic energy",
+            "kinetic energy at the end / at the start",
+        )
     };
     let note = if left_out.is_empty() {
         String::new()

@@ -188,8 +188,8 @@ pub fn peak_gain(kernel: &CubicSpline, spacing: f64, rc: f64) -> (f64, DVec3) {
     Lattice::new(kernel, spacing).peak(spacing, rc * rc)
 }
 
-/// r_c* (m): the core radius whose peak lattice gain magnitude is exactly 1, for `kernel` on the lattice of
-/// spacing `spacing` (m). About 0.95 r (0.47 d) for the cubic spline with support 4r; below one
+/// r_c* (m): the core radius whose peak lattice gain magnitude is exactly 1, for `kernel` on the
+/// lattice of spacing `spacing` (m). 0.899 r (0.45 d) for the cubic spline with support 4r; below one
 /// spacing for every support factor the scene accepts (tested), where g scales with r_c^2, so it
 /// follows from the peak gain at any core radius below one spacing.
 pub fn unit_core_radius(kernel: &CubicSpline, spacing: f64) -> f64 {

@@ -26,7 +26,7 @@
 //!    change, production included, and pumped a hydrostatic column; measured, docs/study.md.)
 //! 3. The core radius r_c = beta r_c*, where r_c* is computed at start-up for the kernel and
 //!    support factor in use so that the refinement's peak lattice feedback gain is exactly 1
-//!    ([`gain`]; about 0.95 r for the cubic spline at h = 4r). With `core = "oseen"` Eq. (11)
+//!    ([`gain`]; 0.899 r for the cubic spline at h = 4r). With `core = "oseen"` Eq. (11)
 //!    stays visible as a cap: r_c = beta min(sqrt(4 alpha nu dt), r_c*). The paper's own
 //!    condition, r_c smaller than the particle radius (Sect. 4.3), holds for every beta.
 //! 4. v^n += dv, with dv from dOmega by the gather sum above; then the refined state
