@@ -36,11 +36,13 @@ fn sloshing_tank_with_refinement_comes_to_rest() {
         100.0 * end / peak,
         100.0 * end0 / peak0
     );
-    assert!(
-        peak > 0.0 && end < 1e-4 * peak,
-        "kinetic energy at the end is {:.4} % of its peak",
-        100.0 * end / peak
-    );
+    for (e, p, what) in [(end, peak, "with"), (end0, peak0, "without")] {
+        assert!(
+            p > 0.0 && e < 1e-4 * p,
+            "{what} refinement the kinetic energy at the end is {:.4} % of its peak",
+            100.0 * e / p
+        );
+    }
 }
 
 #[test]
@@ -69,12 +71,13 @@ fn stats_energies_are_consistent_and_total_energy_never_grows() {
         .skip(1)
         .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect())
         .collect();
-    let (ke, rot, pot, tot) = (
+    let (ke, pot, tot) = (
         col("kinetic_energy"),
-        col("rotational_energy"),
         col("potential_energy"),
         col("total_energy"),
     );
+    // The rotational column stays in the contract, as a diagnostic outside the total.
+    assert!(header.contains(&"rotational_energy"));
     let e0 = rows[0][tot];
     let drop = rows[0][pot] - rows.iter().map(|r| r[pot]).fold(f64::INFINITY, f64::min);
     let mut worst_rise: f64 = 0.0;
@@ -83,7 +86,6 @@ fn stats_energies_are_consistent_and_total_energy_never_grows() {
     }
     for r in &rows {
         assert!((r[ke] + r[pot] - r[tot]).abs() <= 1e-6 * r[tot].abs().max(1.0));
-        assert!(r[rot] >= 0.0);
         assert!(r[col("vorticity_p99")] >= 0.0 && r[col("vorticity_mean")] >= 0.0);
     }
     let last = rows.last().unwrap();

@@ -72,12 +72,13 @@ fn assert_rises_with_beta(betas: &[f64], runs: &[(f64, f64, f64)]) {
         );
     }
     let (plain, full) = (runs[0], runs[betas.len() - 1]);
-    // The refinement restores vorticity, it does not drive the flow: energy within 10 %.
+    // The bound: beta 1 at least +15 % wake vorticity over plain ...
     assert!(
         full.0 >= 1.15 * plain.0,
         "beta 1 mean wake vorticity only {:.1} % over plain",
         100.0 * (full.0 / plain.0 - 1.0)
     );
+    // ... while the refinement restores vorticity, it does not drive the flow: energy within 10 %.
     assert!(
         (full.2 / plain.2 - 1.0).abs() <= 0.1,
         "kinetic energy {} J vs plain {} J",

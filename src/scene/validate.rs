@@ -384,6 +384,23 @@ pub(super) fn check(s: &Scene) -> Problems {
     if let Some(nu) = t.nu {
         c.non_negative("turbulence.nu", nu, "m^2/s");
     }
+    if t.core == CoreRadius::Lattice && t.nu.is_some() {
+        c.fail(
+            "turbulence.nu",
+            "is used only by core = \"oseen\" (Eq. 11); with the default core = \"lattice\" it would do nothing (scenes written before 2026-12-16 set it for the old Eq. 11 core)",
+            "delete turbulence.nu, or set turbulence.core = \"oseen\" to cap the core with Eq. 11",
+        );
+    }
+    let oseen_nu = t
+        .nu
+        .or((s.viscosity.model == ViscosityModel::Artificial).then_some(s.viscosity.coefficient));
+    if t.model == TurbulenceModel::Rankine && t.core == CoreRadius::Oseen && oseen_nu == Some(0.0) {
+        c.fail(
+            "turbulence.nu",
+            "is 0 under core = \"oseen\", so Eq. 11 gives r_c = 0 and the refinement would do nothing",
+            "set turbulence.nu (m^2/s, e.g. 0.01) or a positive viscosity.coefficient, or use core = \"lattice\"",
+        );
+    }
     if t.model == TurbulenceModel::Rankine
         && t.core == CoreRadius::Oseen
         && t.nu.is_none()

@@ -92,8 +92,9 @@ pub enum ChartKind {
     SpeedAccuracy,
     /// Vorticity in the wake region over time (paper Fig. 4).
     Wake,
-    /// Retained wake vorticity against wall time per simulated second, one point per variant
-    /// (needs `[wake]`): does a turbulence model beat simply refining the resolution?
+    /// What each variant retained against its wall time per simulated second, one point per
+    /// variant: the mean wake vorticity with `[wake]`, otherwise the kinetic energy at the end
+    /// over the start. Does a turbulence model beat simply refining the resolution?
     VorticityCost,
 }
 

@@ -67,8 +67,8 @@ def run(out, cell, name, inset):
                          "rotationAxis": [1, 0, 0], "rotationAngle": 0, "scale": size,
                          "isDynamic": False, "isWall": True, "samplingMode": 1, "mapInvert": True,
                          "mapThickness": 0.0, "mapResolution": [40, 20, 40]}],
-        # The whole box: SPlisHSPlasH seeds the first particle one radius inside `start`, as
-        # rankine does, so both hold the same L/d x L/d x 6 lattice.
+        # The whole box. SPlisHSPlasH's sampling of the block gives one layer fewer per axis than
+        # rankine's (19 x 19 x 5 for the 20 d cell against 20 x 20 x 6): close, not identical.
         "FluidBlocks": [{"denseMode": 0, "start": [gap] * 3, "end": [s - gap for s in size],
                          "translation": [0, 0, 0], "scale": [1, 1, 1]}],
     }

@@ -1,6 +1,6 @@
 //! Rankine vortex turbulence refinement (Wang, Liu, Ban, Xu, Zhou, Kosinka, The Visual Computer
-//! 2020), Algorithm 1 lines 1-6, in a form that feeds back only what the step dissipated and
-//! provably cannot amplify.
+//! 2020), Algorithm 1 lines 1-6, in a form that feeds back only what the step dissipated and,
+//! in the linear analysis on the seeding lattice, cannot amplify.
 //!
 //! Each fluid particle j is the core of a Rankine vortex whose strength is the vorticity the
 //! last step dissipated there, dOmega_j. Its induced velocity at a neighbour i (Eqs. 9, 13-15) is
@@ -28,13 +28,18 @@
 //!    support factor in use so that the refinement's peak lattice feedback gain is exactly 1
 //!    ([`gain`]; 0.899 r for the cubic spline at h = 4r). With `core = "oseen"` Eq. (11)
 //!    stays visible as a cap: r_c = beta min(sqrt(4 alpha nu dt), r_c*). The paper's own
-//!    condition, r_c smaller than the particle radius (Sect. 4.3), holds for every beta.
+//!    condition, r_c smaller than the particle radius (Sect. 4.3), holds for every beta at the
+//!    default support and above; at support factors 2.5 and 3, r_c* is 1.95 r and 1.18 r, still
+//!    below one spacing.
 //! 4. v^n += dv, with dv from dOmega by the gather sum above; then the refined state
 //!    omega~^n = omega^n + curl(dv) = curl(v^n + dv) (Eq. 6 is linear) becomes the previous
 //!    state of the next step. It is summed in the viscosity pass that follows, which visits the
 //!    same pairs, so it costs no neighbour pass of its own.
 //!
-//! **Why it cannot amplify.** Per lattice mode the step keeps a factor s of the refined
+//! **Why it cannot amplify** (a linear analysis on the seeding lattice at rest density with full
+//! kernel support: the magnitude-only dOmega is nonlinear, and free surfaces, walls and
+//! disordered particles are outside it; the tests check the flows). Per lattice mode the step
+//! keeps a factor s of the refined
 //! vorticity, dOmega is (1 - s) of it, and the refinement gives back g (1 - s) where g <= beta^2
 //! is the lattice gain of [`gain`]. The mode's factor per step is s + g (1 - s), between s and 1:
 //! an effective viscosity nu (1 - g) >= 0, the criterion the paper applies to micropolar SPH
