@@ -78,6 +78,21 @@ fn induced_velocity_matches_unit_table() {
     }
 }
 
+/// SPH densities rho_i = m (W(0) + sum_j W_ij) (kg/m^3) of particles `x` with fluid neighbours
+/// `nb` (no boundary).
+fn densities(kernel: &CubicSpline, mass: Real, x: &[Vec3], nb: &Neighborhood) -> Vec<Real> {
+    (0..x.len())
+        .map(|i| {
+            mass * (kernel.w_zero()
+                + nb.fluid
+                    .of(i)
+                    .iter()
+                    .map(|&j| kernel.w((x[i] - x[j as usize]).length()))
+                    .sum::<Real>())
+        })
+        .collect()
+}
+
 fn lattice(n: i32, s: Real) -> Vec<Vec3> {
     let mut pts = Vec::new();
     for i in -n..=n {
@@ -130,16 +145,7 @@ fn rigid_rotation_gets_no_correction() {
         let x = neighbors::permute(&x, &neighbors::z_order(&x, 2.0 * s));
         let v: Vec<Vec3> = x.iter().map(|&p| spin.cross(p)).collect();
         let nb = neighborhood(&x, 2.0 * s);
-        let rho: Vec<Real> = (0..x.len())
-            .map(|i| {
-                mass * (k.w_zero()
-                    + nb.fluid
-                        .of(i)
-                        .iter()
-                        .map(|&j| k.w((x[i] - x[j as usize]).length()))
-                        .sum::<Real>())
-            })
-            .collect();
+        let rho = densities(&k, mass, &x, &nb);
         let mut w = Vec::new();
         turbulence::vorticity(mass, &v, &rho, &nb, &mut w);
         (x, v, nb, w, rho)
@@ -147,17 +153,10 @@ fn rigid_rotation_gets_no_correction() {
     let dt = 1e-3;
     let (x0, _, _, w0, _) = state(0.0);
     let turned = glam::Mat3A::from_rotation_z(spin.z * dt);
-    let (x1, mut v1, nb1, w1, _) = state(spin.z * dt);
+    let (x1, mut v1, nb1, w1, rho1) = state(spin.z * dt);
     for (i, p) in x1.iter().enumerate() {
         if p.abs().max_element() <= 2.0 * s + 1e-6 {
-            let rho = mass
-                * (k.w_zero()
-                    + nb1
-                        .fluid
-                        .of(i)
-                        .iter()
-                        .map(|&j| k.w((x1[i] - x1[j as usize]).length()))
-                        .sum::<Real>());
+            let rho = rho1[i];
             let c: Real = -nb1
                 .fluid
                 .range(i)
@@ -185,7 +184,7 @@ fn rigid_rotation_gets_no_correction() {
         })
         .collect();
     let v_before = v1.clone();
-    rankine(1.0).refine(mass, &x1, &mut v1, &w1, &prev, true, &nb1, dt as Real);
+    rankine(1.0).refine(&x1, &mut v1, &w1, &prev, true, &nb1, dt as Real);
     let scale = spin.length() * s; // rotation speed at one spacing from the axis
     for (i, p) in x1.iter().enumerate() {
         if p.abs().max_element() <= 2.0 * s + 1e-6 {
@@ -300,16 +299,7 @@ fn lattice_gain_is_what_the_operator_does() {
         let pts = neighbors::permute(&pts, &neighbors::z_order(&pts, h));
         let nb = neighborhood(&pts, h);
         let mass = 1000.0 / rankine::sim::boundary::lattice_sum(&kernel, d as f64) as Real;
-        let rho: Vec<Real> = (0..pts.len())
-            .map(|i| {
-                mass * (kernel.w_zero()
-                    + nb.fluid
-                        .of(i)
-                        .iter()
-                        .map(|&j| kernel.w((pts[i] - pts[j as usize]).length()))
-                        .sum::<Real>())
-            })
-            .collect();
+        let rho = densities(&kernel, mass, &pts, &nb);
         let kmax = std::f64::consts::PI / d as f64;
         for (k, a) in [
             (DVec3::new(0.5 * kmax, 0.0, 0.0), Vec3::Z),

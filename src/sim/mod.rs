@@ -594,7 +594,6 @@ impl World {
         let t = Instant::now();
         let s = &mut self.state;
         let report = rankine.refine(
-            self.params.mass,
             &s.fluid.x,
             &mut s.fluid.v,
             &self.omega,
@@ -660,9 +659,6 @@ impl World {
         let mut refined = p
             .rankine
             .map(|_| std::mem::take(&mut self.state.fluid.omega_prev));
-        if let Some(w) = &mut refined {
-            w.resize(self.state.fluid.len(), Vec3::ZERO);
-        }
         let f = &self.state.fluid;
         if p.confinement > 0.0 {
             turbulence::confinement::accelerate(

@@ -123,9 +123,10 @@ impl Lattice {
         }
     }
 
-    /// The largest |g(k)| (of either outcome on the support sphere) over the Brillouin zone [-pi/d, pi/d]^3 and the k where it is reached:
-    /// a grid over the zone's irreducible wedge (kx >= ky >= kz >= 0; the lattice's cubic symmetry
-    /// gives the rest), then a pattern search with halving steps from the best grid points.
+    /// The largest |g(k)| (of either outcome on the support sphere) over the Brillouin zone
+    /// [-pi/d, pi/d]^3 and the k where it is reached: a grid over the zone's irreducible wedge
+    /// (kx >= ky >= kz >= 0; the lattice's cubic symmetry gives the rest), then a pattern search
+    /// with halving steps from the best grid points.
     fn peak(&self, d: f64, rc2: f64) -> (f64, DVec3) {
         const N: usize = 16;
         let kmax = PI / d;

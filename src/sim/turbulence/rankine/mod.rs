@@ -53,7 +53,6 @@ pub mod gain;
 
 use crate::scene::{CoreRadius, Turbulence};
 use crate::sim::kernel::CubicSpline;
-use crate::sim::reduce;
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use rayon::prelude::*;
@@ -75,8 +74,6 @@ pub struct Rankine {
 pub struct RefineReport {
     /// Core radius r_c of the step (m).
     pub core_radius: f64,
-    /// Kinetic energy the correction added (J); negative where it redirected motion.
-    pub added: f64,
 }
 
 impl Rankine {
@@ -119,10 +116,8 @@ impl Rankine {
     /// step) nothing is added. The caller then stores this step's refined vorticity, the curl of
     /// the refined velocity (omega^n + curl(dv), by linearity), in `omega_prev`: the simulation
     /// takes it from the viscosity pass, which visits the same pairs ([`crate::sim::viscosity`]).
-    #[allow(clippy::too_many_arguments)]
     pub fn refine(
         &self,
-        mass: Real,
         x: &[Vec3],
         v: &mut [Vec3],
         omega: &[Vec3],
@@ -132,9 +127,8 @@ impl Rankine {
         dt: Real,
     ) -> RefineReport {
         let rc = self.core_radius(dt);
-        let mut report = RefineReport {
+        let report = RefineReport {
             core_radius: rc as f64,
-            added: 0.0,
         };
         if !has_prev || rc <= 0.0 {
             return report;
@@ -150,11 +144,6 @@ impl Rankine {
             .with_min_len(256)
             .map(|i| velocity_correction(i, x, &d_omega, nb, rc2))
             .collect();
-        report.added = 0.5
-            * mass as f64
-            * reduce::sum(v.len(), |i| {
-                ((v[i] + dv[i]).length_squared() - v[i].length_squared()) as f64
-            });
         v.par_iter_mut().zip(&dv).for_each(|(vi, &d)| *vi += d);
         report
     }
