@@ -24,6 +24,7 @@ pub mod farm;
 pub mod io;
 pub mod meshing;
 pub mod pipeline;
+pub mod primitives;
 pub mod scene;
 pub mod sim;
 pub mod simulate;

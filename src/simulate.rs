@@ -3,7 +3,7 @@
 use crate::cache::checkpoint::Checkpoint;
 use crate::cache::stats::FrameStats;
 use crate::cache::{CacheDir, CacheError};
-use crate::scene::Scene;
+use crate::scene::{Assets, Scene};
 use crate::sim::{BuildError, StageTimes, Unstable, World};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -128,10 +128,13 @@ pub fn run(
     let wall = Instant::now();
     let cache = CacheDir::new(out);
     let checkpoint = open_cache(&cache, scene, mode)?;
-    let mut world = World::new(scene).map_err(|cause| SimulateError::Build {
-        scene: scene_path.to_path_buf(),
-        cause,
-    })?;
+    let mut world = Assets::load(scene)
+        .map_err(BuildError::from)
+        .and_then(|assets| World::with_assets(scene, &assets))
+        .map_err(|cause| SimulateError::Build {
+            scene: scene_path.to_path_buf(),
+            cause,
+        })?;
     let last_frame = scene.last_frame();
     let unstable = |cause, frame, kept| SimulateError::Unstable {
         cause,

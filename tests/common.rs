@@ -9,6 +9,12 @@ pub fn scene(text: &str) -> Scene {
     rankine::scene::parse(text, Path::new("test.toml")).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The world of `scene`, its mesh and VDB files loaded first (as `rankine simulate` does).
+pub fn build(scene: &Scene) -> Result<rankine::sim::World, rankine::sim::BuildError> {
+    let assets = rankine::scene::Assets::load(scene)?;
+    rankine::sim::World::with_assets(scene, &assets)
+}
+
 /// A shipped scene from `scenes/`.
 pub fn shipped(name: &str) -> Scene {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))

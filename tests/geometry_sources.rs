@@ -46,7 +46,7 @@ shape = "mesh"
 path = "assets/cube_test.obj"
 "#
     ));
-    let w = World::new(&scene).unwrap();
+    let w = common::build(&scene).unwrap();
     let pts = body_points(&w, 1);
     let s = 0.01;
     let nn: Vec<f64> = pts
@@ -132,7 +132,7 @@ fn closed_meshes_fill_with_their_volume() {
         let scene = common::scene_with_assets(&format!(
             "{FREE}[[fluid]]\nshape = \"mesh\"\npath = \"{file}\"\n"
         ));
-        let w = World::new(&scene).unwrap();
+        let w = common::build(&scene).unwrap();
         let filled = w.particle_count() as f64 * 0.01f64.powi(3);
         let err = filled / volume - 1.0;
         println!(
@@ -173,8 +173,8 @@ fn vdb_sphere_matches_the_analytic_sphere() {
     let vdb = common::scene_with_assets(&sphere_scene(
         "[[boundary]]\nshape = \"vdb\"\npath = \"assets/sphere_level_set.vdb\"\ntransform = { translation = [0.2, 0.2, 0.12] }\n",
     ));
-    let mut a = World::new(&analytic).unwrap();
-    let mut v = World::new(&vdb).unwrap();
+    let mut a = common::build(&analytic).unwrap();
+    let mut v = common::build(&vdb).unwrap();
     let (na, nv) = (body_points(&a, 1).len(), body_points(&v, 1).len());
     let (fa, fv) = (a.particle_count(), v.particle_count());
     common::run_until(&mut a, 0.6, |_| {});
@@ -226,7 +226,7 @@ fn a_flush_box_holds_its_whole_lattice_at_any_resolution() {
              [[boundary]]\nshape = \"container\"\nmin = [0.0, 0.0, 0.0]\nmax = [{side}, {side}, {side}]\n"
         ));
         let n = (side / (2.0 * r) + 1e-6).floor() as usize;
-        let w = World::new(&scene).unwrap();
+        let w = common::build(&scene).unwrap();
         assert_eq!(w.particle_count(), n * n * n, "r = {r} m, side {side} m");
     }
 }

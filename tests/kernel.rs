@@ -1,6 +1,6 @@
 //! The cubic spline kernel: normalisation and gradient.
 
-use rankine::sim::kernel::CubicSpline;
+use rankine::primitives::kernel::CubicSpline;
 use rankine::{Real, Vec3};
 
 /// The integral of W over its support is 1. Midpoint rule on a grid of spacing h/60: the rule's

@@ -50,7 +50,7 @@ stop = 0.6
 "#
     );
     let scene = common::scene(&text);
-    let mut w = World::new(&scene).unwrap();
+    let mut w = common::build(&scene).unwrap();
     let fluid_mass = w.params.mass as f64 * w.particle_count() as f64;
     let mut worst_inside = 0;
     let mut frames = 0;
@@ -112,7 +112,7 @@ kind = "rotate"
 angular_velocity = [0.0, 0.0, 6.0]
 "#,
     );
-    let mut w = World::new(&scene).unwrap();
+    let mut w = common::build(&scene).unwrap();
     let mut worst = 0;
     let mut particle_steps = 0u64;
     while w.time() < 1.0 - 1e-9 {
@@ -162,7 +162,7 @@ acceleration = [0.0, 0.0, -9.81]
 distance = 0.3
 "#,
     );
-    let mut w = World::new(&scene).unwrap();
+    let mut w = common::build(&scene).unwrap();
     let analytic = (2.0 * 0.3 / 9.81f64).sqrt();
     let mut landed = None;
     let mut dt_max: f64 = 0.0;

@@ -1,7 +1,7 @@
 //! Neighbour search: identical to brute force.
 
-use rankine::sim::kernel::CubicSpline;
-use rankine::sim::neighbors::{self, Grid};
+use rankine::primitives::kernel::CubicSpline;
+use rankine::primitives::neighbors::{self, Grid};
 use rankine::{Real, Vec3};
 use std::collections::BTreeSet;
 

@@ -4,8 +4,8 @@
 
 use crate::common;
 use glam::DVec3;
-use rankine::sim::kernel::CubicSpline;
-use rankine::sim::neighbors::{self, NeighborList};
+use rankine::primitives::kernel::CubicSpline;
+use rankine::primitives::neighbors::{self, NeighborList};
 use rankine::sim::turbulence::{
     self,
     rankine::{gain, velocity_correction, Rankine},

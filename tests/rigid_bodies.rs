@@ -30,7 +30,7 @@ max = [0.4, 0.4, 0.43]
 density = {density}
 "#
     ));
-    let mut w = World::new(&scene).unwrap();
+    let mut w = common::build(&scene).unwrap();
     let mut worst_inside = 0;
     while w.time() < t - 1e-9 {
         let next = w.time() + 0.1;
@@ -99,7 +99,7 @@ max = [0.36, 0.34, 0.35]
 density = 1000.0
 "#,
     );
-    let mut w = World::new(&scene).unwrap();
+    let mut w = common::build(&scene).unwrap();
     common::run_until(&mut w, 1.0, |_| {});
     let (a, b) = (w.state().rigid[0], w.state().rigid[1]);
     let gap = b.x.z - a.x.z;

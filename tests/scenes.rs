@@ -2,7 +2,6 @@
 //! steps without NaN, instability or fluid inside a solid.
 
 use crate::common;
-use rankine::sim::World;
 
 #[test]
 fn every_shipped_scene_runs_a_few_steps() {
@@ -18,7 +17,7 @@ fn every_shipped_scene_runs_a_few_steps() {
     assert!(names.len() >= 11, "scenes are missing: {names:?}");
     for name in names {
         let scene = common::shipped(&name);
-        let mut w = World::new(&scene).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut w = common::build(&scene).unwrap_or_else(|e| panic!("{name}: {e}"));
         for _ in 0..5 {
             w.step(0.002).unwrap_or_else(|e| panic!("{name}: {e}"));
         }

@@ -495,7 +495,10 @@ fn memory_mb(particles: u64, bytes_per_particle: f64) -> u64 {
 /// (fluid, boundary) particle counts: the scene seeded as the simulation seeds it, plus what its
 /// emitters add over the whole run.
 fn estimate_particles(scene: &Scene, scene_path: &Path) -> Result<(u64, u64), FarmError> {
-    let world = crate::sim::World::new(scene).map_err(|e| FarmError::Invalid {
+    let world = crate::scene::Assets::load(scene)
+        .map_err(crate::sim::BuildError::from)
+        .and_then(|assets| crate::sim::World::with_assets(scene, &assets))
+        .map_err(|e| FarmError::Invalid {
         path: scene_path.to_path_buf(),
         message: e.to_string(),
         fix: "fix the scene before submitting it".into(),

@@ -1,6 +1,6 @@
 //! Reading triangle meshes from Wavefront OBJ files with tobj.
 
-use crate::sim::solid_mesh::TriMesh;
+use crate::primitives::tri_mesh::TriMesh;
 use glam::DVec3;
 use std::path::Path;
 

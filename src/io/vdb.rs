@@ -6,8 +6,8 @@
 //! grid descriptor and from the grid header in the file (a few fields read by hand, because
 //! vdb-rs does not expose them), and refused with a message that says how to fix the file.
 
-use crate::sim::level_set;
-use crate::sim::solid_mesh::TriMesh;
+use crate::primitives::level_set;
+use crate::primitives::tri_mesh::TriMesh;
 use std::fs::File;
 use std::io::{self, BufReader, Read, Seek, SeekFrom};
 use std::path::Path;

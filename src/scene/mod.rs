@@ -4,9 +4,11 @@
 //! Unknown fields are errors. [`load`] parses and validates a file and reports errors with the
 //! file, line and field; [`Scene::to_toml`] writes the scene as run (all defaults filled in).
 
+mod assets;
 mod load;
 mod validate;
 
+pub use assets::{asset_path, AssetError, Assets, Loaded};
 pub use load::{load, parse, revalidate, SceneError};
 
 use serde::{Deserialize, Serialize};

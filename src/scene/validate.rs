@@ -560,7 +560,7 @@ pub(super) fn check(s: &Scene) -> Problems {
             .map(|f| match f {
                 FluidBlock::Box(b) => (0..3).map(|k| b.max[k] - b.min[k]).product(),
                 FluidBlock::Sphere(b) => 4.0 / 3.0 * std::f64::consts::PI * b.radius.powi(3),
-                // Checked against its real volume when the mesh is loaded (sim::World::new).
+                // Checked against its real volume when the world is built from the loaded mesh (sim::World::with_assets).
                 FluidBlock::Mesh(_) => 0.0,
             })
             .sum();

@@ -1,7 +1,7 @@
 //! The solids of a scene: shape, scripted motion and current pose of each, the signed distance
 //! of a point to a solid in its current pose, and the leak guard.
 
-use crate::scene::Scene;
+use crate::scene::{Assets, Scene};
 use crate::sim::geometry::Shape;
 use crate::sim::motion::{Motion, VELOCITY_DT};
 use crate::sim::rigid::{RigidBody, RigidState};
@@ -32,15 +32,16 @@ pub struct Bodies {
 const PUSH_OUT: f64 = 0.5;
 
 impl Bodies {
-    /// Builds the shapes (reading mesh and VDB files) and motions of `scene`; errors name the
-    /// `boundary[i]` entry.
-    pub fn new(scene: &Scene) -> Result<Self, (usize, String)> {
+    /// Builds the shapes (mesh and VDB entries from their loaded files in `assets`) and motions
+    /// of `scene`; errors name the `boundary[i]` entry.
+    pub fn new(scene: &Scene, assets: &Assets) -> Result<Self, (usize, String)> {
         let (r, h) = (scene.particle_radius, scene.support_radius());
         let mut shapes = Vec::with_capacity(scene.boundary.len());
         let mut motions = Vec::with_capacity(scene.boundary.len());
         let mut free = Vec::with_capacity(scene.boundary.len());
         for (i, b) in scene.boundary.iter().enumerate() {
-            let shape = Shape::build(b, &scene.base_dir, r, h).map_err(|e| (i, e))?;
+            let file = assets.get(&format!("boundary[{i}]"));
+            let shape = Shape::build(b, file, r, h).map_err(|e| (i, e))?;
             let (lo, hi) = shape.bounds();
             motions.push(Motion::new(b.motion(), (lo + hi) * 0.5));
             free.push(match b.density() {

@@ -12,8 +12,8 @@
 
 use crate::sim::bodies::Bodies;
 use crate::sim::geometry::Shape;
-use crate::sim::kernel::CubicSpline;
-use crate::sim::neighbors::{self, Grid};
+use crate::primitives::kernel::CubicSpline;
+use crate::primitives::neighbors::{self, Grid};
 use crate::{Real, Vec3};
 use rayon::prelude::*;
 

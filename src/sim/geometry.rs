@@ -4,10 +4,11 @@
 //! Sign convention: `fluid_distance(x) > 0` in the fluid region (outside a solid, inside a
 //! container), `< 0` inside solid material. All lengths in metres.
 
-use crate::scene::{Boundary, Transform};
-use crate::sim::solid_mesh::{SolidMesh, TriMesh};
+use crate::scene::{Boundary, Loaded, Transform};
+use crate::primitives::tri_mesh::TriMesh;
+use crate::sim::solid_mesh::SolidMesh;
 use crate::{vec3, Real, Vec3};
-use glam::DVec3;
+use glam::{DAffine3, DVec3};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -56,6 +57,15 @@ fn distance_cell(mesh: &TriMesh, r: f64, band: f64) -> f64 {
     r * (nodes / 3.3e7).cbrt().max(1.0)
 }
 
+/// The map of a scene transform: scale, then rotation (Euler XYZ degrees), then translation.
+pub fn placement(t: &Transform) -> DAffine3 {
+    DAffine3::from_scale_rotation_translation(
+        DVec3::splat(t.scale),
+        crate::sim::motion::euler_xyz_degrees(t.rotation),
+        DVec3::from_array(t.translation),
+    )
+}
+
 /// Validates and places a mesh, and builds its distance grid for particle radius `r` and kernel
 /// support `h` (m). `what` names the file in messages.
 pub fn solid_mesh(
@@ -68,7 +78,7 @@ pub fn solid_mesh(
 ) -> Result<SolidMesh, String> {
     mesh.check_closed(authored)
         .map_err(|e| format!("{}: the mesh {e}", what.display()))?;
-    let mut mesh = mesh.transformed(t);
+    let mut mesh = mesh.transformed(&placement(t));
     mesh.orient_outward();
     let band = h + 2.0 * r;
     let cell = distance_cell(&mesh, r, band);
@@ -91,20 +101,17 @@ pub fn solid_mesh(
     Ok(SolidMesh::new(mesh, cell, band))
 }
 
-/// Resolves an asset path of the scene against the scene file's folder.
-pub fn asset_path(base: &Path, path: &str) -> std::path::PathBuf {
-    let p = Path::new(path);
-    if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        base.join(p)
-    }
+/// The message for a mesh entry whose file was not loaded before the world was built.
+pub fn not_loaded() -> String {
+    "its mesh file is not loaded. Fix (library use): load the scene's files with scene::Assets::load and build with World::with_assets".to_string()
 }
 
 impl Shape {
-    /// The shape of a scene boundary entry; mesh and VDB files are read relative to `base`, and
-    /// their distance grids are built for particle radius `r` and support `h` (m).
-    pub fn build(b: &Boundary, base: &Path, r: f64, h: f64) -> Result<Self, String> {
+    /// The shape of scene boundary entry `b`; a mesh or VDB entry takes its triangles from
+    /// `file` (loaded by `scene::Assets`), and its distance grid is built for particle radius
+    /// `r` and support `h` (m).
+    pub fn build(b: &Boundary, file: Option<&Loaded>, r: f64, h: f64) -> Result<Self, String> {
+        let loaded = || file.ok_or_else(not_loaded);
         Ok(match b {
             Boundary::Hemisphere(c) => Shape::Hemisphere {
                 center: d3(c.center),
@@ -112,17 +119,17 @@ impl Shape {
                 radius: c.radius,
             },
             Boundary::Mesh(m) => {
-                let path = asset_path(base, &m.path);
-                let mesh = crate::io::obj_load::load(&path)?;
-                Shape::Mesh(Arc::new(solid_mesh(mesh, &m.transform, &path, r, h, true)?))
+                let f = loaded()?;
+                let mesh = (*f.mesh).clone();
+                Shape::Mesh(Arc::new(solid_mesh(mesh, &m.transform, &f.path, r, h, true)?))
             }
             Boundary::Vdb(v) => {
-                let path = asset_path(base, &v.path);
-                let mesh = crate::io::vdb::load_level_set(&path, v.grid.as_deref())?;
+                let f = loaded()?;
+                let mesh = (*f.mesh).clone();
                 Shape::Mesh(Arc::new(solid_mesh(
                     mesh,
                     &v.transform,
-                    &path,
+                    &f.path,
                     r,
                     h,
                     false,

@@ -6,10 +6,7 @@ pub mod boundary;
 pub mod diagnostics;
 pub mod emitters;
 pub mod geometry;
-pub mod kernel;
-pub mod level_set;
 pub mod motion;
-pub mod neighbors;
 pub mod particles;
 pub mod pressure;
 pub mod reduce;
@@ -20,14 +17,16 @@ pub mod surface_tension;
 pub mod turbulence;
 pub mod viscosity;
 
-use crate::scene::{FluidBlock, Scene, Sink, SolverKind, TurbulenceModel, ViscosityModel};
+use crate::scene::{
+    Assets, FluidBlock, Scene, Sink, SolverKind, TurbulenceModel, ViscosityModel,
+};
 use crate::{vec3, Real, Vec3};
 use bodies::Bodies;
 use boundary::BoundaryModel;
 use emitters::Nozzle;
 use glam::DVec3;
-use kernel::CubicSpline;
-use neighbors::{Grid, NeighborList};
+use crate::primitives::kernel::CubicSpline;
+use crate::primitives::neighbors::{self, Grid, NeighborList};
 use particles::Fluid;
 use pressure::dfsph::{Dfsph, DfsphParams};
 use pressure::iisph::{Iisph, IisphParams, SolveStats};
@@ -93,7 +92,10 @@ pub struct Params {
 /// The scene cannot be turned into a simulation.
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {
-    /// A mesh or VDB asset is missing, unreadable or unusable.
+    /// A mesh or VDB file could not be read.
+    #[error(transparent)]
+    Asset(#[from] crate::scene::AssetError),
+    /// A mesh or VDB asset is missing or unusable.
     #[error("{entry}: {message}")]
     Geometry {
         /// Scene entry, e.g. `boundary[2]`.
@@ -232,15 +234,20 @@ pub struct World {
 }
 
 impl World {
-    /// Builds the solids and their boundary particles, seeds the fluid and evaluates the initial
-    /// densities.
+    /// [`World::with_assets`] for a scene that reads no mesh or VDB file.
     pub fn new(scene: &Scene) -> Result<Self, BuildError> {
+        Self::with_assets(scene, &Assets::default())
+    }
+
+    /// Builds the solids and their boundary particles, seeds the fluid and evaluates the initial
+    /// densities. Mesh and VDB entries take their triangles from `assets`.
+    pub fn with_assets(scene: &Scene, assets: &Assets) -> Result<Self, BuildError> {
         let r = scene.particle_radius;
         let kernel = CubicSpline::new(scene.support_radius() as Real);
         let rho0 = scene.rest_density as Real;
         let spacing = 2.0 * r;
         let h = scene.support_radius();
-        let mut bodies = Bodies::new(scene).map_err(|(i, message)| BuildError::Geometry {
+        let mut bodies = Bodies::new(scene, assets).map_err(|(i, message)| BuildError::Geometry {
             entry: format!("boundary[{i}]"),
             message,
         })?;
@@ -263,7 +270,7 @@ impl World {
         if bodies.any_moving() {
             boundary.move_to(&bodies, 0.0, h as Real);
         }
-        let fluid_meshes = fluid_meshes(scene)?;
+        let fluid_meshes = fluid_meshes(scene, assets)?;
         let distance = |x: Vec3| {
             let p = DVec3::new(x.x as f64, x.y as f64, x.z as f64);
             (0..bodies.shapes.len())
@@ -1173,8 +1180,12 @@ fn inside(p: Vec3, (min, max): (Vec3, Vec3)) -> bool {
     p.cmpge(min).all() && p.cmple(max).all()
 }
 
-/// Loads the closed meshes of `shape = "mesh"` fluid blocks (None for the other blocks).
-fn fluid_meshes(scene: &Scene) -> Result<Vec<Option<Arc<SolidMesh>>>, BuildError> {
+/// The closed meshes of `shape = "mesh"` fluid blocks, from their loaded files in `assets` (None
+/// for the other blocks).
+fn fluid_meshes(
+    scene: &Scene,
+    assets: &Assets,
+) -> Result<Vec<Option<Arc<SolidMesh>>>, BuildError> {
     let (r, h) = (scene.particle_radius, scene.support_radius());
     scene
         .fluid
@@ -1182,22 +1193,21 @@ fn fluid_meshes(scene: &Scene) -> Result<Vec<Option<Arc<SolidMesh>>>, BuildError
         .enumerate()
         .map(|(i, f)| match f {
             FluidBlock::Mesh(m) => {
-                let path = geometry::asset_path(&scene.base_dir, &m.path);
-                crate::io::obj_load::load(&path)
-                    .and_then(|mesh| geometry::solid_mesh(mesh, &m.transform, &path, r, h, true))
-                    .and_then(|s| {
+                let entry = format!("fluid[{i}]");
+                assets
+                    .get(&entry)
+                    .ok_or_else(geometry::not_loaded)
+                    .and_then(|file| {
+                        let mesh = (*file.mesh).clone();
+                        let s = geometry::solid_mesh(mesh, &m.transform, &file.path, r, h, true)?;
                         let n = s.mesh.signed_volume().abs() / (2.0 * r).powi(3);
                         if n > 5.0e7 {
-                            Err(format!("{}: the mesh holds about {n:.2e} particles, more than 50 million. Fix: raise particle_radius or scale the mesh down", path.display()))
+                            Err(format!("{}: the mesh holds about {n:.2e} particles, more than 50 million. Fix: raise particle_radius or scale the mesh down", file.path.display()))
                         } else {
-                            Ok(s)
+                            Ok(Some(Arc::new(s)))
                         }
                     })
-                    .map(|s| Some(Arc::new(s)))
-                    .map_err(|message| BuildError::Geometry {
-                        entry: format!("fluid[{i}]"),
-                        message,
-                    })
+                    .map_err(|message| BuildError::Geometry { entry, message })
             }
             _ => Ok(None),
         })

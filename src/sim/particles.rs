@@ -3,7 +3,7 @@
 //! Only what must survive from one step to the next lives here (and in the resume checkpoint);
 //! per-step temporaries belong to the stage that computes them.
 
-use crate::sim::neighbors::permute;
+use crate::primitives::neighbors::permute;
 use crate::{Real, Vec3};
 
 /// Persistent per-particle fluid state, one `Vec` per field.

@@ -10,7 +10,7 @@
 //! * XSPH velocity smoothing (Monaghan 1989): v_i <- v_i + eps sum_j (m_j/rho_j) (v_j - v_i) W_ij.
 
 use crate::sim::boundary::BoundaryModel;
-use crate::sim::kernel::CubicSpline;
+use crate::primitives::kernel::CubicSpline;
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use rayon::prelude::*;

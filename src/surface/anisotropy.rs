@@ -28,8 +28,8 @@
 //! full lattice neighbourhood of spacing 2r, so that G = I / h inside the bulk and the
 //! anisotropic field equals the isotropic one there.
 
-use crate::sim::kernel::CubicSpline;
-use crate::sim::neighbors::{self, Grid};
+use crate::primitives::kernel::CubicSpline;
+use crate::primitives::neighbors::{self, Grid};
 use crate::surface::eigen::symmetric_eigen;
 use crate::surface::SurfaceParams;
 use crate::{Mat3, Real, Vec3};

@@ -9,7 +9,7 @@
 //! identical at any thread count. Within a block, each particle's ellipsoid is scanned row by
 //! row over the exact x interval where |G r| < 1.
 
-use crate::sim::neighbors::{self, Grid};
+use crate::primitives::neighbors::{self, Grid};
 use crate::surface::anisotropy::{unit_cubic, Kernels};
 use crate::{Real, Vec3};
 use glam::IVec3;

@@ -7,7 +7,7 @@ pub mod field;
 pub mod marching_cubes;
 pub mod mesh;
 
-use crate::sim::neighbors;
+use crate::primitives::neighbors;
 use crate::{Real, Vec3};
 use mesh::Mesh;
 use std::time::{Duration, Instant};

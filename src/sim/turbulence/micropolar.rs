@@ -15,7 +15,7 @@
 //! Unlike the Rankine refinement, nothing bounds the energy this exchange adds.
 
 use crate::sim::boundary::BoundaryModel;
-use crate::sim::kernel::CubicSpline;
+use crate::primitives::kernel::CubicSpline;
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use rayon::prelude::*;

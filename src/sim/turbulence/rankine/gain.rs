@@ -39,7 +39,7 @@
 //! r_c^2: with r_c* = 1 / sqrt(max_k |g_1(k)|), g_1 the gain at r_c = 1 m (formally), the core
 //! radius r_c = beta r_c* has |g| <= beta^2 <= 1 at every wavenumber.
 
-use crate::sim::kernel::CubicSpline;
+use crate::primitives::kernel::CubicSpline;
 use glam::DVec3;
 use std::f64::consts::PI;
 

@@ -52,7 +52,7 @@
 pub mod gain;
 
 use crate::scene::{CoreRadius, Turbulence};
-use crate::sim::kernel::CubicSpline;
+use crate::primitives::kernel::CubicSpline;
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use rayon::prelude::*;

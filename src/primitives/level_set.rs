@@ -8,7 +8,7 @@
 //! by hand: it is thirty lines, and the solid needs a mesh for the same sampler and inside test
 //! that OBJ obstacles use.
 
-use crate::sim::solid_mesh::TriMesh;
+use crate::primitives::tri_mesh::TriMesh;
 use glam::{DVec3, IVec3};
 use rustc_hash::FxHashMap;
 

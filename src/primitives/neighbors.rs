@@ -8,7 +8,7 @@
 //! fixed order (cells in z-order, the 27 neighbour cells in a fixed order, particles in array
 //! order), so the lists, and every sum over them, are identical at any thread count.
 
-use crate::sim::kernel::CubicSpline;
+use crate::primitives::kernel::CubicSpline;
 use crate::{Real, Vec3};
 use glam::IVec3;
 use rayon::prelude::*;

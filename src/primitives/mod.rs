@@ -1,0 +1,9 @@
+//! Primitives shared by the simulation and the surface stage, and the types the file readers load
+//! into: the smoothing kernel, the uniform neighbour grid and compact neighbour lists, triangle
+//! meshes and the zero level set of a voxel grid. Nothing here knows about scenes, caches or
+//! files.
+
+pub mod kernel;
+pub mod level_set;
+pub mod neighbors;
+pub mod tri_mesh;
