@@ -137,7 +137,7 @@ fn rigid_rotation_gets_no_correction() {
     let s: Real = 0.02;
     let pts = lattice(5, s);
     let k = CubicSpline::new(2.0 * s);
-    let mass = 1000.0 / rankine::sim::boundary::lattice_sum(&k, s as f64) as Real;
+    let mass = 1000.0 / rankine::sim::solids::boundary::lattice_sum(&k, s as f64) as Real;
     let spin = Vec3::new(0.0, 0.0, 3.0);
     let state = |angle: Real| {
         let rot = glam::Mat3A::from_rotation_z(angle);
@@ -298,7 +298,7 @@ fn lattice_gain_is_what_the_operator_does() {
         let pts = lattice(n, d);
         let pts = neighbors::permute(&pts, &neighbors::z_order(&pts, h));
         let nb = neighborhood(&pts, h);
-        let mass = 1000.0 / rankine::sim::boundary::lattice_sum(&kernel, d as f64) as Real;
+        let mass = 1000.0 / rankine::sim::solids::boundary::lattice_sum(&kernel, d as f64) as Real;
         let rho = densities(&kernel, mass, &pts, &nb);
         let kmax = std::f64::consts::PI / d as f64;
         for (k, a) in [

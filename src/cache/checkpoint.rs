@@ -149,7 +149,7 @@ impl Checkpoint {
             for v in &mut c {
                 *v = f64::from_bits(r.u64()?);
             }
-            rigid.push(crate::sim::rigid::RigidState {
+            rigid.push(crate::sim::solids::rigid::RigidState {
                 x: glam::DVec3::new(c[0], c[1], c[2]),
                 q: glam::DQuat::from_xyzw(c[3], c[4], c[5], c[6]),
                 v: glam::DVec3::new(c[7], c[8], c[9]),

@@ -499,10 +499,10 @@ fn estimate_particles(scene: &Scene, scene_path: &Path) -> Result<(u64, u64), Fa
         .map_err(crate::sim::BuildError::from)
         .and_then(|assets| crate::sim::World::with_assets(scene, &assets))
         .map_err(|e| FarmError::Invalid {
-        path: scene_path.to_path_buf(),
-        message: e.to_string(),
-        fix: "fix the scene before submitting it".into(),
-    })?;
+            path: scene_path.to_path_buf(),
+            message: e.to_string(),
+            fix: "fix the scene before submitting it".into(),
+        })?;
     let r = scene.particle_radius;
     let particle_volume = (2.0 * r).powi(3);
     let emitted: f64 = scene

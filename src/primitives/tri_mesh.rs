@@ -199,4 +199,3 @@ impl TriMesh {
             .collect()
     }
 }
-

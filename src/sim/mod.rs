@@ -1,41 +1,34 @@
 //! The simulation: a [`World`] built from a [`Scene`] and advanced by [`World::step`], which reads
 //! like Algorithm 1 of Wang et al. 2020 with IISPH as the pressure solver.
 
-pub mod bodies;
-pub mod boundary;
 pub mod diagnostics;
 pub mod emitters;
-pub mod geometry;
-pub mod motion;
+pub mod params;
 pub mod particles;
 pub mod pressure;
 pub mod reduce;
-pub mod rigid;
 pub mod seed;
-pub mod solid_mesh;
+mod setup;
+pub mod solids;
 pub mod surface_tension;
 pub mod turbulence;
 pub mod viscosity;
 
-use crate::scene::{
-    Assets, FluidBlock, Scene, Sink, SolverKind, TurbulenceModel, ViscosityModel,
-};
-use crate::{vec3, Real, Vec3};
-use bodies::Bodies;
-use boundary::BoundaryModel;
-use emitters::Nozzle;
-use glam::DVec3;
-use crate::primitives::kernel::CubicSpline;
 use crate::primitives::neighbors::{self, Grid, NeighborList};
+use crate::scene::{Sink, ViscosityModel};
+use crate::{vec3, Real, Vec3};
+use emitters::Nozzle;
+pub use params::{Params, Pressure, TimeStep, Turbulence, Viscosity};
 use particles::Fluid;
-use pressure::dfsph::{Dfsph, DfsphParams};
-use pressure::iisph::{Iisph, IisphParams, SolveStats};
+use pressure::dfsph::Dfsph;
+use pressure::iisph::Iisph;
+use pressure::SolveStats;
 use rayon::prelude::*;
-use solid_mesh::SolidMesh;
-use std::sync::Arc;
+use solids::bodies::Bodies;
+use solids::boundary::BoundaryModel;
+use solids::rigid;
 use std::time::{Duration, Instant};
-use turbulence::micropolar::Micropolar;
-use turbulence::rankine::{Rankine, RefineReport};
+use turbulence::rankine::RefineReport;
 
 /// Neighbour lists of the fluid particles, built once per step and shared by every pass.
 #[derive(Clone, Debug, Default)]
@@ -44,49 +37,6 @@ pub struct Neighborhood {
     pub fluid: NeighborList,
     /// Boundary neighbours of each fluid particle.
     pub boundary: NeighborList,
-}
-
-/// Everything derived from the scene that stays fixed during a run.
-#[derive(Clone, Debug)]
-pub struct Params {
-    /// Particle radius r (m).
-    pub particle_radius: Real,
-    /// Smoothing kernel (support radius h = support_factor r).
-    pub kernel: CubicSpline,
-    /// Rest density rho0 (kg/m^3).
-    pub rho0: Real,
-    /// Fluid particle mass (kg): rho0 over the kernel sum of the seeding lattice.
-    pub mass: Real,
-    /// Gravity (m/s^2).
-    pub gravity: Vec3,
-    /// Viscosity model, coefficient and boundary friction nu_b (m^2/s).
-    pub viscosity: (ViscosityModel, Real, Real),
-    /// Akinci 2013 surface tension coefficient gamma (0: off).
-    pub surface_tension: Real,
-    /// Vorticity confinement coefficient epsilon (m/s; 0: off).
-    pub confinement: Real,
-    /// IISPH settings (used when `dfsph` is None).
-    pub iisph: IisphParams,
-    /// DFSPH settings, when the scene selects `solver.kind = "dfsph"`.
-    pub dfsph: Option<DfsphParams>,
-    /// CFL factor, smallest and largest step (s), or a fixed step (s).
-    pub cfl: (f64, f64, f64, Option<f64>),
-    /// Particles leaving this box (m) are removed.
-    pub domain: (Vec3, Vec3),
-    /// Instability guards: speed (m/s) and density ratio.
-    pub max_speed: f64,
-    /// Instability guard on rho/rho0.
-    pub max_density_ratio: f64,
-    /// Whether leaked particles are put back out of solids.
-    pub leak_guard: bool,
-    /// Depth range (m) behind a solid surface in which a fluid particle has leaked: from the
-    /// boundary particle layer (where the boundary stops pushing it out and starts pulling it
-    /// in) to one kernel support.
-    pub leak_depth: (f64, f64),
-    /// Rankine refinement, when the scene asks for it.
-    pub rankine: Option<Rankine>,
-    /// Micropolar model, when the scene asks for it.
-    pub micropolar: Option<Micropolar>,
 }
 
 /// The scene cannot be turned into a simulation.
@@ -234,186 +184,6 @@ pub struct World {
 }
 
 impl World {
-    /// [`World::with_assets`] for a scene that reads no mesh or VDB file.
-    pub fn new(scene: &Scene) -> Result<Self, BuildError> {
-        Self::with_assets(scene, &Assets::default())
-    }
-
-    /// Builds the solids and their boundary particles, seeds the fluid and evaluates the initial
-    /// densities. Mesh and VDB entries take their triangles from `assets`.
-    pub fn with_assets(scene: &Scene, assets: &Assets) -> Result<Self, BuildError> {
-        let r = scene.particle_radius;
-        let kernel = CubicSpline::new(scene.support_radius() as Real);
-        let rho0 = scene.rest_density as Real;
-        let spacing = 2.0 * r;
-        let h = scene.support_radius();
-        let mut bodies = Bodies::new(scene, assets).map_err(|(i, message)| BuildError::Geometry {
-            entry: format!("boundary[{i}]"),
-            message,
-        })?;
-        bodies.set_time(0.0);
-        let rigid: Vec<rigid::RigidState> =
-            bodies.free.iter().flatten().map(|b| b.rest()).collect();
-        let calm = boundary::calm_wall_distance(&kernel, spacing);
-        let mut boundary =
-            BoundaryModel::new(&bodies.shapes, &kernel, spacing, (calm - r).max(0.0), rho0);
-        let mut per_body = vec![0usize; bodies.shapes.len()];
-        for &k in &boundary.body {
-            per_body[k as usize] += 1;
-        }
-        if let Some(k) = per_body.iter().position(|&n| n == 0) {
-            return Err(BuildError::Geometry {
-                entry: format!("boundary[{k}]"),
-                message: format!("the solid produced no boundary particles at the particle spacing {spacing} m. Fix: enlarge it or lower particle_radius"),
-            });
-        }
-        if bodies.any_moving() {
-            boundary.move_to(&bodies, 0.0, h as Real);
-        }
-        let fluid_meshes = fluid_meshes(scene, assets)?;
-        let distance = |x: Vec3| {
-            let p = DVec3::new(x.x as f64, x.y as f64, x.z as f64);
-            (0..bodies.shapes.len())
-                .map(|k| bodies.fluid_distance(k, p))
-                .fold(f64::INFINITY, f64::min)
-        };
-        let (x, v, per_block) = seed::seed(&scene.fluid, &fluid_meshes, &distance, r);
-        if let Some(block) = per_block.iter().position(|&n| n == 0) {
-            return Err(BuildError::EmptyBlock {
-                block,
-                diameter: spacing,
-            });
-        }
-        let mut fluid = Fluid::default();
-        for (x, mut v) in x.into_iter().zip(v) {
-            if let Some(field) = &scene.initial_velocity {
-                let p = x.to_array().map(|c| c as f64);
-                v += vec3(field.at(p));
-            }
-            fluid.push(x, v);
-        }
-        let mass = (scene.rest_density / boundary::lattice_sum(&kernel, spacing)) as Real;
-
-        let nozzles: Vec<Nozzle> = scene.emitter.iter().map(|e| Nozzle::new(e, r)).collect();
-        let (dmin, dmax) = scene_bounds(scene, &bodies, &fluid_meshes, &nozzles);
-        let domain = match scene.domain {
-            Some(d) => (vec3(d.min), vec3(d.max)),
-            None => {
-                let pad = DVec3::splat(10.0 * scene.support_radius());
-                (vec3((dmin - pad).to_array()), vec3((dmax + pad).to_array()))
-            }
-        };
-        let outside = fluid.x.iter().filter(|&&p| !inside(p, domain)).count();
-        if outside > 0 {
-            return Err(BuildError::OutsideDomain {
-                count: outside,
-                min: domain.0.to_array().map(|c| c as f64),
-                max: domain.1.to_array().map(|c| c as f64),
-            });
-        }
-        let g = DVec3::from_array(scene.gravity).length();
-        let diag = (domain.1 - domain.0).length() as f64;
-        let v0 = diagnostics::max_speed(&fluid.v)
-            .max(bodies.max_speed(scene.output.end_time))
-            .max(nozzles.iter().map(Nozzle::speed).fold(0.0, f64::max));
-        let sv = &scene.solver;
-        let max_speed = if sv.max_speed > 0.0 {
-            sv.max_speed
-        } else {
-            20.0 * (2.0 * g * diag).sqrt() + 20.0 * v0 + 10.0
-        };
-        let iisph = IisphParams {
-            rho0,
-            mass,
-            tolerance: sv.max_avg_density_error,
-            peak_tolerance: sv.peak_density_error,
-            min_iterations: sv.min_iterations,
-            max_iterations: sv.max_iterations,
-            omega: sv.omega as Real,
-        };
-        let params = Params {
-            particle_radius: r as Real,
-            kernel,
-            rho0,
-            mass,
-            gravity: vec3(scene.gravity),
-            viscosity: (
-                scene.viscosity.model,
-                scene.viscosity.coefficient as Real,
-                scene.viscosity.boundary as Real,
-            ),
-            confinement: if scene.turbulence.model == TurbulenceModel::VorticityConfinement {
-                scene.turbulence.epsilon as Real
-            } else {
-                0.0
-            },
-            surface_tension: match scene.surface_tension.model {
-                crate::scene::SurfaceTensionModel::None => 0.0,
-                crate::scene::SurfaceTensionModel::Akinci => {
-                    scene.surface_tension.coefficient as Real
-                }
-            },
-            iisph,
-            dfsph: (sv.kind == SolverKind::Dfsph).then_some(DfsphParams {
-                density: iisph,
-                divergence_tolerance: sv.divergence_tolerance,
-            }),
-            cfl: (sv.cfl_factor, sv.dt_min, scene.dt_max(), sv.dt),
-            domain,
-            max_speed,
-            max_density_ratio: sv.max_density_ratio,
-            leak_guard: sv.leak_guard,
-            leak_depth: ((calm - r).max(0.0), h),
-            rankine: (scene.turbulence.model == TurbulenceModel::Rankine).then(|| {
-                Rankine::new(
-                    &scene.turbulence,
-                    &kernel,
-                    spacing as Real,
-                    scene.viscosity.coefficient,
-                )
-            }),
-            micropolar: (scene.turbulence.model == TurbulenceModel::Micropolar).then_some(
-                Micropolar {
-                    nu_t: scene.turbulence.nu_t as Real,
-                    inverse_inertia: scene.turbulence.inverse_inertia as Real,
-                    zeta: scene.turbulence.zeta as Real,
-                },
-            ),
-        };
-        let mut world = Self {
-            params,
-            boundary,
-            bodies,
-            state: WorldState {
-                fluid,
-                nozzle_travel: vec![0.0; nozzles.len()],
-                rigid,
-                guards: (
-                    domain.0.to_array().map(|c| c as f64),
-                    domain.1.to_array().map(|c| c as f64),
-                    max_speed,
-                ),
-                ..Default::default()
-            },
-            nozzles,
-            sinks: scene.sink.clone(),
-            nb: Neighborhood::default(),
-            rho: Vec::new(),
-            omega: Vec::new(),
-            neighbors_fresh: false,
-            vorticity_fresh: false,
-            density_error: (0.0, 0.0),
-            last_refinement: RefineReport::default(),
-            iisph: Iisph::default(),
-            dfsph: Dfsph::default(),
-            times: StageTimes::default(),
-        };
-        world
-            .update_neighborhood()
-            .map_err(BuildError::InitialDensity)?;
-        Ok(world)
-    }
-
     /// One time step of at most `max_dt` seconds (Algorithm 1 of Wang et al. 2020).
     pub fn step(&mut self, max_dt: f64) -> Result<StepReport, Unstable> {
         self.update_neighborhood()?; // neighbours and densities at x^n (normally kept from the last step)
@@ -477,7 +247,7 @@ impl World {
         let grid = Grid::build(&fluid.x, h);
         let k = &self.params.kernel;
         // With the Rankine refinement the curl sum of Eq. (6) rides along in the same pass.
-        let velocities = self.params.rankine.map(|_| fluid.v.as_slice());
+        let velocities = self.params.turbulence.rankine().map(|_| fluid.v.as_slice());
         let (fluid_list, w_fluid, curl) =
             neighbors::build(k, &fluid.x, &grid, &fluid.x, &grid, true, None, velocities);
         let (boundary_list, w_boundary, _) = neighbors::build(
@@ -531,7 +301,12 @@ impl World {
     /// so that steps land exactly on `max_dt` (the next output frame): when less than two steps
     /// remain they share the remainder evenly.
     fn time_step(&self, max_dt: f64) -> f64 {
-        let (cfl, dt_min, dt_max, fixed) = self.params.cfl;
+        let TimeStep {
+            cfl_factor: cfl,
+            dt_min,
+            dt_max,
+            fixed,
+        } = self.params.time_step;
         let dt = fixed.unwrap_or_else(|| {
             // Solids and jets count: nothing may cross a particle diameter in a step.
             let t = self.state.time;
@@ -562,7 +337,11 @@ impl World {
     /// Explicit viscosity stability limit 0.125 (2r)^2 / nu (s) of the artificial viscosity (and
     /// boundary friction); infinite without viscosity.
     pub fn viscous_dt_limit(&self) -> f64 {
-        let (model, coeff, nu_b) = self.params.viscosity;
+        let Viscosity {
+            model,
+            coefficient: coeff,
+            boundary: nu_b,
+        } = self.params.viscosity;
         let nu = if model == ViscosityModel::Artificial {
             coeff.max(nu_b)
         } else {
@@ -594,7 +373,7 @@ impl World {
 
     /// Algorithm 1, lines 1-6 (only when the scene enables the Rankine refinement).
     fn refine_turbulence(&mut self, dt: Real) {
-        let Some(rankine) = self.params.rankine else {
+        let Some(rankine) = self.params.turbulence.rankine() else {
             return;
         };
         self.update_vorticity();
@@ -618,7 +397,7 @@ impl World {
     /// DFSPH's divergence solve on the velocity at the start of the step (Bender & Koschier
     /// 2017, Alg. 2); nothing under IISPH.
     fn make_divergence_free(&mut self, dt: Real) -> SolveStats {
-        let Some(prm) = self.params.dfsph else {
+        let Pressure::Dfsph(prm) = self.params.pressure else {
             return SolveStats::default();
         };
         let t = Instant::now();
@@ -638,15 +417,19 @@ impl World {
     /// Advected velocity v^adv = v + dt (g + a_viscosity + a_surface_tension + a_turbulence)
     /// (Algorithm 1, line 8).
     fn advect(&mut self, dt: Real) -> Vec<Vec3> {
-        if self.params.confinement > 0.0 {
+        if self.params.turbulence.confinement().is_some() {
             self.update_vorticity();
         }
         let t = Instant::now();
         let p = &self.params;
-        let (model, coeff, nu_b) = p.viscosity;
+        let Viscosity {
+            model,
+            coefficient: coeff,
+            boundary: nu_b,
+        } = p.viscosity;
         let mut acc = vec![p.gravity; self.state.fluid.len()];
         let h = p.kernel.support();
-        if let Some(mp) = p.micropolar {
+        if let Some(mp) = p.turbulence.micropolar() {
             let f = &mut self.state.fluid;
             mp.step(
                 &p.kernel,
@@ -664,12 +447,13 @@ impl World {
         // The Rankine refinement's refined vorticity, curl of the refined velocity (Eq. 6),
         // becomes the next step's previous state; the viscosity pass sums it on the way.
         let mut refined = p
-            .rankine
+            .turbulence
+            .rankine()
             .map(|_| std::mem::take(&mut self.state.fluid.omega_prev));
         let f = &self.state.fluid;
-        if p.confinement > 0.0 {
+        if let Some(epsilon) = p.turbulence.confinement() {
             turbulence::confinement::accelerate(
-                p.confinement,
+                epsilon,
                 p.mass,
                 &self.omega,
                 &self.rho,
@@ -689,49 +473,33 @@ impl World {
                 &mut acc,
             );
         }
-        let v_adv = match model {
-            ViscosityModel::Xsph => {
-                let nu_b_only = nu_b;
-                viscosity::artificial(
-                    0.0,
-                    nu_b_only,
-                    h,
-                    p.mass,
-                    &f.x,
-                    &f.v,
-                    &self.rho,
-                    &self.nb,
-                    &self.boundary,
-                    &mut acc,
-                    refined.as_deref_mut(),
-                );
-                let vs = viscosity::xsph(coeff, &p.kernel, p.mass, &f.x, &f.v, &self.rho, &self.nb);
-                vs.par_iter().zip(&acc).map(|(&v, &a)| v + a * dt).collect()
-            }
-            ViscosityModel::Artificial | ViscosityModel::None => {
-                let nu = if model == ViscosityModel::Artificial {
-                    coeff
-                } else {
-                    0.0
-                };
-                viscosity::artificial(
-                    nu,
-                    nu_b,
-                    h,
-                    p.mass,
-                    &f.x,
-                    &f.v,
-                    &self.rho,
-                    &self.nb,
-                    &self.boundary,
-                    &mut acc,
-                    refined.as_deref_mut(),
-                );
-                f.v.par_iter()
-                    .zip(&acc)
-                    .map(|(&v, &a)| v + a * dt)
-                    .collect()
-            }
+        // XSPH keeps only the boundary friction of the artificial-viscosity pass.
+        let nu = if model == ViscosityModel::Artificial {
+            coeff
+        } else {
+            0.0
+        };
+        viscosity::artificial(
+            nu,
+            nu_b,
+            h,
+            p.mass,
+            &f.x,
+            &f.v,
+            &self.rho,
+            &self.nb,
+            &self.boundary,
+            &mut acc,
+            refined.as_deref_mut(),
+        );
+        let v_adv = if model == ViscosityModel::Xsph {
+            let vs = viscosity::xsph(coeff, &p.kernel, p.mass, &f.x, &f.v, &self.rho, &self.nb);
+            vs.par_iter().zip(&acc).map(|(&v, &a)| v + a * dt).collect()
+        } else {
+            f.v.par_iter()
+                .zip(&acc)
+                .map(|(&v, &a)| v + a * dt)
+                .collect()
         };
         if let Some(w) = refined {
             self.state.fluid.omega_prev = w;
@@ -743,9 +511,9 @@ impl World {
     /// Pressure solve (Algorithm 1, line 9): IISPH, or DFSPH's density solver.
     fn project(&mut self, v_adv: &[Vec3], dt: Real) -> SolveStats {
         let t = Instant::now();
-        let stats = match self.params.dfsph {
-            None => self.iisph.solve(
-                &self.params.iisph,
+        let stats = match self.params.pressure {
+            Pressure::Iisph(prm) => self.iisph.solve(
+                &prm,
                 &self.nb,
                 &self.boundary,
                 &self.rho,
@@ -753,7 +521,7 @@ impl World {
                 &mut self.state.fluid.p,
                 dt,
             ),
-            Some(prm) => self.dfsph.solve_density(
+            Pressure::Dfsph(prm) => self.dfsph.solve_density(
                 &prm,
                 &self.nb,
                 &self.boundary,
@@ -772,9 +540,9 @@ impl World {
     fn integrate(&mut self, v_adv: &[Vec3], dt_s: f64) -> Result<(), Unstable> {
         let t = Instant::now();
         let dt = dt_s as Real;
-        let a_p = match self.params.dfsph {
-            None => &self.iisph.a_p,
-            Some(_) => &self.dfsph.a_p,
+        let a_p = match self.params.pressure {
+            Pressure::Iisph(_) => &self.iisph.a_p,
+            Pressure::Dfsph(_) => &self.dfsph.a_p,
         };
         let f = &mut self.state.fluid;
         let now = self.state.time;
@@ -822,216 +590,6 @@ impl World {
         }
     }
 
-    /// For every fluid particle, the solids of its boundary neighbours as a bit mask (bit k mod
-    /// 64 for solid k), from the current neighbour lists.
-    fn near_solids(&self) -> Vec<u64> {
-        if self.boundary.is_empty() {
-            return Vec::new();
-        }
-        let body = &self.boundary.body;
-        (0..self.nb.boundary.len())
-            .into_par_iter()
-            .map(|i| {
-                self.nb
-                    .boundary
-                    .of(i)
-                    .iter()
-                    .fold(0u64, |m, &b| m | 1u64 << (body[b as usize] % 64))
-            })
-            .collect()
-    }
-
-    /// Solids whose bit is set in `mask`.
-    fn solids_in(&self, mask: u64) -> Vec<u32> {
-        (0..self.bodies.shapes.len() as u32)
-            .filter(|k| mask & (1u64 << (k % 64)) != 0)
-            .collect()
-    }
-
-    /// Free solids (Akinci et al. 2012 two-way coupling, see [`rigid`]): the pressure force of
-    /// the step's solve and gravity accelerate them, contacts with the other solids stop them,
-    /// and they drift over `dt` (s).
-    fn couple_solids(&mut self, dt: f64) {
-        if self.state.rigid.is_empty() {
-            return;
-        }
-        let t0 = Instant::now();
-        // Contacts are against the scripted solids where they are at the end of the step.
-        self.bodies.set_time(self.state.time);
-        let free_slot: Vec<Option<usize>> = {
-            let mut n = 0;
-            (0..self.bodies.shapes.len())
-                .map(|k| {
-                    self.bodies.is_free(k).then(|| {
-                        n += 1;
-                        n - 1
-                    })
-                })
-                .collect()
-        };
-        let centers: Vec<DVec3> = self.state.rigid.iter().map(|s| s.x).collect();
-        let nb = &self.nb.boundary;
-        let forces = rigid::fluid_forces(
-            &free_slot,
-            &centers,
-            self.params.mass as f64,
-            &self.state.fluid.p,
-            &self.rho,
-            &nb.offsets,
-            &nb.index,
-            &nb.grad,
-            &self.boundary.x,
-            &self.boundary.psi,
-            &self.boundary.body,
-        );
-        let g = DVec3::new(
-            self.params.gravity.x as f64,
-            self.params.gravity.y as f64,
-            self.params.gravity.z as f64,
-        );
-        let time = self.state.time;
-        let skin = self.params.leak_depth.0;
-        let free: Vec<usize> = (0..free_slot.len())
-            .filter(|&k| free_slot[k].is_some())
-            .collect();
-        let bodies: Vec<rigid::RigidBody> = free
-            .iter()
-            .map(|&k| self.bodies.free[k].clone().expect("free solid"))
-            .collect();
-        let mut states = self.state.rigid.clone();
-        for (slot, body) in bodies.iter().enumerate() {
-            let (f, torque) = forces[slot];
-            body.accelerate(&mut states[slot], f, torque, g, dt);
-        }
-        let contacts: Vec<rigid::Contact> = free
-            .iter()
-            .enumerate()
-            .flat_map(|(slot, &k)| self.contacts(k, slot, &states[slot], &free_slot, skin, time))
-            .collect();
-        let refs: Vec<&rigid::RigidBody> = bodies.iter().collect();
-        rigid::solve_contacts(&refs, &mut states, &contacts);
-        for s in &mut states {
-            rigid::RigidBody::drift(s, dt);
-        }
-        // Position correction out of the deepest remaining overlap of each solid (half of it
-        // against another free solid, which corrects the other half).
-        for (slot, &k) in free.iter().enumerate() {
-            let after = self.contacts(k, slot, &states[slot], &free_slot, skin, time);
-            if let Some(c) = after.iter().max_by(|a, b| a.depth.total_cmp(&b.depth)) {
-                let share = if c.b.is_some() { 0.5 } else { 1.0 };
-                states[slot].x += c.n * (share * c.depth.max(0.0));
-            }
-        }
-        self.state.rigid = states;
-        self.times.integration += t0.elapsed();
-    }
-
-    /// Contacts of free solid `k` (free slot `slot`) in state `s` with every other solid (in
-    /// its pose at the start of the step): its boundary particles closer than `skin` (m, their
-    /// own depth behind its surface) plus a slop of a tenth of a radius to another solid's
-    /// surface. The slop keeps a resting solid in contact from step to step.
-    fn contacts(
-        &self,
-        k: usize,
-        slot: usize,
-        s: &rigid::RigidState,
-        free_slot: &[Option<usize>],
-        skin: f64,
-        time: f64,
-    ) -> Vec<rigid::Contact> {
-        let body = self.bodies.free[k].as_ref().expect("free solid");
-        let pose = glam::DAffine3::from_translation(s.x)
-            * glam::DAffine3::from_quat(s.q)
-            * glam::DAffine3::from_translation(-body.center);
-        let b = &self.boundary;
-        let others: Vec<usize> = (0..self.bodies.shapes.len()).filter(|&j| j != k).collect();
-        let slop = 0.1 * self.params.particle_radius as f64;
-        (0..b.len())
-            .into_par_iter()
-            .filter(|&i| b.body[i] as usize == k)
-            .flat_map_iter(|i| {
-                let r = b.rest[i];
-                let p = pose.transform_point3(DVec3::new(r.x as f64, r.y as f64, r.z as f64));
-                others.iter().filter_map(move |&j| {
-                    let d = self.bodies.fluid_distance(j, p);
-                    (d < skin + slop).then(|| {
-                        let rest = self.bodies.pose(j).inverse().transform_point3(p);
-                        let n = self
-                            .bodies
-                            .pose(j)
-                            .transform_vector3(
-                                self.bodies.shapes[j]
-                                    .normal(rest, 0.25 * self.params.particle_radius as f64),
-                            )
-                            .normalize_or_zero();
-                        rigid::Contact {
-                            a: slot,
-                            b: free_slot[j],
-                            p,
-                            n,
-                            v_other: self.bodies.velocity_at(j, p, time),
-                            depth: skin - d,
-                        }
-                    })
-                })
-            })
-            .collect()
-    }
-
-    /// Scripted and free solids to their pose at the current time.
-    fn move_solids(&mut self) {
-        if self.bodies.any_moving() {
-            let t = Instant::now();
-            self.bodies.set_time(self.state.time);
-            let mut slot = 0;
-            for k in 0..self.bodies.shapes.len() {
-                if self.bodies.is_free(k) {
-                    self.bodies.set_free(k, self.state.rigid[slot]);
-                    slot += 1;
-                }
-            }
-            self.boundary
-                .move_to(&self.bodies, self.state.time, self.params.kernel.support());
-            self.times.integration += t.elapsed();
-        }
-    }
-
-    /// The leak guard (scene `solver.leak_guard`): particles that ended the step behind a
-    /// solid's boundary particle layer (less than a support radius behind its surface) go back
-    /// out (see [`Bodies::leak_correction`]). In front of that layer the boundary pushes a
-    /// particle out by itself; a thin film resting on a wall sits there, a little behind the
-    /// declared surface, at rest density. Only particles that had a boundary neighbour are tested:
-    /// the CFL step (which includes the solids' speeds) keeps every other particle more than a
-    /// support radius minus a diameter away from any surface.
-    fn guard_leaks(&mut self, near: &[u64]) {
-        if !self.params.leak_guard || near.is_empty() {
-            return;
-        }
-        let t0 = Instant::now();
-        let r = self.params.particle_radius as f64;
-        let depth = self.params.leak_depth;
-        let time = self.state.time;
-        let f = &self.state.fluid;
-        let fixes: Vec<(usize, Vec3, Vec3)> = near
-            .par_iter()
-            .enumerate()
-            .filter(|(_, &m)| m != 0)
-            .filter_map(|(i, &m)| {
-                let solids = self.solids_in(m);
-                self.bodies
-                    .leak_correction(&solids, f.x[i], f.v[i], r, depth, time)
-                    .map(|(x, v)| (i, x, v))
-            })
-            .collect();
-        self.state.leak_corrections += fixes.len() as u64;
-        let f = &mut self.state.fluid;
-        for (i, x, v) in fixes {
-            f.x[i] = x;
-            f.v[i] = v;
-        }
-        self.times.integration += t0.elapsed();
-    }
-
     /// Nozzles emit the layers due in the step that just ended (`dt` s).
     fn emit(&mut self, dt: f64) {
         let (t1, r) = (self.state.time, self.params.particle_radius as f64);
@@ -1050,21 +608,6 @@ impl World {
         }
     }
 
-    /// Fluid particles that have leaked into a solid (behind its boundary particle layer, less
-    /// than a support radius behind its surface) in the current state: 0 unless a leak got past
-    /// the guard (or the guard is off).
-    pub fn inside_solids(&mut self) -> Result<u64, Unstable> {
-        self.update_neighborhood()?;
-        let near = self.near_solids();
-        let depth = self.params.leak_depth;
-        let x = &self.state.fluid.x;
-        Ok(near
-            .par_iter()
-            .enumerate()
-            .filter(|(i, &m)| m != 0 && self.bodies.is_inside(&self.solids_in(m), x[*i], depth))
-            .count() as u64)
-    }
-
     /// Energies and vorticity statistics of the current state (vorticity brought up to date
     /// first).
     pub fn frame_energy(&mut self) -> Result<diagnostics::FrameEnergy, Unstable> {
@@ -1074,7 +617,8 @@ impl World {
         // particle turns with the fluid, at Omega = omega / 2.
         let spin = self
             .params
-            .micropolar
+            .turbulence
+            .micropolar()
             .map(|_| self.state.fluid.spin.as_slice());
         Ok(diagnostics::frame_energy(
             &self.state.fluid.x,
@@ -1084,14 +628,6 @@ impl World {
             self.params.particle_radius as f64,
             self.params.gravity,
         ))
-    }
-
-    /// Index and pose (rest placement -> world) of every moving solid, scripted or free.
-    pub fn solid_poses(&self) -> Vec<(usize, glam::DAffine3)> {
-        (0..self.bodies.shapes.len())
-            .filter(|&k| self.bodies.motions[k].is_some() || self.bodies.is_free(k))
-            .map(|k| (k, self.bodies.pose(k)))
-            .collect()
     }
 
     /// Per-particle fields of the current state (neighbours, densities and vorticity brought up
@@ -1176,72 +712,7 @@ impl World {
     }
 }
 
+/// Whether `p` lies in the box `min..max` (m).
 fn inside(p: Vec3, (min, max): (Vec3, Vec3)) -> bool {
     p.cmpge(min).all() && p.cmple(max).all()
-}
-
-/// The closed meshes of `shape = "mesh"` fluid blocks, from their loaded files in `assets` (None
-/// for the other blocks).
-fn fluid_meshes(
-    scene: &Scene,
-    assets: &Assets,
-) -> Result<Vec<Option<Arc<SolidMesh>>>, BuildError> {
-    let (r, h) = (scene.particle_radius, scene.support_radius());
-    scene
-        .fluid
-        .iter()
-        .enumerate()
-        .map(|(i, f)| match f {
-            FluidBlock::Mesh(m) => {
-                let entry = format!("fluid[{i}]");
-                assets
-                    .get(&entry)
-                    .ok_or_else(geometry::not_loaded)
-                    .and_then(|file| {
-                        let mesh = (*file.mesh).clone();
-                        let s = geometry::solid_mesh(mesh, &m.transform, &file.path, r, h, true)?;
-                        let n = s.mesh.signed_volume().abs() / (2.0 * r).powi(3);
-                        if n > 5.0e7 {
-                            Err(format!("{}: the mesh holds about {n:.2e} particles, more than 50 million. Fix: raise particle_radius or scale the mesh down", file.path.display()))
-                        } else {
-                            Ok(Some(Arc::new(s)))
-                        }
-                    })
-                    .map_err(|message| BuildError::Geometry { entry, message })
-            }
-            _ => Ok(None),
-        })
-        .collect()
-}
-
-/// Bounding box of all fluid blocks, solids (over their motion) and nozzles (m).
-fn scene_bounds(
-    scene: &Scene,
-    bodies: &Bodies,
-    meshes: &[Option<Arc<SolidMesh>>],
-    nozzles: &[Nozzle],
-) -> (DVec3, DVec3) {
-    let mut lo = DVec3::splat(f64::INFINITY);
-    let mut hi = DVec3::splat(f64::NEG_INFINITY);
-    let mut add = |(a, b): (DVec3, DVec3)| {
-        lo = lo.min(a);
-        hi = hi.max(b);
-    };
-    for (f, m) in scene.fluid.iter().zip(meshes) {
-        add(match f {
-            FluidBlock::Box(b) => (DVec3::from_array(b.min), DVec3::from_array(b.max)),
-            FluidBlock::Sphere(s) => (
-                DVec3::from_array(s.center) - s.radius,
-                DVec3::from_array(s.center) + s.radius,
-            ),
-            FluidBlock::Mesh(_) => m.as_ref().expect("loaded").bounds(),
-        });
-    }
-    if !bodies.shapes.is_empty() {
-        add(bodies.swept_bounds(scene.output.end_time));
-    }
-    for n in nozzles {
-        add(n.bounds());
-    }
-    (lo, hi)
 }

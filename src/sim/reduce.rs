@@ -51,6 +51,32 @@ where
         .fold((0.0, 0.0), |(s, m), &(ps, pm)| (s + ps, m.max(pm)))
 }
 
+/// Runs `f(i, &mut out[i])` for every element of `out` in parallel; `f` updates the element and
+/// returns a value. Returns the sum and maximum (0 for an empty slice) of those values,
+/// deterministic: the solvers' convergence statistics gathered in the same pass as their update.
+pub fn update_sum_max<T, F>(out: &mut [T], f: F) -> (f64, f64)
+where
+    T: Send,
+    F: Fn(usize, &mut T) -> f64 + Sync,
+{
+    let partials: Vec<(f64, f64)> = out
+        .par_chunks_mut(CHUNK)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let (mut s, mut m) = (0.0f64, 0.0f64);
+            for (o, x) in chunk.iter_mut().enumerate() {
+                let v = f(c * CHUNK + o, x);
+                s += v;
+                m = m.max(v);
+            }
+            (s, m)
+        })
+        .collect();
+    partials
+        .iter()
+        .fold((0.0, 0.0), |(s, m), &(ps, pm)| (s + ps, m.max(pm)))
+}
+
 /// Maximum of `f(i)` over `0..n` (0 for an empty range). Max is exact in any order.
 pub fn max<F>(n: usize, f: F) -> f64
 where

@@ -8,7 +8,7 @@
 //! an earlier block are skipped.
 
 use crate::scene::FluidBlock;
-use crate::sim::solid_mesh::SolidMesh;
+use crate::sim::solids::solid_mesh::SolidMesh;
 use crate::{vec3, Vec3};
 use std::sync::Arc;
 

@@ -9,8 +9,8 @@
 //!   the second line being friction against solids (nu_b = 0: free slip).
 //! * XSPH velocity smoothing (Monaghan 1989): v_i <- v_i + eps sum_j (m_j/rho_j) (v_j - v_i) W_ij.
 
-use crate::sim::boundary::BoundaryModel;
 use crate::primitives::kernel::CubicSpline;
+use crate::sim::solids::boundary::BoundaryModel;
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use rayon::prelude::*;

@@ -30,9 +30,10 @@
 //! same expression as IISPH's (-sum m (p_i/rho_i^2 + p_j/rho_j^2) gradW), so that frames and free
 //! solids read one pressure field whichever solver ran.
 
-use crate::sim::boundary::BoundaryModel;
-use crate::sim::pressure::iisph::{IisphParams, SolveStats};
-use crate::sim::reduce::CHUNK;
+use crate::sim::pressure::iisph::IisphParams;
+use crate::sim::pressure::SolveStats;
+use crate::sim::reduce;
+use crate::sim::solids::boundary::BoundaryModel;
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use rayon::prelude::*;
@@ -229,44 +230,28 @@ impl Dfsph {
         let rho0 = prm.density.rho0;
         let (a, alpha, base) = (&self.a_p, &self.alpha, &self.base);
         let inv_dt2 = 1.0 / (dt * dt);
-        let partials: Vec<(f64, f64)> = self
-            .kappa
-            .par_chunks_mut(CHUNK)
-            .enumerate()
-            .map(|(c, chunk)| {
-                let (mut sum, mut max) = (0.0f64, 0.0f64);
-                for (o, kappa) in chunk.iter_mut().enumerate() {
-                    let i = c * CHUNK + o;
-                    let vi = v0[i] + a[i] * dt;
-                    let fr = nb.fluid.range(i);
-                    let br = nb.boundary.range(i);
-                    if target == Target::Divergence
-                        && fr.len() + br.len() < MIN_DIVERGENCE_NEIGHBOURS
-                    {
-                        *kappa = 0.0;
-                        continue;
-                    }
-                    let mut div = 0.0;
-                    for k in fr {
-                        let j = nb.fluid.index[k] as usize;
-                        div += (vi - v0[j] - a[j] * dt).dot(nb.fluid.grad[k]);
-                    }
-                    div *= v_fluid;
-                    for k in br {
-                        let b = nb.boundary.index[k] as usize;
-                        div += (vi - bnd.v[b]).dot(nb.boundary.grad[k]) * (bnd.psi[b] / rho0);
-                    }
-                    let e = (base[i] + dt * div).max(0.0);
-                    *kappa = e * alpha[i] * inv_dt2;
-                    sum += e as f64;
-                    max = max.max(e as f64);
-                }
-                (sum, max)
-            })
-            .collect();
-        partials
-            .iter()
-            .fold((0.0, 0.0), |(s, m), &(ps, pm)| (s + ps, m.max(pm)))
+        reduce::update_sum_max(&mut self.kappa, |i, kappa| {
+            let vi = v0[i] + a[i] * dt;
+            let fr = nb.fluid.range(i);
+            let br = nb.boundary.range(i);
+            if target == Target::Divergence && fr.len() + br.len() < MIN_DIVERGENCE_NEIGHBOURS {
+                *kappa = 0.0;
+                return 0.0;
+            }
+            let mut div = 0.0;
+            for k in fr {
+                let j = nb.fluid.index[k] as usize;
+                div += (vi - v0[j] - a[j] * dt).dot(nb.fluid.grad[k]);
+            }
+            div *= v_fluid;
+            for k in br {
+                let b = nb.boundary.index[k] as usize;
+                div += (vi - bnd.v[b]).dot(nb.boundary.grad[k]) * (bnd.psi[b] / rho0);
+            }
+            let e = (base[i] + dt * div).max(0.0);
+            *kappa = e * alpha[i] * inv_dt2;
+            e as f64
+        })
     }
 
     /// Adds the acceleration of the current `kappa` to `a_p` and `kappa` to `kappa_sum`.

@@ -24,8 +24,9 @@
 //! optional test bounds the largest single compression (`solver.peak_density_error`), so that an
 //! impact on a few particles is resolved rather than averaged away.
 
-use crate::sim::boundary::BoundaryModel;
-use crate::sim::reduce::CHUNK;
+use crate::sim::pressure::SolveStats;
+use crate::sim::reduce;
+use crate::sim::solids::boundary::BoundaryModel;
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use rayon::prelude::*;
@@ -47,17 +48,6 @@ pub struct IisphParams {
     pub max_iterations: u32,
     /// Relaxed Jacobi factor.
     pub omega: Real,
-}
-
-/// What one pressure solve did.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct SolveStats {
-    /// Jacobi iterations performed.
-    pub iterations: u32,
-    /// Final predicted average compression (fraction of rho0).
-    pub avg_error: f64,
-    /// Final predicted maximum compression (fraction of rho0).
-    pub max_error: f64,
 }
 
 /// Scratch arrays of the solver, reused from step to step.
@@ -213,37 +203,22 @@ impl Iisph {
         let m = prm.mass;
         let dt2 = dt * dt;
         let rho0 = prm.rho0;
-        let partials: Vec<(f64, f64)> = self
-            .p_next
-            .par_chunks_mut(CHUNK)
-            .enumerate()
-            .map(|(c, chunk)| {
-                let (mut sum, mut max) = (0.0f64, 0.0f64);
-                for (o, out) in chunk.iter_mut().enumerate() {
-                    let i = c * CHUNK + o;
-                    let ai = a_p[i];
-                    let mut ap = 0.0;
-                    for k in nb.fluid.range(i) {
-                        ap += m * (ai - a_p[nb.fluid.index[k] as usize]).dot(nb.fluid.grad[k]);
-                    }
-                    for k in nb.boundary.range(i) {
-                        ap += bnd.psi[nb.boundary.index[k] as usize] * ai.dot(nb.boundary.grad[k]);
-                    }
-                    let rho_star = rho_adv[i] + dt2 * ap;
-                    let err = ((rho_star - rho0) / rho0).max(0.0) as f64;
-                    sum += err;
-                    max = max.max(err);
-                    *out = if a_ii[i].abs() > 1.0e-30 {
-                        (p[i] + prm.omega / a_ii[i] * (rho0 - rho_star)).max(0.0)
-                    } else {
-                        0.0
-                    };
-                }
-                (sum, max)
-            })
-            .collect();
-        partials
-            .iter()
-            .fold((0.0, 0.0), |(s, m), &(ps, pm)| (s + ps, m.max(pm)))
+        reduce::update_sum_max(&mut self.p_next, |i, out| {
+            let ai = a_p[i];
+            let mut ap = 0.0;
+            for k in nb.fluid.range(i) {
+                ap += m * (ai - a_p[nb.fluid.index[k] as usize]).dot(nb.fluid.grad[k]);
+            }
+            for k in nb.boundary.range(i) {
+                ap += bnd.psi[nb.boundary.index[k] as usize] * ai.dot(nb.boundary.grad[k]);
+            }
+            let rho_star = rho_adv[i] + dt2 * ap;
+            *out = if a_ii[i].abs() > 1.0e-30 {
+                (p[i] + prm.omega / a_ii[i] * (rho0 - rho_star)).max(0.0)
+            } else {
+                0.0
+            };
+            ((rho_star - rho0) / rho0).max(0.0) as f64
+        })
     }
 }

@@ -14,8 +14,8 @@
 //! fluid's own angular velocity; nu_t > 0 then drives the flow with the curl of the spin field.
 //! Unlike the Rankine refinement, nothing bounds the energy this exchange adds.
 
-use crate::sim::boundary::BoundaryModel;
 use crate::primitives::kernel::CubicSpline;
+use crate::sim::solids::boundary::BoundaryModel;
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use rayon::prelude::*;

@@ -51,8 +51,8 @@
 
 pub mod gain;
 
-use crate::scene::{CoreRadius, Turbulence};
 use crate::primitives::kernel::CubicSpline;
+use crate::scene::{CoreRadius, Turbulence};
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use rayon::prelude::*;

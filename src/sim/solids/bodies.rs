@@ -2,9 +2,9 @@
 //! of a point to a solid in its current pose, and the leak guard.
 
 use crate::scene::{Assets, Scene};
-use crate::sim::geometry::Shape;
-use crate::sim::motion::{Motion, VELOCITY_DT};
-use crate::sim::rigid::{RigidBody, RigidState};
+use crate::sim::solids::geometry::Shape;
+use crate::sim::solids::motion::{Motion, VELOCITY_DT};
+use crate::sim::solids::rigid::{RigidBody, RigidState};
 use crate::{Real, Vec3};
 use glam::{DAffine3, DMat3, DVec3};
 

@@ -4,9 +4,9 @@
 //! Sign convention: `fluid_distance(x) > 0` in the fluid region (outside a solid, inside a
 //! container), `< 0` inside solid material. All lengths in metres.
 
-use crate::scene::{Boundary, Loaded, Transform};
 use crate::primitives::tri_mesh::TriMesh;
-use crate::sim::solid_mesh::SolidMesh;
+use crate::scene::{Boundary, Loaded, Transform};
+use crate::sim::solids::solid_mesh::SolidMesh;
 use crate::{vec3, Real, Vec3};
 use glam::{DAffine3, DVec3};
 use std::path::Path;
@@ -61,7 +61,7 @@ fn distance_cell(mesh: &TriMesh, r: f64, band: f64) -> f64 {
 pub fn placement(t: &Transform) -> DAffine3 {
     DAffine3::from_scale_rotation_translation(
         DVec3::splat(t.scale),
-        crate::sim::motion::euler_xyz_degrees(t.rotation),
+        crate::sim::solids::motion::euler_xyz_degrees(t.rotation),
         DVec3::from_array(t.translation),
     )
 }
@@ -111,32 +111,23 @@ impl Shape {
     /// `file` (loaded by `scene::Assets`), and its distance grid is built for particle radius
     /// `r` and support `h` (m).
     pub fn build(b: &Boundary, file: Option<&Loaded>, r: f64, h: f64) -> Result<Self, String> {
-        let loaded = || file.ok_or_else(not_loaded);
-        Ok(match b {
-            Boundary::Hemisphere(c) => Shape::Hemisphere {
-                center: d3(c.center),
-                axis: d3(c.axis).normalize(),
-                radius: c.radius,
-            },
-            Boundary::Mesh(m) => {
-                let f = loaded()?;
-                let mesh = (*f.mesh).clone();
-                Shape::Mesh(Arc::new(solid_mesh(mesh, &m.transform, &f.path, r, h, true)?))
+        // An OBJ mesh is authored (checked strictly); a VDB surface is extracted by us.
+        let (transform, authored) = match b {
+            Boundary::Mesh(m) => (&m.transform, true),
+            Boundary::Vdb(v) => (&v.transform, false),
+            Boundary::Hemisphere(c) => {
+                return Ok(Shape::Hemisphere {
+                    center: d3(c.center),
+                    axis: d3(c.axis).normalize(),
+                    radius: c.radius,
+                })
             }
-            Boundary::Vdb(v) => {
-                let f = loaded()?;
-                let mesh = (*f.mesh).clone();
-                Shape::Mesh(Arc::new(solid_mesh(
-                    mesh,
-                    &v.transform,
-                    &f.path,
-                    r,
-                    h,
-                    false,
-                )?))
-            }
-            other => Self::analytic(other),
-        })
+            other => return Ok(Self::analytic(other)),
+        };
+        let f = file.ok_or_else(not_loaded)?;
+        let mesh = (*f.mesh).clone();
+        let solid = solid_mesh(mesh, transform, &f.path, r, h, authored)?;
+        Ok(Shape::Mesh(Arc::new(solid)))
     }
 
     /// The shape of an analytic scene boundary entry.

@@ -12,8 +12,8 @@
 //! impulses (no restitution, Coulomb friction), equal and opposite between two free solids, and
 //! a position correction.
 
-use crate::sim::geometry::Shape;
 use crate::sim::reduce::CHUNK;
+use crate::sim::solids::geometry::Shape;
 use crate::Vec3;
 use glam::{DMat3, DQuat, DVec3};
 use rayon::prelude::*;

@@ -10,10 +10,10 @@
 //! every step from their pose, v_b = dP/dt x_rest, which enters the density change, the
 //! pressure solve and the boundary friction.
 
-use crate::sim::bodies::Bodies;
-use crate::sim::geometry::Shape;
 use crate::primitives::kernel::CubicSpline;
 use crate::primitives::neighbors::{self, Grid};
+use crate::sim::solids::bodies::Bodies;
+use crate::sim::solids::geometry::Shape;
 use crate::{Real, Vec3};
 use rayon::prelude::*;
 
