@@ -22,6 +22,8 @@ struct Measure {
     triangles: u64,
 }
 
+// The child is reaped by `wait4` below, which also reports its CPU time and peak memory.
+#[allow(clippy::zombie_processes)]
 fn run(cmd: &mut Command) -> Measure {
     let t = Instant::now();
     let child = cmd
@@ -46,6 +48,9 @@ fn run(cmd: &mut Command) -> Measure {
         triangles: 0,
     }
 }
+
+/// A tool of the comparison: its label and how to run it once.
+type Tool<'a> = (&'a str, Box<dyn Fn() -> Measure>);
 
 fn faces(ply: &Path) -> u64 {
     let bytes = std::fs::read(ply).expect("mesh written");
@@ -171,7 +176,7 @@ fn main() {
                 "0"
             },
         ));
-        let mut tools: Vec<(&str, Box<dyn Fn() -> Measure>)> = Vec::new();
+        let mut tools: Vec<Tool> = Vec::new();
         for (label, kernel, iso) in [
             ("rankine isotropic", "isotropic", Some("0.6")),
             ("rankine anisotropic", "anisotropic", None),

@@ -3,23 +3,34 @@
 //! Data flows one way, and every arrow is a plain data type or a file on disk:
 //!
 //! ```text
-//! scenes/x.toml --scene::load--> Scene --sim::World::new--> World --step() x N--> cache::CacheWriter
-//!     --> DIR/frames/frame_NNNN.ply + DIR/stats.csv + DIR/checkpoint.bin
+//! scenes/x.toml --scene::load--> Scene --Assets::load--> (meshes) --World::with_assets--> World
+//!     --step() x N--> cache (DIR/frames/frame_NNNN.ply, stats.csv, checkpoint.bin)
+//!     --meshing--> fluid_NNNN.ply|obj
 //! ```
 //!
-//! * [`scene`]: the TOML scene format (SI units, Z-up), validated with file/line/field errors.
+//! * [`primitives`]: what both stages share: the smoothing kernel, the neighbour grid and lists,
+//!   triangle meshes and the zero level set of a voxel grid.
+//! * [`scene`]: the TOML scene format (SI units, Z-up), validated with file/line/field errors, and
+//!   [`Assets`], the scene's mesh and VDB files loaded into triangle meshes.
 //! * [`sim`]: IISPH (Ihmsen et al. 2014) with Akinci et al. 2012 boundaries and the Rankine vortex
-//!   turbulence refinement of Wang et al. 2020; `sim::World::step` is the paper's Algorithm 1.
+//!   turbulence refinement of Wang et al. 2020; [`World::step`] is the paper's Algorithm 1.
 //! * [`cache`]: the on-disk frame cache, atomic writes, the resume checkpoint and `stats.csv`.
-//! * [`io`]: file formats (binary PLY point clouds).
-//! * [`simulate`]: the simulation stage end to end (scene -> cache), used by the CLI.
-//! * [`study`]: variants of a scene run side by side, measured from their caches and charted.
-//! * [`farm`]: a shot or a study as render-farm jobs (Slurm), and their progress.
+//! * [`io`]: file formats: PLY point clouds and meshes, OBJ meshes out, OBJ and VDB solids in.
+//! * [`surface`]: the surface of a particle cloud: anisotropic kernels (Yu & Turk 2013) and
+//!   marching cubes ([`reconstruct`]).
+//! * [`simulate`] and [`meshing`]: the two stages end to end (scene -> cache, cache -> meshes),
+//!   stoppable through a [`StopToken`]; [`pipeline`]: both in one command.
+//! * `study` (feature `study`): variants of a scene run side by side, measured and charted.
+//! * `farm` (feature `farm`): a shot or a study as render-farm jobs (Slurm), and their progress.
+//!
+//! A scene built in code, simulated and meshed: `examples/simulate_and_mesh.rs`.
 
 // Casts between Real and f32/f64 are no-ops in one precision and needed in the other.
 #![allow(clippy::unnecessary_cast)]
+#![warn(missing_docs)]
 
 pub mod cache;
+#[cfg(feature = "farm")]
 pub mod farm;
 pub mod io;
 pub mod meshing;
@@ -29,8 +40,15 @@ pub mod scene;
 pub mod sim;
 pub mod simulate;
 pub mod stop;
+#[cfg(feature = "study")]
 pub mod study;
 pub mod surface;
+
+pub use cache::{read_point_cloud, CacheDir};
+pub use scene::{load as load_scene, Assets, Scene};
+pub use sim::World;
+pub use stop::StopToken;
+pub use surface::{reconstruct, SurfaceParams};
 
 /// Floating-point type of the particle state. `f32` by default (SIMD `Vec3A`, half the memory
 /// traffic); build with `--features f64` for double precision. Reductions that steer the run

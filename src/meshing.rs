@@ -3,14 +3,13 @@
 
 use crate::cache::{self, CacheDir, CacheError};
 use crate::io::{obj, ply};
+use crate::stop::StopToken;
 use crate::surface::{self, SurfaceParams, SurfaceStats};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// Output mesh format.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize, clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Format {
     /// Binary little-endian PLY.
@@ -71,7 +70,7 @@ pub enum MeshError {
     /// Reading a frame or the cache failed.
     #[error(transparent)]
     Cache(#[from] CacheError),
-    /// A stop was requested ([`crate::stop`]) and the job ended between two meshes.
+    /// A stop was requested (the [`StopToken`] passed to [`run`]) and the job ended between two meshes.
     #[error("stopped on request after {written} new meshes in {}; run the same command again to mesh the rest", output.display())]
     Stopped {
         /// Meshes written by this run.
@@ -219,6 +218,7 @@ fn check_positions(p: &[[f32; 3]], path: &Path, cube: f64) -> Result<(), MeshErr
 /// Runs the job.
 pub fn run(
     job: &MeshJob,
+    stop: &StopToken,
     progress: &mut dyn FnMut(&MeshProgress),
 ) -> Result<MeshSummary, MeshError> {
     let start = Instant::now();
@@ -286,7 +286,7 @@ pub fn run(
             });
             continue;
         }
-        if crate::stop::requested() {
+        if stop.requested() {
             return Err(MeshError::Stopped {
                 written: summary.written,
                 output: job.output.clone(),

@@ -48,7 +48,7 @@ pub struct MeshSettings {
 }
 
 /// Kernel choice.
-#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum Kernel {
     /// Yu & Turk 2013 anisotropic kernels.

@@ -5,6 +5,7 @@ use crate::cache::stats::FrameStats;
 use crate::cache::{CacheDir, CacheError};
 use crate::scene::{Assets, Scene};
 use crate::sim::{BuildError, StageTimes, Unstable, World};
+use crate::stop::StopToken;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -95,7 +96,7 @@ pub enum SimulateError {
         /// Cause.
         cause: BuildError,
     },
-    /// A stop was requested ([`crate::stop`]) and the run ended after a complete frame.
+    /// A stop was requested (the [`StopToken`] passed to [`run`]) and the run ended after a complete frame.
     #[error("stopped on request after frame {frame}; frames 0..={frame} are complete in {}. Continue with --resume", dir.display())]
     Stopped {
         /// Last frame written.
@@ -123,6 +124,7 @@ pub fn run(
     scene_path: &Path,
     out: &Path,
     mode: Mode,
+    stop: &StopToken,
     progress: &mut dyn FnMut(&FrameProgress),
 ) -> Result<Summary, SimulateError> {
     let wall = Instant::now();
@@ -142,6 +144,12 @@ pub fn run(
         kept,
         dir: out.to_path_buf(),
     };
+    let written = |frame: u64| {
+        move |e| match e {
+            FrameWriteError::Cache(c) => SimulateError::Cache(c),
+            FrameWriteError::Unstable(u) => unstable(u, frame, frame.saturating_sub(1)),
+        }
+    };
 
     let mut solid_lines = Vec::new();
     let (first_frame, mut lines) = match checkpoint {
@@ -160,129 +168,33 @@ pub fn run(
         }
         None => {
             cache.write_scene(scene)?;
-            let (avg, max) = world.density_error();
-            let inside_solids = world.inside_solids().map_err(|e| unstable(e, 0, 0))?;
-            let energy = world.frame_energy().map_err(|e| unstable(e, 0, 0))?;
-            let row = FrameStats {
-                energy,
-                frame: 0,
-                particles: world.particle_count() as u64,
-                avg_density_error: avg,
-                max_density_error: max,
-                kinetic_energy: world.kinetic_energy(),
-                inside_solids,
-                ..Default::default()
-            };
+            let mut row = measure(&mut world, 0).map_err(|e| unstable(e, 0, 0))?;
+            (row.avg_density_error, row.max_density_error) = world.density_error();
             let lines = vec![row.to_csv()];
-            write_frame(&cache, scene, &mut world, 0, &lines, &mut solid_lines).map_err(
-                |e| match e {
-                    FrameWriteError::Cache(c) => SimulateError::Cache(c),
-                    FrameWriteError::Unstable(u) => unstable(u, 0, 0),
-                },
-            )?;
+            write_frame(&cache, scene, &mut world, 0, &lines, &mut solid_lines)
+                .map_err(written(0))?;
             (1, lines)
         }
     };
 
-    let mut summary = Summary {
-        dir: out.to_path_buf(),
-        first_frame,
-        last_frame,
-        steps: 0,
-        particle_steps: 0,
-        step_wall: Duration::ZERO,
-        wall: Duration::ZERO,
-        particles: world.particle_count(),
-        removed: world.state().removed,
-        boundary_particles: world.boundary.len(),
-        emitted: 0,
-        sunk: 0,
-        leak_corrections: 0,
-        mean_iterations: 0.0,
-        avg_density_error: 0.0,
-        max_density_error: 0.0,
-        stages: StageTimes::default(),
-        already_complete: first_frame > last_frame,
-    };
-    let mut iterations_total = 0u64;
-    let mut density_sum = 0.0;
+    let mut summary = Summary::start(out, first_frame, last_frame, &world);
+    let mut totals = Steps::default();
     let frame_dt = 1.0 / scene.output.fps;
     for frame in first_frame..=last_frame {
         let target = scene.frame_time(frame);
         let t0 = Instant::now();
-        let mut row = FrameStats {
-            frame,
-            dt_min: f64::INFINITY,
-            ..Default::default()
-        };
-        let mut its = 0u64;
-        let mut div_its = 0u64;
-        let mut avg_sum = 0.0;
-        // Steps land on the frame time; what rounding leaves (far below a step) is snapped, since
-        // IISPH must never take a vanishing step (it corrects the density error in one step, so
-        // the pressure grows as 1/dt^2).
-        while target - world.time() > 1e-6 * frame_dt {
-            let particles = world.particle_count() as u64;
-            let rep = world
-                .step(target - world.time())
-                .map_err(|e| unstable(e, frame, frame - 1))?;
-            log::debug!(
-                "t {:.6} dt {:.3e} iterations {} solver error avg {:.2e} max {:.2e}, measured avg {:.2e} max {:.2e}",
-                world.time(),
-                rep.dt,
-                rep.solve.iterations,
-                rep.solve.avg_error,
-                rep.solve.max_error,
-                rep.avg_density_error,
-                rep.max_density_error
-            );
-            row.steps += 1;
-            its += rep.solve.iterations as u64;
-            div_its += rep.divergence.iterations as u64;
-            row.max_pressure_iterations = row.max_pressure_iterations.max(rep.solve.iterations);
-            avg_sum += rep.avg_density_error;
-            row.max_density_error = row.max_density_error.max(rep.max_density_error);
-            row.dt_min = row.dt_min.min(rep.dt);
-            row.dt_max = row.dt_max.max(rep.dt);
-            summary.particle_steps += particles;
-        }
-        world.snap_time(target);
+        let steps =
+            advance(&mut world, target, frame_dt).map_err(|e| unstable(e, frame, frame - 1))?;
         let wall_frame = t0.elapsed();
-        summary.step_wall += wall_frame;
-        summary.steps += row.steps;
-        iterations_total += its;
-        density_sum += avg_sum;
-        summary.max_density_error = summary.max_density_error.max(row.max_density_error);
-        if row.steps > 0 {
-            row.pressure_iterations = its as f64 / row.steps as f64;
-            row.divergence_iterations = div_its as f64 / row.steps as f64;
-            row.avg_density_error = avg_sum / row.steps as f64;
-        } else {
-            row.dt_min = 0.0;
-        }
+        let mut row = measure(&mut world, frame).map_err(|e| unstable(e, frame, frame - 1))?;
+        steps.fill(&mut row);
         row.time = target;
-        row.particles = world.particle_count() as u64;
-        row.kinetic_energy = world.kinetic_energy();
-        row.removed_particles = world.state().removed;
         row.wall_seconds = wall_frame.as_secs_f64();
-        row.max_speed = crate::sim::diagnostics::max_speed(&world.state().fluid.v);
-        row.inside_solids = world
-            .inside_solids()
-            .map_err(|e| unstable(e, frame, frame - 1))?;
-        row.energy = world
-            .frame_energy()
-            .map_err(|e| unstable(e, frame, frame - 1))?;
-        let state = world.state();
-        row.leak_corrections = state.leak_corrections;
-        row.emitted_particles = state.emitted;
-        row.sunk_particles = state.sunk;
+        summary.step_wall += wall_frame;
+        totals.add(&steps);
         lines.push(row.to_csv());
-        write_frame(&cache, scene, &mut world, frame, &lines, &mut solid_lines).map_err(
-            |e| match e {
-                FrameWriteError::Cache(c) => SimulateError::Cache(c),
-                FrameWriteError::Unstable(u) => unstable(u, frame, frame - 1),
-            },
-        )?;
+        write_frame(&cache, scene, &mut world, frame, &lines, &mut solid_lines)
+            .map_err(written(frame))?;
         progress(&FrameProgress {
             frame,
             last_frame,
@@ -292,25 +204,157 @@ pub fn run(
             particles: world.particle_count(),
             max_density_error: row.max_density_error,
         });
-        if frame < last_frame && crate::stop::requested() {
+        if frame < last_frame && stop.requested() {
             return Err(SimulateError::Stopped {
                 frame,
                 dir: out.to_path_buf(),
             });
         }
     }
-    if summary.steps > 0 {
-        summary.mean_iterations = iterations_total as f64 / summary.steps as f64;
-        summary.avg_density_error = density_sum / summary.steps as f64;
-    }
-    summary.particles = world.particle_count();
-    summary.removed = world.state().removed;
-    summary.emitted = world.state().emitted;
-    summary.sunk = world.state().sunk;
-    summary.leak_corrections = world.state().leak_corrections;
-    summary.stages = world.stage_times();
-    summary.wall = wall.elapsed();
+    summary.finish(&totals, &world, wall.elapsed());
     Ok(summary)
+}
+
+/// The columns of a frame's stats row that describe the state at the frame time (not its steps):
+/// particle counts, energies, vorticity, speed, particles inside solids.
+fn measure(world: &mut World, frame: u64) -> Result<FrameStats, Unstable> {
+    let max_speed = crate::sim::diagnostics::max_speed(&world.state().fluid.v);
+    let inside_solids = world.inside_solids()?;
+    let energy = world.frame_energy()?;
+    let state = world.state();
+    Ok(FrameStats {
+        frame,
+        particles: world.particle_count() as u64,
+        kinetic_energy: world.kinetic_energy(),
+        removed_particles: state.removed,
+        max_speed,
+        inside_solids,
+        energy,
+        leak_corrections: state.leak_corrections,
+        emitted_particles: state.emitted,
+        sunk_particles: state.sunk,
+        ..Default::default()
+    })
+}
+
+/// What the steps of one frame (or of a whole run) did.
+#[derive(Default)]
+struct Steps {
+    steps: u64,
+    particle_steps: u64,
+    iterations: u64,
+    divergence_iterations: u64,
+    max_iterations: u32,
+    /// Sum over steps of the measured average density error.
+    avg_density_error_sum: f64,
+    max_density_error: f64,
+    dt_min: f64,
+    dt_max: f64,
+}
+
+/// Steps `world` to the frame time `target` (s). Steps land on it; what rounding leaves (far
+/// below a step, of the frame interval `frame_dt`) is snapped, since IISPH must never take a
+/// vanishing step (it corrects the density error in one step, so the pressure grows as 1/dt^2).
+fn advance(world: &mut World, target: f64, frame_dt: f64) -> Result<Steps, Unstable> {
+    let mut s = Steps {
+        dt_min: f64::INFINITY,
+        ..Default::default()
+    };
+    while target - world.time() > 1e-6 * frame_dt {
+        let particles = world.particle_count() as u64;
+        let rep = world.step(target - world.time())?;
+        log::debug!(
+            "t {:.6} dt {:.3e} iterations {} solver error avg {:.2e} max {:.2e}, measured avg {:.2e} max {:.2e}",
+            world.time(),
+            rep.dt,
+            rep.solve.iterations,
+            rep.solve.avg_error,
+            rep.solve.max_error,
+            rep.avg_density_error,
+            rep.max_density_error
+        );
+        s.steps += 1;
+        s.particle_steps += particles;
+        s.iterations += rep.solve.iterations as u64;
+        s.divergence_iterations += rep.divergence.iterations as u64;
+        s.max_iterations = s.max_iterations.max(rep.solve.iterations);
+        s.avg_density_error_sum += rep.avg_density_error;
+        s.max_density_error = s.max_density_error.max(rep.max_density_error);
+        s.dt_min = s.dt_min.min(rep.dt);
+        s.dt_max = s.dt_max.max(rep.dt);
+    }
+    world.snap_time(target);
+    Ok(s)
+}
+
+impl Steps {
+    /// The step columns of a frame's stats row.
+    fn fill(&self, row: &mut FrameStats) {
+        row.steps = self.steps;
+        row.max_pressure_iterations = self.max_iterations;
+        row.max_density_error = self.max_density_error;
+        row.dt_max = self.dt_max;
+        if self.steps > 0 {
+            row.pressure_iterations = self.iterations as f64 / self.steps as f64;
+            row.divergence_iterations = self.divergence_iterations as f64 / self.steps as f64;
+            row.avg_density_error = self.avg_density_error_sum / self.steps as f64;
+            row.dt_min = self.dt_min;
+        }
+    }
+
+    /// Adds a frame's steps to the run's.
+    fn add(&mut self, f: &Steps) {
+        self.steps += f.steps;
+        self.particle_steps += f.particle_steps;
+        self.iterations += f.iterations;
+        self.avg_density_error_sum += f.avg_density_error_sum;
+        self.max_density_error = self.max_density_error.max(f.max_density_error);
+    }
+}
+
+impl Summary {
+    /// The summary of a run about to simulate `first_frame..=last_frame` into `out`.
+    fn start(out: &Path, first_frame: u64, last_frame: u64, world: &World) -> Self {
+        Summary {
+            dir: out.to_path_buf(),
+            first_frame,
+            last_frame,
+            steps: 0,
+            particle_steps: 0,
+            step_wall: Duration::ZERO,
+            wall: Duration::ZERO,
+            particles: world.particle_count(),
+            removed: world.state().removed,
+            boundary_particles: world.boundary.len(),
+            emitted: 0,
+            sunk: 0,
+            leak_corrections: 0,
+            mean_iterations: 0.0,
+            avg_density_error: 0.0,
+            max_density_error: 0.0,
+            stages: StageTimes::default(),
+            already_complete: first_frame > last_frame,
+        }
+    }
+
+    /// Completes the summary with the run's step totals and the final state.
+    fn finish(&mut self, totals: &Steps, world: &World, wall: Duration) {
+        self.steps = totals.steps;
+        self.particle_steps = totals.particle_steps;
+        self.max_density_error = totals.max_density_error;
+        if totals.steps > 0 {
+            self.mean_iterations = totals.iterations as f64 / totals.steps as f64;
+            self.avg_density_error = totals.avg_density_error_sum / totals.steps as f64;
+        }
+        let state = world.state();
+        self.particles = world.particle_count();
+        self.removed = state.removed;
+        self.emitted = state.emitted;
+        self.sunk = state.sunk;
+        self.leak_corrections = state.leak_corrections;
+        self.stages = world.stage_times();
+        self.wall = wall;
+    }
 }
 
 enum FrameWriteError {

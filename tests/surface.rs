@@ -269,8 +269,8 @@ fn mesh_writers_round_trip_through_independent_readers() {
     assert_eq!(m.positions.len(), 3 * mesh.vertices.len());
     assert_eq!(m.indices.len(), 3 * mesh.triangles.len());
     for (i, t) in mesh.triangles.iter().enumerate() {
-        for k in 0..3 {
-            let (ours, theirs) = (t[k] as usize, m.indices[3 * i + k] as usize);
+        for (k, &corner) in t.iter().enumerate() {
+            let (ours, theirs) = (corner as usize, m.indices[3 * i + k] as usize);
             for c in 0..3 {
                 assert_eq!(
                     mesh.vertices[ours][c],

@@ -14,8 +14,6 @@ use crate::sim::WorldState;
 use crate::{Real, Vec3};
 
 const MAGIC: &[u8; 8] = b"RNKCKPT3";
-/// The previous version, identical but without the spin field.
-const MAGIC_V2: &[u8; 8] = b"RNKCKPT2";
 
 /// A checkpoint as stored on disk.
 #[derive(Clone, Debug, PartialEq)]
@@ -97,13 +95,12 @@ impl Checkpoint {
 
     /// Decodes a checkpoint, verifying its checksum.
     pub fn decode(bytes: &[u8]) -> Result<Self, CheckpointError> {
-        let v2 = bytes.len() >= 8 && &bytes[..8] == MAGIC_V2;
-        if bytes.len() >= 8 && &bytes[..7] == b"RNKCKPT" && &bytes[..8] != MAGIC && !v2 {
+        if bytes.len() >= 8 && &bytes[..7] == b"RNKCKPT" && &bytes[..8] != MAGIC {
             return Err(CheckpointError::Format(
                 "written by an older rankine version; rerun with --force".into(),
             ));
         }
-        if bytes.len() < 8 || (&bytes[..8] != MAGIC && !v2) {
+        if bytes.len() < 8 || &bytes[..8] != MAGIC {
             return Err(CheckpointError::Format(
                 "not a rankine checkpoint (bad magic)".into(),
             ));
@@ -167,7 +164,7 @@ impl Checkpoint {
         let v = r.vecs(n)?;
         let p = r.reals(n)?;
         let omega_prev = r.vecs(n)?;
-        let spin = if v2 { vec![Vec3::ZERO; n] } else { r.vecs(n)? };
+        let spin = r.vecs(n)?;
         if r.at != body.len() {
             return Err(CheckpointError::Corrupt("trailing bytes".into()));
         }

@@ -3,8 +3,45 @@
 use indicatif::{ProgressBar, ProgressStyle};
 use rankine::meshing::{self, Format, Input, MeshJob};
 use rankine::pipeline::{Kernel, MeshSettings};
+use rankine::stop::StopToken;
 use rankine::surface::SurfaceParams;
 use std::path::PathBuf;
+
+/// `--format`: [`Format`] as a command-line value.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum FormatArg {
+    /// Binary little-endian PLY.
+    Ply,
+    /// Wavefront OBJ.
+    Obj,
+}
+
+impl From<FormatArg> for Format {
+    fn from(f: FormatArg) -> Self {
+        match f {
+            FormatArg::Ply => Format::Ply,
+            FormatArg::Obj => Format::Obj,
+        }
+    }
+}
+
+/// `--kernel`: [`Kernel`] as a command-line value.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum KernelArg {
+    /// Yu & Turk 2013 anisotropic kernels.
+    Anisotropic,
+    /// Isotropic spheres.
+    Isotropic,
+}
+
+impl From<KernelArg> for Kernel {
+    fn from(k: KernelArg) -> Self {
+        match k {
+            KernelArg::Anisotropic => Kernel::Anisotropic,
+            KernelArg::Isotropic => Kernel::Isotropic,
+        }
+    }
+}
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -14,14 +51,14 @@ pub struct Args {
     #[arg(short, long)]
     output: PathBuf,
     /// Mesh format.
-    #[arg(long, value_enum, default_value_t = Format::Ply)]
-    format: Format,
+    #[arg(long, value_enum, default_value_t = FormatArg::Ply)]
+    format: FormatArg,
     /// Inclusive frame range A..B (or a single frame N).
     #[arg(long, value_parser = parse_frames)]
     frames: Option<(u64, u64)>,
     /// Kernel.
-    #[arg(long, value_enum, default_value_t = Kernel::Anisotropic)]
-    kernel: Kernel,
+    #[arg(long, value_enum, default_value_t = KernelArg::Anisotropic)]
+    kernel: KernelArg,
     /// Particle radius (m); required for PLY patterns, read from the cache otherwise.
     #[arg(long)]
     particle_radius: Option<f64>,
@@ -71,16 +108,16 @@ fn parse_frames(s: &str) -> Result<(u64, u64), String> {
     }
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
     super::init_threads(args.threads)?;
     let job = MeshJob {
         input: Input::parse(&args.input)?,
         output: args.output.clone(),
-        format: args.format,
+        format: args.format.into(),
         frames: args.frames,
         params: MeshSettings {
-            format: args.format,
-            kernel: args.kernel,
+            format: args.format.into(),
+            kernel: args.kernel.into(),
             smoothing_length: args.smoothing_length,
             cube_size: args.cube_size,
             iso: args.iso,
@@ -91,11 +128,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .params(args.particle_radius.unwrap_or(0.0)),
         force: args.force,
     };
-    mesh_job(&job, args.quiet)
+    mesh_job(&job, args.quiet, stop)
 }
 
 /// Runs a meshing job with a progress bar and a summary line (shared with `rankine run`).
-pub fn mesh_job(job: &MeshJob, quiet: bool) -> anyhow::Result<()> {
+pub fn mesh_job(job: &MeshJob, quiet: bool, stop: &StopToken) -> anyhow::Result<()> {
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -107,7 +144,7 @@ pub fn mesh_job(job: &MeshJob, quiet: bool) -> anyhow::Result<()> {
         )
         .expect("template"),
     );
-    let s = meshing::run(job, &mut |p| {
+    let s = meshing::run(job, stop, &mut |p| {
         bar.set_length(p.total as u64);
         bar.set_position(p.done as u64);
         bar.set_message(if p.skipped {

@@ -7,6 +7,7 @@ mod simulate;
 mod study;
 
 use clap::{Parser, Subcommand};
+use rankine::stop::StopToken;
 use std::process::ExitCode;
 
 /// rankine: offline production pipeline for turbulent SPH liquids.
@@ -43,20 +44,20 @@ pub fn main() -> ExitCode {
         .init();
     // SIGTERM (Slurm's preempt, requeue and cancel) and SIGINT finish the frame in progress and
     // stop cleanly; a second signal ends the process at once.
-    let stop = rankine::stop::flag();
+    let stop = StopToken::new();
     for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         let registered =
-            signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, stop.clone())
-                .and_then(|_| signal_hook::flag::register(sig, stop.clone()));
+            signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, stop.flag())
+                .and_then(|_| signal_hook::flag::register(sig, stop.flag()));
         if let Err(e) = registered {
             log::warn!("cannot install the handler for signal {sig}: {e}");
         }
     }
     let result = match cli.command {
-        Command::Simulate(args) => simulate::run(args),
-        Command::Mesh(args) => mesh::run(args),
-        Command::Run(args) => run::run(args),
-        Command::Study(args) => study::run(args),
+        Command::Simulate(args) => simulate::run(args, &stop),
+        Command::Mesh(args) => mesh::run(args, &stop),
+        Command::Run(args) => run::run(args, &stop),
+        Command::Study(args) => study::run(args, &stop),
         Command::Farm(args) => farm::run(args),
     };
     match result {
@@ -68,7 +69,7 @@ pub fn main() -> ExitCode {
             }
             // A requested stop is not a success (a farm must not start the jobs that wait for
             // this one), and 128 + SIGTERM tells a scheduler the job was stopped, not broken.
-            if rankine::stop::requested() {
+            if stop.requested() {
                 ExitCode::from(143)
             } else {
                 ExitCode::FAILURE

@@ -5,6 +5,7 @@ use anyhow::Context;
 use rankine::meshing::{Input, MeshJob};
 use rankine::pipeline::{self, Pipeline};
 use rankine::simulate::{self, Mode};
+use rankine::stop::StopToken;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -22,7 +23,7 @@ pub struct Args {
     quiet: bool,
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
     super::init_threads(args.threads)?;
     let (pipe, scene, scene_path) = match &args.pipeline {
         Some(p) => {
@@ -55,7 +56,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         indicatif::ProgressBar::new(scene.last_frame())
     };
-    let s = simulate::run(&scene, &scene_path, &cache, mode, &mut |p| {
+    let s = simulate::run(&scene, &scene_path, &cache, mode, stop, &mut |p| {
         bar.set_position(p.frame);
         bar.set_message(format!("t = {:.2} s", p.time));
     })
@@ -76,7 +77,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         params: pipe.mesh.params(0.0),
         force: args.force,
     };
-    super::mesh::mesh_job(&job, args.quiet)?;
+    super::mesh::mesh_job(&job, args.quiet, stop)?;
     println!("import into Blender: blender -b --python pipelines/blender/import_fluid.py -- {} shot.blend", job.output.display());
     Ok(())
 }

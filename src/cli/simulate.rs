@@ -4,6 +4,7 @@
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use rankine::simulate::{self, Mode};
+use rankine::stop::StopToken;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -35,7 +36,7 @@ pub struct Args {
     quiet: bool,
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
     super::init_threads(args.threads)?;
     let mut scene = rankine::scene::load(&args.scene)?;
     if let Some(t) = args.end_time {
@@ -92,7 +93,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     let started = Instant::now();
     let mut steps_total = 0u64;
-    let result = simulate::run(&scene, &args.scene, &args.output, mode, &mut |p| {
+    let result = simulate::run(&scene, &args.scene, &args.output, mode, stop, &mut |p| {
         steps_total += p.steps;
         let rate = steps_total as f64 / started.elapsed().as_secs_f64().max(1e-9);
         bar.set_position(p.frame);

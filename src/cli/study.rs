@@ -2,6 +2,7 @@
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
+use rankine::stop::StopToken;
 use rankine::study::{self, Event, Options};
 use std::path::PathBuf;
 
@@ -29,7 +30,7 @@ pub struct Args {
     quiet: bool,
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
     super::init_threads(args.threads)?;
     let spec = study::load(&args.study)?;
     let out = args.output.clone().unwrap_or_else(|| spec.output_dir());
@@ -46,6 +47,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         only: args.variant.clone(),
         charts_only: args.charts_only,
         force: args.force,
+        stop: stop.clone(),
     };
     let report = study::run(&spec, &args.study, &out, &opts, &mut |e| match e {
         Event::Start {

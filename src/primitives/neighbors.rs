@@ -129,8 +129,9 @@ impl Grid {
         let mut ranges = [(0u32, 0u32); 27];
         let n = self.around(cell_of(x, self.inv_cell), &mut ranges);
         for &(s, e) in &ranges[..n] {
-            for j in s as usize..e as usize {
-                let d = x - targets[j];
+            let s = s as usize;
+            for (j, &t) in (s..).zip(&targets[s..e as usize]) {
+                let d = x - t;
                 let r2 = d.length_squared();
                 if r2 < radius2 {
                     f(j, d, r2);
@@ -158,11 +159,6 @@ impl Grid {
         for (s, e) in found {
             f(s as usize, e as usize);
         }
-    }
-
-    /// Number of occupied cells.
-    pub fn occupied_cells(&self) -> usize {
-        self.cells.len()
     }
 
     /// Particle ranges of the (up to 27) occupied cells around cell coordinate `c`, in a fixed
@@ -239,6 +235,7 @@ const CELLS_PER_TASK: usize = 16;
 /// because the pair distances are at hand; and, when `velocities` are given, the curl sum
 /// `sum_j (v_i - v_j) x gradW_ij` (1/(m^3 s)) of Eq. (6) of the Rankine paper, which saves the
 /// refinement a pass over all pairs.
+#[allow(clippy::too_many_arguments)]
 pub fn build(
     kernel: &CubicSpline,
     queries: &[Vec3],

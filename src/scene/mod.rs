@@ -828,6 +828,34 @@ impl Scene {
         self
     }
 
+    /// A scene with particle radius `particle_radius` (m) that runs until `end_time` (s), every
+    /// other setting at its default and no fluid or solid yet: the starting point for a scene
+    /// built in code (validate it with [`revalidate`] before simulating).
+    pub fn new(particle_radius: f64, end_time: f64) -> Self {
+        Self {
+            name: String::new(),
+            particle_radius,
+            rest_density: defaults::rest_density(),
+            gravity: defaults::gravity(),
+            support_factor: defaults::support_factor(),
+            output: Output {
+                fps: defaults::fps(),
+                end_time,
+            },
+            domain: None,
+            viscosity: Viscosity::default(),
+            solver: Solver::default(),
+            turbulence: Turbulence::default(),
+            surface_tension: SurfaceTension::default(),
+            fluid: Vec::new(),
+            initial_velocity: None,
+            boundary: Vec::new(),
+            emitter: Vec::new(),
+            sink: Vec::new(),
+            base_dir: std::path::PathBuf::from("."),
+        }
+    }
+
     /// The asset files the scene reads (meshes and level sets): each `path` as written in the
     /// scene, and resolved against the scene's folder.
     pub fn asset_paths(&self) -> Vec<(String, std::path::PathBuf)> {

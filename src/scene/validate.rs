@@ -194,6 +194,22 @@ impl Checker {
 /// All problems of `s`; empty when the scene is valid.
 pub(super) fn check(s: &Scene) -> Problems {
     let mut c = Checker { out: Vec::new() };
+    check_scene(&mut c, s);
+    check_viscosity(&mut c, s);
+    check_solver(&mut c, s);
+    check_surface_tension(&mut c, s);
+    check_initial_velocity(&mut c, s);
+    check_turbulence(&mut c, s);
+    check_divergence(&mut c, s);
+    check_fluid(&mut c, s);
+    check_boundaries(&mut c, s);
+    check_emitters(&mut c, s);
+    check_resources(&mut c, s);
+    c.out
+}
+
+/// Checks the top-level fields, `[output]` and `domain`.
+fn check_scene(c: &mut Checker, s: &Scene) {
     c.positive("particle_radius", s.particle_radius, "m", "0.01");
     if s.particle_radius.is_finite() && s.particle_radius > 1.0 {
         c.fail(
@@ -231,7 +247,10 @@ pub(super) fn check(s: &Scene) -> Problems {
     if let Some(d) = &s.domain {
         c.ordered("domain", d.min, d.max);
     }
+}
 
+/// Checks `[viscosity]`.
+fn check_viscosity(c: &mut Checker, s: &Scene) {
     let v = &s.viscosity;
     c.non_negative(
         "viscosity.coefficient",
@@ -246,7 +265,10 @@ pub(super) fn check(s: &Scene) -> Problems {
         );
     }
     c.non_negative("viscosity.boundary", v.boundary, "m^2/s");
+}
 
+/// Checks `[solver]`.
+fn check_solver(c: &mut Checker, s: &Scene) {
     let sv = &s.solver;
     if !(sv.max_avg_density_error.is_finite()
         && sv.max_avg_density_error > 0.0
@@ -335,7 +357,10 @@ pub(super) fn check(s: &Scene) -> Problems {
             "use the default 1.5",
         );
     }
+}
 
+/// Checks `[surface_tension]`.
+fn check_surface_tension(c: &mut Checker, s: &Scene) {
     c.non_negative(
         "surface_tension.coefficient",
         s.surface_tension.coefficient,
@@ -350,6 +375,10 @@ pub(super) fn check(s: &Scene) -> Problems {
             "set a coefficient, e.g. 0.5, or remove the [surface_tension] table",
         );
     }
+}
+
+/// Checks `[initial_velocity]`.
+fn check_initial_velocity(c: &mut Checker, s: &Scene) {
     if let Some(InitialVelocity::TaylorGreen {
         speed,
         cell,
@@ -372,6 +401,10 @@ pub(super) fn check(s: &Scene) -> Problems {
             );
         }
     }
+}
+
+/// Checks `[turbulence]`.
+fn check_turbulence(c: &mut Checker, s: &Scene) {
     let t = &s.turbulence;
     if !(t.beta.is_finite() && (0.0..=1.0).contains(&t.beta)) {
         c.fail(
@@ -426,12 +459,19 @@ pub(super) fn check(s: &Scene) -> Problems {
             "keep zeta * inverse_inertia at most 1 (defaults 0.1 and 0.5)",
         );
     }
+}
+
+/// Checks `solver.divergence_tolerance` (DFSPH).
+fn check_divergence(c: &mut Checker, s: &Scene) {
     c.non_negative(
         "solver.divergence_tolerance",
         s.solver.divergence_tolerance,
         "fraction of rho0 per step",
     );
+}
 
+/// Checks the `[[fluid]]` blocks.
+fn check_fluid(c: &mut Checker, s: &Scene) {
     if s.fluid.is_empty() && s.emitter.is_empty() {
         c.fail(
             "fluid",
@@ -458,6 +498,10 @@ pub(super) fn check(s: &Scene) -> Problems {
             }
         }
     }
+}
+
+/// Checks the `[[boundary]]` solids.
+fn check_boundaries(c: &mut Checker, s: &Scene) {
     for (i, b) in s.boundary.iter().enumerate() {
         let at = format!("boundary[{i}]");
         match b {
@@ -513,6 +557,10 @@ pub(super) fn check(s: &Scene) -> Problems {
             }
         }
     }
+}
+
+/// Checks the `[[emitter]]` nozzles and `[[sink]]` boxes.
+fn check_emitters(c: &mut Checker, s: &Scene) {
     for (i, e) in s.emitter.iter().enumerate() {
         let at = format!("emitter[{i}]");
         let (center, direction, speed, start, stop) = match e {
@@ -551,7 +599,10 @@ pub(super) fn check(s: &Scene) -> Problems {
         let Sink::Box(b) = k;
         c.ordered(&format!("sink[{i}]"), b.min, b.max);
     }
-    // Resource guard: a typo in the radius must not allocate the machine away.
+}
+
+/// Checks the particle count, once everything else is valid: a typo in the radius must not allocate the machine away.
+fn check_resources(c: &mut Checker, s: &Scene) {
     if c.out.is_empty() {
         let cell = (2.0 * s.particle_radius).powi(3);
         let volume: f64 = s
@@ -573,5 +624,4 @@ pub(super) fn check(s: &Scene) -> Problems {
             );
         }
     }
-    c.out
 }

@@ -144,11 +144,6 @@ impl Nozzle {
         (lo, hi)
     }
 
-    /// True when the nozzle is on at some time in `t0..t1` (s).
-    pub fn active_within(&self, t0: f64, t1: f64) -> bool {
-        self.start < t1 && self.stop > t0
-    }
-
     /// True while the nozzle is on at time `t` (s).
     pub fn active(&self, t: f64) -> bool {
         t >= self.start && t < self.stop

@@ -1,4 +1,4 @@
-//! The simulation: a [`World`] built from a [`Scene`] and advanced by [`World::step`], which reads
+//! The simulation: a [`World`] built from a [`Scene`](crate::scene::Scene) and advanced by [`World::step`], which reads
 //! like Algorithm 1 of Wang et al. 2020 with IISPH as the pressure solver.
 
 pub mod diagnostics;

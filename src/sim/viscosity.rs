@@ -3,8 +3,10 @@
 //! * Artificial viscosity (Monaghan 2005, Sect. 5.5) in its Laplacian form, the "standard"
 //!   viscosity of SPlisHSPlasH, with kinematic viscosity nu (m^2/s), d = 3:
 //!
+//!   ```text
 //!   a_i = 2 (d + 2) nu sum_j (m_j/rho_j) (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2) gradW_ij
 //!       + 2 (d + 2) nu_b sum_b (Psi_b/rho_i) (v_ib . x_ib) / (|x_ib|^2 + 0.01 h^2) gradW_ib
+//!   ```
 //!
 //!   the second line being friction against solids (nu_b = 0: free slip).
 //! * XSPH velocity smoothing (Monaghan 1989): v_i <- v_i + eps sum_j (m_j/rho_j) (v_j - v_i) W_ij.

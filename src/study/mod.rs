@@ -18,6 +18,7 @@ pub mod spec;
 use crate::cache::atomic::write_bytes as write_atomic;
 use crate::scene::Scene;
 use crate::simulate::{self, Mode, SimulateError};
+use crate::stop::StopToken;
 use metrics::Series;
 pub use spec::{load, ChartKind, Study, StudyError, Variant};
 use std::path::{Path, PathBuf};
@@ -84,6 +85,8 @@ pub struct Options {
     pub charts_only: bool,
     /// Start every variant over (deletes their caches).
     pub force: bool,
+    /// Raised to stop after the frame in progress.
+    pub stop: StopToken,
 }
 
 /// Progress events of a study run.
@@ -121,8 +124,8 @@ pub enum RunError {
     Simulate {
         /// Variant.
         variant: String,
-        /// Cause.
-        source: SimulateError,
+        /// Cause (boxed: a simulation error is large).
+        source: Box<SimulateError>,
     },
     /// Reading results or writing outputs failed.
     #[error("{0}")]
@@ -192,7 +195,7 @@ pub fn run(
                 continue;
             }
             let dir = variant_dir(out, &v.name);
-            simulate_variant(v, scene, &dir, opts.force, progress)?;
+            simulate_variant(v, scene, &dir, opts.force, &opts.stop, progress)?;
         }
     }
     if opts.only.is_some() {
@@ -267,6 +270,7 @@ fn simulate_variant(
     scene: &Scene,
     dir: &Path,
     force: bool,
+    stop: &StopToken,
     progress: &mut dyn FnMut(Event),
 ) -> Result<(), RunError> {
     let marker = dir.join(UNSTABLE_FILE);
@@ -287,7 +291,9 @@ fn simulate_variant(
     });
     let mode = if force { Mode::Force } else { Mode::Resume };
     let label = PathBuf::from(format!("variant {}", v.name));
-    match simulate::run(scene, &label, dir, mode, &mut |p| progress(Event::Frame(p))) {
+    match simulate::run(scene, &label, dir, mode, stop, &mut |p| {
+        progress(Event::Frame(p))
+    }) {
         Ok(s) => {
             if force {
                 let _ = std::fs::remove_file(&marker);
@@ -312,7 +318,7 @@ fn simulate_variant(
         }
         Err(source) => Err(RunError::Simulate {
             variant: v.name.clone(),
-            source,
+            source: Box::new(source),
         }),
     }
 }

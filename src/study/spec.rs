@@ -170,8 +170,8 @@ pub enum StudyError {
         path: PathBuf,
         /// Variant name.
         variant: String,
-        /// Cause.
-        source: SceneError,
+        /// Cause (boxed: a scene error carries every problem found).
+        source: Box<SceneError>,
     },
 }
 
@@ -282,7 +282,7 @@ impl Study {
         let err = |source| StudyError::Scene {
             path: study_path.to_path_buf(),
             variant: v.name.clone(),
-            source,
+            source: Box::new(source),
         };
         let text = std::fs::read_to_string(&scene_path).map_err(|source| {
             err(SceneError::Io {

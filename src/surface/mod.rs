@@ -119,7 +119,8 @@ impl SurfaceParams {
         }
         if !(0.0..=1.0).contains(&self.lambda)
             || self.k_r < 1.0
-            || !(self.k_n > 0.0)
+            || self.k_n.is_nan()
+            || self.k_n <= 0.0
             || self.anisotropy_radius < 1.0
         {
             return Err((

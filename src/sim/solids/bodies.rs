@@ -180,12 +180,6 @@ impl Bodies {
         (lo, hi)
     }
 
-    /// Fastest speed (m/s) of any corner of a scripted solid's bounding box at 5 times in
-    /// `t0..=t1` (s): what the CFL step must allow for a motion that starts within the step.
-    pub fn max_speed_between(&self, t0: f64, t1: f64) -> f64 {
-        self.corner_speed((0..=4).map(|n| t0 + (t1 - t0) * n as f64 / 4.0))
-    }
-
     /// Fastest speed (m/s) of any corner of a scripted solid's bounding box over `0..=end`
     /// (s), sampled 256 times: an upper estimate for its boundary particles.
     pub fn max_speed(&self, end: f64) -> f64 {

@@ -7,7 +7,7 @@
 use crate::primitives::tri_mesh::TriMesh;
 use crate::scene::{Boundary, Loaded, Transform};
 use crate::sim::solids::solid_mesh::SolidMesh;
-use crate::{vec3, Real, Vec3};
+use crate::{vec3, Vec3};
 use glam::{DAffine3, DVec3};
 use std::path::Path;
 use std::sync::Arc;
@@ -16,28 +16,53 @@ use std::sync::Arc;
 #[derive(Clone, Debug)]
 pub enum Shape {
     /// Fluid inside `min..max`.
-    Container { min: DVec3, max: DVec3 },
+    Container {
+        /// Minimum corner (m).
+        min: DVec3,
+        /// Maximum corner (m).
+        max: DVec3,
+    },
     /// Solid box.
-    Box { min: DVec3, max: DVec3 },
+    Box {
+        /// Minimum corner (m).
+        min: DVec3,
+        /// Maximum corner (m).
+        max: DVec3,
+    },
     /// Solid ball.
-    Sphere { center: DVec3, radius: f64 },
+    Sphere {
+        /// Centre (m).
+        center: DVec3,
+        /// Radius (m).
+        radius: f64,
+    },
     /// Solid capped cylinder.
     Cylinder {
+        /// Centre of the base disc (m).
         base: DVec3,
+        /// Unit axis from the base to the top.
         axis: DVec3,
+        /// Radius (m).
         radius: f64,
+        /// Height along the axis (m).
         height: f64,
     },
     /// Square plate of side `size`, solid behind `normal`.
     Plane {
+        /// Centre of the plate (m).
         point: DVec3,
+        /// Unit normal, pointing into the fluid.
         normal: DVec3,
+        /// Side length (m).
         size: f64,
     },
     /// Solid half ball on the `axis` side of `center`.
     Hemisphere {
+        /// Centre of the flat face (m).
         center: DVec3,
+        /// Unit axis towards the dome.
         axis: DVec3,
+        /// Radius (m).
         radius: f64,
     },
     /// Solid bounded by a closed triangle mesh (OBJ file or VDB level set).
@@ -397,13 +422,4 @@ fn cylinder_surface(r: f64, h: f64, s: f64) -> Vec<DVec3> {
         }
     }
     v
-}
-
-/// The smallest distance from `x` to any shape's surface, positive on the fluid side.
-pub fn fluid_distance(shapes: &[Shape], x: Vec3) -> Real {
-    let p = DVec3::new(x.x as f64, x.y as f64, x.z as f64);
-    shapes
-        .iter()
-        .map(|s| s.fluid_distance(p))
-        .fold(f64::INFINITY, f64::min) as Real
 }

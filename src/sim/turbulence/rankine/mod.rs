@@ -116,6 +116,7 @@ impl Rankine {
     /// step) nothing is added. The caller then stores this step's refined vorticity, the curl of
     /// the refined velocity (omega^n + curl(dv), by linearity), in `omega_prev`: the simulation
     /// takes it from the viscosity pass, which visits the same pairs ([`crate::sim::viscosity`]).
+    #[allow(clippy::too_many_arguments)]
     pub fn refine(
         &self,
         x: &[Vec3],
