@@ -80,15 +80,11 @@ pub struct Args {
     /// Remove connected components with fewer triangles than this.
     #[arg(long, default_value_t = 0)]
     min_component_triangles: usize,
-    /// Worker threads (0 = all cores).
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
     /// Rewrite meshes that already exist.
     #[arg(long)]
     force: bool,
-    /// Hide the progress bar.
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    common: super::Common,
 }
 
 fn parse_frames(s: &str) -> Result<(u64, u64), String> {
@@ -109,7 +105,7 @@ fn parse_frames(s: &str) -> Result<(u64, u64), String> {
 }
 
 pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
-    super::init_threads(args.threads)?;
+    super::init_threads(args.common.threads)?;
     let job = MeshJob {
         input: Input::parse(&args.input)?,
         output: args.output.clone(),
@@ -128,7 +124,7 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
         .params(args.particle_radius.unwrap_or(0.0)),
         force: args.force,
     };
-    mesh_job(&job, args.quiet, stop)
+    mesh_job(&job, args.common.quiet, stop)
 }
 
 /// Runs a meshing job with a progress bar and a summary line (shared with `rankine run`).

@@ -78,6 +78,18 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// Options every command that runs work shares. (`--force` is each command's own: what it
+/// deletes differs.)
+#[derive(clap::Args, Debug)]
+pub struct Common {
+    /// Worker threads (0 = all cores). Simulated frames are identical for any count.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Hide the progress bars.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
 /// Sets the global thread count (0 = all cores).
 fn init_threads(threads: usize) -> anyhow::Result<()> {
     if threads > 0 {

@@ -12,19 +12,15 @@ use std::path::{Path, PathBuf};
 pub struct Args {
     /// Pipeline file (pipelines/*.toml); the built-in default shot when omitted.
     pipeline: Option<PathBuf>,
-    /// Worker threads (0 = all cores).
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
     /// Delete the shot's cache and meshes and start over.
     #[arg(long)]
     force: bool,
-    /// Hide the progress bars.
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    common: super::Common,
 }
 
 pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
-    super::init_threads(args.threads)?;
+    super::init_threads(args.common.threads)?;
     let (pipe, scene, scene_path) = match &args.pipeline {
         Some(p) => {
             let pipe = Pipeline::load(p)?;
@@ -51,7 +47,7 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
         Mode::Resume
     };
     println!("shot {}: simulating into {}", scene.name, cache.display());
-    let bar = if args.quiet {
+    let bar = if args.common.quiet {
         indicatif::ProgressBar::hidden()
     } else {
         indicatif::ProgressBar::new(scene.last_frame())
@@ -77,7 +73,7 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
         params: pipe.mesh.params(0.0),
         force: args.force,
     };
-    super::mesh::mesh_job(&job, args.quiet, stop)?;
+    super::mesh::mesh_job(&job, args.common.quiet, stop)?;
     println!("import into Blender: blender -b --python pipelines/blender/import_fluid.py -- {} shot.blend", job.output.display());
     Ok(())
 }

@@ -22,22 +22,18 @@ pub struct Args {
     /// particles). 1 is the scene's preview size; the paper's scenes need 2 to 4.
     #[arg(long, default_value_t = 1.0)]
     resolution: f64,
-    /// Worker threads (0 = all cores). Results are identical for any count.
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
     /// Continue an existing cache from its last complete frame.
     #[arg(long, conflicts_with = "force")]
     resume: bool,
     /// Delete an existing cache in the output folder and start over.
     #[arg(long)]
     force: bool,
-    /// Hide the progress bar.
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    common: super::Common,
 }
 
 pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
-    super::init_threads(args.threads)?;
+    super::init_threads(args.common.threads)?;
     let mut scene = rankine::scene::load(&args.scene)?;
     if let Some(t) = args.end_time {
         anyhow::ensure!(
@@ -80,7 +76,7 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
         rayon::current_num_threads()
     );
     let frames = scene.last_frame();
-    let bar = if args.quiet {
+    let bar = if args.common.quiet {
         ProgressBar::hidden()
     } else {
         ProgressBar::new(frames)

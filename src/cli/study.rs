@@ -22,19 +22,15 @@ pub struct Args {
     /// Start every variant over (deletes their caches).
     #[arg(long)]
     force: bool,
-    /// Worker threads (0 = all cores). Results are identical for any count.
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
-    /// Hide the progress bar.
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    common: super::Common,
 }
 
 pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
-    super::init_threads(args.threads)?;
+    super::init_threads(args.common.threads)?;
     let spec = study::load(&args.study)?;
     let out = args.output.clone().unwrap_or_else(|| spec.output_dir());
-    let bar = if args.quiet {
+    let bar = if args.common.quiet {
         ProgressBar::hidden()
     } else {
         ProgressBar::new(0)

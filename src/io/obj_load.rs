@@ -2,16 +2,43 @@
 
 use crate::primitives::tri_mesh::TriMesh;
 use glam::DVec3;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// An OBJ file could not be loaded. Every message names the file and the fix.
+#[derive(Debug, thiserror::Error)]
+pub enum ObjError {
+    /// No file at the path.
+    #[error("{}: no such file. Fix: check the path (relative paths start at the scene file's folder)", path.display())]
+    Missing {
+        /// The file.
+        path: PathBuf,
+    },
+    /// tobj could not parse it.
+    #[error("{}: not a readable OBJ file ({source}). Fix: export it again as Wavefront OBJ (Blender: File > Export > Wavefront (.obj))", path.display())]
+    Unreadable {
+        /// The file.
+        path: PathBuf,
+        /// tobj's error.
+        #[source]
+        source: tobj::LoadError,
+    },
+    /// A vertex is NaN or infinite.
+    #[error("{}: a vertex has a non-finite coordinate {vertex:?}. Fix: repair the mesh and export again", path.display())]
+    NonFinite {
+        /// The file.
+        path: PathBuf,
+        /// The vertex (m).
+        vertex: [f64; 3],
+    },
+}
 
 /// Loads every object of the OBJ file at `path` into one triangle mesh (m). Polygons are
-/// triangulated as fans; points and lines are ignored. Errors name the file and the cause.
-pub fn load(path: &Path) -> Result<TriMesh, String> {
+/// triangulated as fans; points and lines are ignored.
+pub fn load(path: &Path) -> Result<TriMesh, ObjError> {
     if !path.is_file() {
-        return Err(format!(
-            "{}: no such file. Fix: check the path (relative paths start at the scene file's folder)",
-            path.display()
-        ));
+        return Err(ObjError::Missing {
+            path: path.to_path_buf(),
+        });
     }
     let options = tobj::LoadOptions {
         triangulate: true,
@@ -19,12 +46,11 @@ pub fn load(path: &Path) -> Result<TriMesh, String> {
         ignore_points: true,
         ignore_lines: true,
     };
-    let (models, _materials) = tobj::load_obj(path, &options).map_err(|e| {
-        format!(
-            "{}: not a readable OBJ file ({e}). Fix: export it again as Wavefront OBJ (Blender: File > Export > Wavefront (.obj))",
-            path.display()
-        )
-    })?;
+    let (models, _materials) =
+        tobj::load_obj(path, &options).map_err(|source| ObjError::Unreadable {
+            path: path.to_path_buf(),
+            source,
+        })?;
     let mut mesh = TriMesh::default();
     for m in &models {
         let base = mesh.vertices.len() as u32;
@@ -41,10 +67,10 @@ pub fn load(path: &Path) -> Result<TriMesh, String> {
         );
     }
     if let Some(v) = mesh.vertices.iter().find(|v| !v.is_finite()) {
-        return Err(format!(
-            "{}: a vertex has a non-finite coordinate {v:?}. Fix: repair the mesh and export again",
-            path.display()
-        ));
+        return Err(ObjError::NonFinite {
+            path: path.to_path_buf(),
+            vertex: v.to_array(),
+        });
     }
     Ok(mesh)
 }

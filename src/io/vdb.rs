@@ -10,7 +10,7 @@ use crate::primitives::level_set;
 use crate::primitives::tri_mesh::TriMesh;
 use std::fs::File;
 use std::io::{self, BufReader, Read, Seek, SeekFrom};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use vdb_rs::{Map, VdbLevel, VdbReader};
 
 /// The active voxels of a narrow-band level set.
@@ -63,13 +63,33 @@ fn peek_grid(path: &Path, grid_pos: u64, file_version: u32) -> io::Result<(Strin
     Ok((map, f32::from_bits(u32_le(&mut r)?)))
 }
 
+/// A VDB file could not be read as a level set. The message names the file, what is wrong and
+/// the fix; an I/O cause is kept as the source.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {message}", path.display())]
+pub struct VdbError {
+    /// The file.
+    pub path: PathBuf,
+    /// What is wrong, and the fix.
+    pub message: String,
+    /// The I/O error behind it, if any.
+    #[source]
+    pub source: Option<std::io::Error>,
+}
+
 /// Reads grid `grid` (or the file's only grid) of the `.vdb` file at `path`.
-pub fn read_voxels(path: &Path, grid: Option<&str>) -> Result<LevelSetVoxels, String> {
-    let err = |m: String| format!("{}: {m}", path.display());
-    let mut file = File::open(path).map_err(|e| {
-        err(format!(
+pub fn read_voxels(path: &Path, grid: Option<&str>) -> Result<LevelSetVoxels, VdbError> {
+    let err = |message: String| VdbError {
+        path: path.to_path_buf(),
+        message,
+        source: None,
+    };
+    let mut file = File::open(path).map_err(|e| VdbError {
+        path: path.to_path_buf(),
+        message: format!(
             "cannot open the VDB file ({e}). Fix: check the path (relative paths start at the scene file's folder)"
-        ))
+        ),
+        source: Some(e),
     })?;
     // vdb-rs's own signature check accepts foreign files: check it here.
     let mut magic = [0u8; 8];
@@ -172,14 +192,16 @@ pub fn read_voxels(path: &Path, grid: Option<&str>) -> Result<LevelSetVoxels, St
 }
 
 /// The zero level set of a VDB grid as a closed triangle mesh (m).
-pub fn load_level_set(path: &Path, grid: Option<&str>) -> Result<TriMesh, String> {
+pub fn load_level_set(path: &Path, grid: Option<&str>) -> Result<TriMesh, VdbError> {
     let ls = read_voxels(path, grid)?;
     let mesh = level_set::zero_surface(&ls.voxels, ls.voxel_size, ls.translation);
     if mesh.triangles.is_empty() {
-        return Err(format!(
-            "{}: the level set has no zero crossing inside its narrow band (no surface)",
-            path.display()
-        ));
+        return Err(VdbError {
+            path: path.to_path_buf(),
+            message: "the level set has no zero crossing inside its narrow band (no surface)"
+                .into(),
+            source: None,
+        });
     }
     Ok(mesh)
 }

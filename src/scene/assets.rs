@@ -24,22 +24,34 @@ pub struct Loaded {
 
 /// A scene file could not be loaded.
 #[derive(Debug, thiserror::Error)]
-#[error("{entry}: {message}")]
+#[error("{entry}: {cause}")]
 pub struct AssetError {
     /// Scene entry, e.g. `boundary[2]`.
     pub entry: String,
-    /// What is wrong, naming the file, and the fix.
-    pub message: String,
+    /// Why, naming the file and the fix.
+    #[source]
+    pub cause: LoadError,
+}
+
+/// Why a mesh or VDB file could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    /// An OBJ mesh.
+    #[error(transparent)]
+    Obj(#[from] crate::io::obj_load::ObjError),
+    /// A VDB level set.
+    #[error(transparent)]
+    Vdb(#[from] crate::io::vdb::VdbError),
 }
 
 impl Assets {
     /// Reads every mesh and VDB file of `scene`, relative to `scene.base_dir`.
     pub fn load(scene: &Scene) -> Result<Self, AssetError> {
         let mut meshes = BTreeMap::new();
-        let mut add = |entry: String, path: PathBuf, mesh: Result<TriMesh, String>| {
-            let mesh = mesh.map_err(|message| AssetError {
+        let mut add = |entry: String, path: PathBuf, mesh: Result<TriMesh, LoadError>| {
+            let mesh = mesh.map_err(|cause| AssetError {
                 entry: entry.clone(),
-                message,
+                cause,
             })?;
             meshes.insert(
                 entry,
@@ -53,7 +65,7 @@ impl Assets {
         for (i, f) in scene.fluid.iter().enumerate() {
             if let FluidBlock::Mesh(m) = f {
                 let path = asset_path(&scene.base_dir, &m.path);
-                let mesh = crate::io::obj_load::load(&path);
+                let mesh = crate::io::obj_load::load(&path).map_err(LoadError::from);
                 add(format!("fluid[{i}]"), path, mesh)?;
             }
         }
@@ -61,12 +73,13 @@ impl Assets {
             let (path, mesh) = match b {
                 Boundary::Mesh(m) => {
                     let path = asset_path(&scene.base_dir, &m.path);
-                    let mesh = crate::io::obj_load::load(&path);
+                    let mesh = crate::io::obj_load::load(&path).map_err(LoadError::from);
                     (path, mesh)
                 }
                 Boundary::Vdb(v) => {
                     let path = asset_path(&scene.base_dir, &v.path);
-                    let mesh = crate::io::vdb::load_level_set(&path, v.grid.as_deref());
+                    let mesh = crate::io::vdb::load_level_set(&path, v.grid.as_deref())
+                        .map_err(LoadError::from);
                     (path, mesh)
                 }
                 _ => continue,

@@ -8,7 +8,7 @@ mod assets;
 mod load;
 mod validate;
 
-pub use assets::{asset_path, AssetError, Assets, Loaded};
+pub use assets::{asset_path, AssetError, Assets, LoadError, Loaded};
 pub use load::{load, parse, revalidate, SceneError};
 
 use serde::{Deserialize, Serialize};
@@ -94,20 +94,17 @@ pub struct Aabb {
 
 /// Viscosity model.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct Viscosity {
     /// `"artificial"`: Monaghan's artificial viscosity in its Laplacian form (the "standard"
     /// viscosity of SPlisHSPlasH), coefficient = kinematic viscosity nu (m^2/s);
     /// `"xsph"`: XSPH velocity smoothing, coefficient = epsilon (dimensionless, 0..1);
     /// `"none"`. Default `"artificial"`.
-    #[serde(default = "defaults::viscosity_model")]
     pub model: ViscosityModel,
     /// Coefficient of the chosen model (see `model`). Default 0.01.
-    #[serde(default = "defaults::viscosity_coefficient")]
     pub coefficient: f64,
     /// Friction against boundaries: kinematic viscosity (m^2/s) of the fluid-boundary term
     /// (artificial-viscosity form with Akinci volumes). Default 0 (free slip).
-    #[serde(default)]
     pub boundary: f64,
 }
 
@@ -126,8 +123,8 @@ pub enum ViscosityModel {
 impl Default for Viscosity {
     fn default() -> Self {
         Self {
-            model: defaults::viscosity_model(),
-            coefficient: defaults::viscosity_coefficient(),
+            model: ViscosityModel::Artificial,
+            coefficient: 0.01,
             boundary: 0.0,
         }
     }
@@ -135,15 +132,13 @@ impl Default for Viscosity {
 
 /// Surface tension between fluid particles.
 #[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct SurfaceTension {
     /// `"none"` or `"akinci"` (cohesion and curvature forces of Akinci et al. 2013). Default
     /// `"none"`.
-    #[serde(default)]
     pub model: SurfaceTensionModel,
     /// Coefficient gamma of Akinci et al. 2013 (the paper's unit-free convention; 0.1 to 1
     /// looks like water at centimetre resolution). Default 0.
-    #[serde(default)]
     pub coefficient: f64,
 }
 
@@ -160,64 +155,50 @@ pub enum SurfaceTensionModel {
 
 /// Pressure solver parameters (IISPH, Ihmsen et al. 2014).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct Solver {
     /// Pressure solver: `"iisph"` (Ihmsen et al. 2014) or `"dfsph"` (Bender & Koschier 2017,
     /// density and divergence solvers). Default `"iisph"`.
-    #[serde(default = "defaults::solver_kind")]
     pub kind: SolverKind,
     /// Convergence: the average compression (rho* - rho0)/rho0 over **all** fluid particles must
     /// fall below this fraction. Default 0.001 (0.1 %).
-    #[serde(default = "defaults::max_avg_density_error")]
     pub max_avg_density_error: f64,
     /// Convergence also requires the largest predicted compression of any single particle to fall
     /// below this fraction, so that impacts do not hide behind a small average. Default 0.01
     /// (1 %); 0 disables the test (average only, as in the IISPH paper).
-    #[serde(default = "defaults::peak_density_error")]
     pub peak_density_error: f64,
     /// Minimum pressure iterations per step. Default 2.
-    #[serde(default = "defaults::min_iterations")]
     pub min_iterations: u32,
     /// Maximum pressure iterations per step. Default 100.
-    #[serde(default = "defaults::max_iterations")]
     pub max_iterations: u32,
     /// DFSPH only: tolerance of the divergence solver on the mean density change per step
     /// (fraction of rho0); 0 switches the divergence solver off. Default 0.001 (0.1 %, the
     /// SPlisHSPlasH default `maxErrorV`).
-    #[serde(default = "defaults::divergence_tolerance")]
     pub divergence_tolerance: f64,
     /// Relaxed Jacobi factor omega (IISPH). Default 0.5.
-    #[serde(default = "defaults::omega")]
     pub omega: f64,
     /// CFL factor lambda: dt = lambda * 2r / max|v|. Default 0.4.
-    #[serde(default = "defaults::cfl_factor")]
     pub cfl_factor: f64,
     /// Smallest adaptive time step (s). Default 1e-5.
-    #[serde(default = "defaults::dt_min")]
     pub dt_min: f64,
     /// Largest adaptive time step (s). Default: sqrt(0.004 r / |g|), the step in which gravity
     /// alone moves a particle by 0.1 % of its diameter (2.0 ms at r = 1 cm; IISPH at 0.1 % error
     /// oscillates in a resting column at r = 1 cm from 5 ms on, BENCHMARKS.md).
-    #[serde(default)]
     pub dt_max: Option<f64>,
     /// Fixed time step (s); when set, CFL is off. Steps are shortened evenly so that they land on
     /// every output frame. Default: unset (adaptive CFL step).
-    #[serde(default)]
     pub dt: Option<f64>,
     /// Instability guard: a particle faster than this (m/s) stops the run. Default: 0, meaning
     /// 20 sqrt(2 |g| L) + 20 v0 + 10 m/s, with L the domain diagonal and v0 the largest initial
     /// fluid, solid or jet speed.
-    #[serde(default)]
     pub max_speed: f64,
     /// Instability guard: a density above this multiple of rho0 stops the run. Default 1.5.
-    #[serde(default = "defaults::max_density_ratio")]
     pub max_density_ratio: f64,
     /// Leak guard: after each step a fluid particle that has leaked into a solid (its centre
     /// behind the solid's boundary particle layer, less than a support radius deep) is moved
     /// back out along the surface normal, to half a particle radius in front of the surface,
     /// and its velocity into the solid (relative to the solid) is removed. Every such
     /// correction is counted in `stats.csv` (`leak_corrections`). Default true.
-    #[serde(default = "defaults::yes")]
     pub leak_guard: bool,
 }
 
@@ -234,19 +215,19 @@ pub enum SolverKind {
 impl Default for Solver {
     fn default() -> Self {
         Self {
-            kind: defaults::solver_kind(),
-            max_avg_density_error: defaults::max_avg_density_error(),
-            peak_density_error: defaults::peak_density_error(),
-            min_iterations: defaults::min_iterations(),
-            max_iterations: defaults::max_iterations(),
-            divergence_tolerance: defaults::divergence_tolerance(),
-            omega: defaults::omega(),
-            cfl_factor: defaults::cfl_factor(),
-            dt_min: defaults::dt_min(),
+            kind: SolverKind::Iisph,
+            max_avg_density_error: 0.001,
+            peak_density_error: 0.01,
+            min_iterations: 2,
+            max_iterations: 100,
+            divergence_tolerance: 0.001,
+            omega: 0.5,
+            cfl_factor: 0.4,
+            dt_min: 1e-5,
             dt_max: None,
             dt: None,
             max_speed: 0.0,
-            max_density_ratio: defaults::max_density_ratio(),
+            max_density_ratio: 1.5,
             leak_guard: true,
         }
     }
@@ -254,48 +235,40 @@ impl Default for Solver {
 
 /// Turbulence model.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct Turbulence {
     /// `"none"`, `"rankine"` (Wang et al. 2020), `"micropolar"` (Bender et al. 2017/2018) or
     /// `"vorticity_confinement"` (Macklin & Mueller 2013, vortex-strengthening sign). Default
     /// `"none"`.
-    #[serde(default = "defaults::turbulence_model")]
     pub model: TurbulenceModel,
     /// Viscous-core control beta (0..1): the core radius is r_c = beta r_c*, where r_c* is the
     /// radius at which the refinement's peak lattice feedback gain is 1 (computed at start-up for
     /// the kernel and support factor in use; 0.899 r at the default support). The peak gain,
     /// the fraction of a step's dissipation given back at the most restored wavelength, is
     /// beta^2. Default 0.6, the value the paper uses throughout.
-    #[serde(default = "defaults::beta")]
     pub beta: f64,
     /// How the core radius is chosen: `"lattice"`, r_c = beta r_c*, independent of the time
     /// step; `"oseen"`, Eq. (11) as a cap, r_c = beta min(sqrt(4 alpha nu dt), r_c*). Default
     /// `"lattice"`.
-    #[serde(default)]
     pub core: CoreRadius,
     /// Oseen parameter alpha, Eq. (10); used by `core = "oseen"`. Default 1.25643 (solves
     /// e^a = 1 + 2a).
-    #[serde(default = "defaults::alpha")]
     pub alpha: f64,
     /// Kinematic viscosity nu (m^2/s) of Eq. (11); used by `core = "oseen"`. Default: the fluid's
     /// own (`viscosity.coefficient` of the artificial viscosity).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub nu: Option<f64>,
     /// Vorticity confinement coefficient epsilon (m/s): a = epsilon (N x omega). Used by
     /// `model = "vorticity_confinement"` only. Default 0.05.
-    #[serde(default = "defaults::epsilon")]
     pub epsilon: f64,
     /// Micropolar transfer coefficient nu_t (m^2/s) between the flow's vorticity and the
     /// particles' own angular velocity. Used by `model = "micropolar"` only. Default 0.1 (the
     /// value of SPlisHSPlasH's example scenes; its class default is 0.01).
-    #[serde(default = "defaults::nu_t")]
     pub nu_t: f64,
     /// Micropolar inverse micro-inertia 1/Theta (1/m^2). Default 0.5 (SPlisHSPlasH).
-    #[serde(default = "defaults::inverse_inertia")]
     pub inverse_inertia: f64,
     /// Micropolar angular viscosity zeta (m^2), smoothing the angular velocity field. Default
     /// 0.1 (SPlisHSPlasH).
-    #[serde(default = "defaults::zeta")]
     pub zeta: f64,
 }
 
@@ -365,15 +338,15 @@ pub enum CoreRadius {
 impl Default for Turbulence {
     fn default() -> Self {
         Self {
-            model: defaults::turbulence_model(),
-            beta: defaults::beta(),
+            model: TurbulenceModel::None,
+            beta: 0.6,
             core: CoreRadius::default(),
-            alpha: defaults::alpha(),
+            alpha: 1.25643,
             nu: None,
-            epsilon: defaults::epsilon(),
-            nu_t: defaults::nu_t(),
-            inverse_inertia: defaults::inverse_inertia(),
-            zeta: defaults::zeta(),
+            epsilon: 0.05,
+            nu_t: 0.1,
+            inverse_inertia: 0.5,
+            zeta: 0.1,
         }
     }
 }
@@ -893,7 +866,6 @@ impl Scene {
 
 /// Default values, one function each (serde needs functions).
 mod defaults {
-    use super::*;
     pub fn rest_density() -> f64 {
         1000.0
     }
@@ -906,68 +878,8 @@ mod defaults {
     pub fn fps() -> f64 {
         30.0
     }
-    pub fn viscosity_model() -> ViscosityModel {
-        ViscosityModel::Artificial
-    }
-    pub fn viscosity_coefficient() -> f64 {
-        0.01
-    }
-    pub fn solver_kind() -> SolverKind {
-        SolverKind::Iisph
-    }
-    pub fn max_avg_density_error() -> f64 {
-        0.001
-    }
-    pub fn peak_density_error() -> f64 {
-        0.01
-    }
-    pub fn min_iterations() -> u32 {
-        2
-    }
-    pub fn max_iterations() -> u32 {
-        100
-    }
-    pub fn omega() -> f64 {
-        0.5
-    }
-    pub fn cfl_factor() -> f64 {
-        0.4
-    }
-    pub fn dt_min() -> f64 {
-        1e-5
-    }
-    pub fn max_density_ratio() -> f64 {
-        1.5
-    }
-    pub fn turbulence_model() -> TurbulenceModel {
-        TurbulenceModel::None
-    }
-    pub fn beta() -> f64 {
-        0.6
-    }
-    pub fn alpha() -> f64 {
-        1.25643
-    }
-    pub fn yes() -> bool {
-        true
-    }
     pub fn one() -> f64 {
         1.0
-    }
-    pub fn epsilon() -> f64 {
-        0.05
-    }
-    pub fn nu_t() -> f64 {
-        0.1
-    }
-    pub fn inverse_inertia() -> f64 {
-        0.5
-    }
-    pub fn zeta() -> f64 {
-        0.1
-    }
-    pub fn divergence_tolerance() -> f64 {
-        0.001
     }
     pub fn z_axis() -> [f64; 3] {
         [0.0, 0.0, 1.0]
