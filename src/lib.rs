@@ -23,7 +23,7 @@
 //! * `study` (feature `study`): variants of a scene run side by side, measured and charted.
 //! * `farm` (feature `farm`): a shot or a study as render-farm jobs (Slurm), and their progress.
 //!
-//! A scene built in code, simulated and meshed: `examples/simulate_and_mesh.rs`.
+//! A scene built in code, simulated and meshed: `tests/example/simulate_and_mesh.rs`.
 
 // Casts between Real and f32/f64 are no-ops in one precision and needed in the other.
 #![allow(clippy::unnecessary_cast)]

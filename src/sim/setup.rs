@@ -106,10 +106,7 @@ fn build_solids(
 ) -> Result<Solids, BuildError> {
     let r = scene.particle_radius;
     let spacing = 2.0 * r;
-    let mut bodies = Bodies::new(scene, assets).map_err(|(i, message)| BuildError::Geometry {
-        entry: format!("boundary[{i}]"),
-        message,
-    })?;
+    let mut bodies = Bodies::new(scene, assets)?;
     bodies.set_time(0.0);
     let rigid: Vec<RigidState> = bodies.free.iter().flatten().map(|b| b.rest()).collect();
     let rho0 = scene.rest_density as Real;

@@ -5,6 +5,7 @@ use crate::scene::{Assets, Scene};
 use crate::sim::solids::geometry::Shape;
 use crate::sim::solids::motion::{Motion, VELOCITY_DT};
 use crate::sim::solids::rigid::{RigidBody, RigidState};
+use crate::sim::BuildError;
 use crate::{Real, Vec3};
 use glam::{DAffine3, DMat3, DVec3};
 
@@ -34,23 +35,24 @@ const PUSH_OUT: f64 = 0.5;
 impl Bodies {
     /// Builds the shapes (mesh and VDB entries from their loaded files in `assets`) and motions
     /// of `scene`; errors name the `boundary[i]` entry.
-    pub fn new(scene: &Scene, assets: &Assets) -> Result<Self, (usize, String)> {
+    pub fn new(scene: &Scene, assets: &Assets) -> Result<Self, BuildError> {
         let (r, h) = (scene.particle_radius, scene.support_radius());
         let mut shapes = Vec::with_capacity(scene.boundary.len());
         let mut motions = Vec::with_capacity(scene.boundary.len());
         let mut free = Vec::with_capacity(scene.boundary.len());
         for (i, b) in scene.boundary.iter().enumerate() {
-            let file = assets.get(&format!("boundary[{i}]"));
-            let shape = Shape::build(b, file, r, h).map_err(|e| (i, e))?;
+            let entry = format!("boundary[{i}]");
+            let failed = |message| BuildError::Geometry {
+                entry: entry.clone(),
+                message,
+            };
+            let shape = Shape::build(b, assets.get(&entry), r, h).map_err(failed)?;
             let (lo, hi) = shape.bounds();
             motions.push(Motion::new(b.motion(), (lo + hi) * 0.5));
             free.push(match b.density() {
                 None => None,
                 Some(rho) => Some(RigidBody::new(&shape, rho, r).ok_or_else(|| {
-                    (
-                        i,
-                        format!("the free solid holds no volume at the particle radius {r} m. Fix: enlarge it or lower particle_radius"),
-                    )
+                    failed(format!("the free solid holds no volume at the particle radius {r} m. Fix: enlarge it or lower particle_radius"))
                 })?),
             });
             shapes.push(shape);
