@@ -12,7 +12,7 @@
 //! task per variant, and `charts`, `rankine study STUDY -o OUT --charts-only` after all of them.
 
 use super::{absolute, FarmError};
-use crate::pipeline::{Kernel, Pipeline};
+use crate::pipeline::{Kernel, MeshSettings, Pipeline};
 use crate::scene::Scene;
 use crate::study::{self, Study};
 use std::path::{Path, PathBuf};
@@ -248,38 +248,64 @@ fn plan_pipeline(source: &Path, opts: &Options) -> Result<Plan, FarmError> {
     let meshes = output.join("meshes");
     let last = scene.last_frame();
     let (fluid, boundary) = estimate_particles(&scene, &scene_path)?;
-    let bin = path_arg(&opts.binary);
-    let threads = opts.cpus.to_string();
+    let mut jobs = vec![
+        simulate_job(opts, &scene_path, &cache, last, fluid + boundary),
+        mesh_job(opts, &pipe.mesh, &cache, &meshes, last, fluid),
+    ];
+    let mut files = Vec::new();
+    if let Some(blender) = &opts.blender {
+        let script = output.join("farm").join("import_fluid.py");
+        let blend = output.join(format!("{}.blend", scene.name));
+        jobs.push(assemble_job(opts, blender, &script, &meshes, &blend));
+        files.push((script, IMPORT_SCRIPT.to_string()));
+    }
+    Ok(Plan {
+        kind: Kind::Pipeline,
+        source: source.to_path_buf(),
+        name: scene.name.clone(),
+        output,
+        binary: opts.binary.clone(),
+        last_frames: vec![(scene.name.clone(), last)],
+        particles: fluid + boundary,
+        jobs,
+        files,
+    })
+}
 
-    let mut jobs = vec![Job {
+/// The simulation job of a pipeline: one task, frames 0..=`last` of `scene_path` into `cache`,
+/// resumed where a previous attempt stopped; memory from its `particles`.
+fn simulate_job(opts: &Options, scene_path: &Path, cache: &Path, last: u64, particles: u64) -> Job {
+    Job {
         name: "simulate".into(),
         resources: Resources {
             cpus: opts.cpus,
             mem_mb: opts
                 .mem_mb
-                .unwrap_or_else(|| memory_mb(fluid + boundary, SIM_BYTES_PER_PARTICLE)),
+                .unwrap_or_else(|| memory_mb(particles, SIM_BYTES_PER_PARTICLE)),
             time: opts.time.clone(),
         },
         tasks: vec![Task {
             label: format!("frames 0..{last}"),
             argv: vec![
-                bin.clone(),
+                path_arg(&opts.binary),
                 "simulate".into(),
-                path_arg(&scene_path),
+                path_arg(scene_path),
                 "-o".into(),
-                path_arg(&cache),
+                path_arg(cache),
                 "--resume".into(),
                 "--quiet".into(),
                 "--threads".into(),
-                threads.clone(),
+                opts.cpus.to_string(),
             ],
             frames: Some((0, last)),
         }],
         after: vec![],
-    }];
+    }
+}
 
-    let m = &pipe.mesh;
-    let mut mesh_flags = vec![
+/// The `rankine mesh` flags of a pipeline's `[mesh]` settings.
+fn mesh_flags(m: &MeshSettings) -> Vec<String> {
+    let mut flags = vec![
         "--format".to_string(),
         m.format.ext().to_string(),
         "--kernel".into(),
@@ -297,25 +323,40 @@ fn plan_pipeline(source: &Path, opts: &Options) -> Result<Plan, FarmError> {
         m.min_component_triangles.to_string(),
     ];
     if let Some(iso) = m.iso {
-        mesh_flags.extend(["--iso".into(), iso.to_string()]);
+        flags.extend(["--iso".into(), iso.to_string()]);
     }
     if m.normals {
-        mesh_flags.push("--normals".into());
+        flags.push("--normals".into());
     }
+    flags
+}
+
+/// The meshing job of a pipeline, after the simulation: frames 0..=`last` of `cache` into
+/// `meshes` in chunks of `opts.chunk` frames, one array task each; memory from the `fluid`
+/// particle count.
+fn mesh_job(
+    opts: &Options,
+    m: &MeshSettings,
+    cache: &Path,
+    meshes: &Path,
+    last: u64,
+    fluid: u64,
+) -> Job {
+    let flags = mesh_flags(m);
     let tasks = chunks(last, opts.chunk)
         .into_iter()
         .map(|(a, b)| {
             let mut argv = vec![
-                bin.clone(),
+                path_arg(&opts.binary),
                 "mesh".into(),
-                path_arg(&cache),
+                path_arg(cache),
                 "-o".into(),
-                path_arg(&meshes),
+                path_arg(meshes),
                 "--frames".into(),
                 format!("{a}..{b}"),
             ];
-            argv.extend(mesh_flags.iter().cloned());
-            argv.extend(["--quiet".into(), "--threads".into(), threads.clone()]);
+            argv.extend(flags.iter().cloned());
+            argv.extend(["--quiet".into(), "--threads".into(), opts.cpus.to_string()]);
             Task {
                 label: format!("frames {a}..{b}"),
                 argv,
@@ -323,7 +364,7 @@ fn plan_pipeline(source: &Path, opts: &Options) -> Result<Plan, FarmError> {
             }
         })
         .collect();
-    jobs.push(Job {
+    Job {
         name: "mesh".into(),
         resources: Resources {
             cpus: opts.cpus,
@@ -334,57 +375,44 @@ fn plan_pipeline(source: &Path, opts: &Options) -> Result<Plan, FarmError> {
         },
         tasks,
         after: vec![0],
-    });
-
-    let mut files = Vec::new();
-    if let Some(blender) = &opts.blender {
-        let script = output.join("farm").join("import_fluid.py");
-        let blend = output.join(format!("{}.blend", scene.name));
-        let is_python = blender
-            .file_name()
-            .is_some_and(|n| n.to_string_lossy().starts_with("python"));
-        let mut argv = vec![path_arg(blender)];
-        if is_python {
-            argv.push(path_arg(&script));
-        } else {
-            // Blender exits 0 after a failing --python script unless told otherwise.
-            argv.extend([
-                "-b".into(),
-                "--python-exit-code".into(),
-                "1".into(),
-                "--python".into(),
-                path_arg(&script),
-                "--".into(),
-            ]);
-        }
-        argv.extend([path_arg(&meshes), path_arg(&blend)]);
-        jobs.push(Job {
-            name: "assemble".into(),
-            resources: Resources {
-                cpus: 1,
-                mem_mb: 4096,
-                time: opts.mesh_time.clone(),
-            },
-            tasks: vec![Task {
-                label: format!("{}", blend.display()),
-                argv,
-                frames: None,
-            }],
-            after: vec![1],
-        });
-        files.push((script, IMPORT_SCRIPT.to_string()));
     }
-    Ok(Plan {
-        kind: Kind::Pipeline,
-        source: source.to_path_buf(),
-        name: scene.name.clone(),
-        output,
-        binary: opts.binary.clone(),
-        last_frames: vec![(scene.name.clone(), last)],
-        particles: fluid + boundary,
-        jobs,
-        files,
-    })
+}
+
+/// The assembly job, after the meshing: `blender` (Blender itself, or a Python with the `bpy`
+/// module) runs the import `script` on `meshes` and saves `blend`.
+fn assemble_job(opts: &Options, blender: &Path, script: &Path, meshes: &Path, blend: &Path) -> Job {
+    let is_python = blender
+        .file_name()
+        .is_some_and(|n| n.to_string_lossy().starts_with("python"));
+    let mut argv = vec![path_arg(blender)];
+    if is_python {
+        argv.push(path_arg(script));
+    } else {
+        // Blender exits 0 after a failing --python script unless told otherwise.
+        argv.extend([
+            "-b".into(),
+            "--python-exit-code".into(),
+            "1".into(),
+            "--python".into(),
+            path_arg(script),
+            "--".into(),
+        ]);
+    }
+    argv.extend([path_arg(meshes), path_arg(blend)]);
+    Job {
+        name: "assemble".into(),
+        resources: Resources {
+            cpus: 1,
+            mem_mb: 4096,
+            time: opts.mesh_time.clone(),
+        },
+        tasks: vec![Task {
+            label: format!("{}", blend.display()),
+            argv,
+            frames: None,
+        }],
+        after: vec![1],
+    }
 }
 
 /// The Blender import script, copied beside the farm scripts so the assembly job does not

@@ -45,7 +45,16 @@ pub enum BuildError {
     /// A mesh or VDB file could not be read.
     #[error(transparent)]
     Asset(#[from] crate::scene::AssetError),
-    /// A mesh or VDB asset is missing or unusable.
+    /// A solid's mesh cannot be used.
+    #[error("{entry}: {cause}")]
+    Solid {
+        /// Scene entry, e.g. `boundary[2]`.
+        entry: String,
+        /// Why.
+        #[source]
+        cause: solids::geometry::GeometryError,
+    },
+    /// A solid or a fluid mesh is unusable at this resolution.
     #[error("{entry}: {message}")]
     Geometry {
         /// Scene entry, e.g. `boundary[2]`.

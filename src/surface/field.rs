@@ -101,145 +101,187 @@ fn blocks_of((a, b): (IVec3, IVec3)) -> impl Iterator<Item = Key> {
 
 /// Samples the field of `kernels` on a grid of cube size `cube` (m) for contouring at `iso`.
 pub fn sample(k: &Kernels, cube: Real, iso: Real) -> Field {
-    let n = k.center.len();
-    let lo = (0..n)
-        .map(|j| k.center[j] - k.extent[j])
-        .fold(Vec3::splat(Real::MAX), |a, b| a.min(b));
-    // Align the grid to multiples of the cube size so that the same particles give the same grid.
-    let origin = (lo / cube).floor() * cube - Vec3::splat(2.0 * B as Real * cube);
-    let ranges: Vec<(IVec3, IVec3)> = (0..n)
-        .into_par_iter()
-        .map(|j| vertex_range(k, j, origin, cube))
-        .collect();
-    let range = |j: usize| ranges[j];
-    // Kernel centres in z-order on a grid whose cell holds the largest support, for block queries.
-    let reach = (0..n)
-        .map(|j| k.extent[j].max_element())
-        .fold(cube, Real::max)
-        + 2.0 * cube;
-    let order = neighbors::z_order(&k.center, reach);
-    let centers = neighbors::permute(&k.center, &order);
-    let grid = Grid::build(&centers, reach);
-    let block_box = |b: IVec3| {
-        let lo = origin + Vec3::new((b.x * B) as Real, (b.y * B) as Real, (b.z * B) as Real) * cube;
-        (
-            lo - Vec3::splat(reach),
-            lo + Vec3::splat((B - 1) as Real * cube + reach),
-        )
-    };
-    // Particles whose vertex range overlaps block `b`, in z-order, through `f`.
-    let overlapping = |b: IVec3, f: &mut dyn FnMut(usize)| {
-        let (blo, bhi) = (b * B, b * B + IVec3::splat(B - 1));
-        let (qlo, qhi) = block_box(b);
-        grid.visit_box(qlo, qhi, |s, e| {
-            for &j in &order[s..e] {
-                let (a, c) = ranges[j as usize];
-                if a.cmple(bhi).all() && c.cmpge(blo).all() {
-                    f(j as usize);
-                }
-            }
-        });
-    };
-    let mut surface_blocks: Vec<Key> = (0..n)
-        .into_par_iter()
-        .filter(|&j| k.surface[j])
-        .flat_map_iter(|j| blocks_of(range(j)))
-        .collect();
-    surface_blocks.par_sort_unstable();
-    surface_blocks.dedup();
-    // The shell of blocks around the sampled ones is inside when an (interior) kernel reaches it,
-    // else outside; blocks further away are never looked up.
-    let mut shell: Vec<Key> = surface_blocks
-        .par_iter()
-        .flat_map_iter(|b| {
-            let c = b.get();
-            (-1..=1).flat_map(move |z| {
-                (-1..=1).flat_map(move |y| (-1..=1).map(move |x| Key::of(c + IVec3::new(x, y, z))))
-            })
-        })
-        .filter(|b| surface_blocks.binary_search(b).is_err())
-        .collect();
-    shell.par_sort_unstable();
-    shell.dedup();
-    let interior: FxHashSet<IVec3> = shell
-        .par_iter()
-        .filter(|b| {
-            let mut hit = false;
-            overlapping(b.get(), &mut |_| hit = true);
-            hit
-        })
-        .map(|b| b.get())
-        .collect();
-    let mut blocks: Vec<IVec3> = surface_blocks.iter().map(|b| b.get()).collect();
-    let sample_block = |b: IVec3, out: &mut [Real]| {
-        let base = b * B;
-        overlapping(b, &mut |j| splat(k, j, ranges[j], origin, cube, base, out));
-    };
+    let index = BlockIndex::new(k, cube);
+    let (blocks, interior) = index.narrow_band(k);
     let mut values = vec![0.0 as Real; blocks.len() * BLOCK_LEN];
     values
         .par_chunks_mut(BLOCK_LEN)
         .enumerate()
-        .for_each(|(bi, out)| sample_block(blocks[bi], out));
+        .for_each(|(bi, out)| index.sample_block(k, blocks[bi], out));
     let mut field = Field {
-        origin,
+        origin: index.origin,
         cube,
         index: blocks
             .iter()
             .enumerate()
             .map(|(i, &b)| (b, i as u32))
             .collect(),
-        blocks: Vec::new(),
+        blocks,
         values,
         interior,
     };
-    // Verify the "inside" blocks: a sampled vertex next to one must be inside too (> iso), else
-    // the block is sampled after all, and its untouched neighbours join the shell. Repeats until
-    // every inside block is confirmed by all its sampled neighbours.
-    loop {
-        let mut promote: Vec<IVec3> = field
-            .interior
-            .par_iter()
-            .filter(|&&b| !confirmed_inside(&field, b, iso))
-            .copied()
+    index.confirm_interior(k, &mut field, iso);
+    field
+}
+
+/// Which kernels reach which block of the grid: the kernels' vertex ranges, and their centres
+/// in z-order on a grid whose cell holds the largest support, for block queries.
+struct BlockIndex {
+    /// Grid origin (m), aligned to multiples of the cube size so that the same particles give
+    /// the same grid.
+    origin: Vec3,
+    /// Cube size (m).
+    cube: Real,
+    /// Vertex range of every kernel.
+    ranges: Vec<(IVec3, IVec3)>,
+    /// Kernels in z-order.
+    order: Vec<u32>,
+    /// Grid over the z-ordered centres.
+    grid: Grid,
+    /// Cell size of `grid` (m).
+    reach: Real,
+}
+
+impl BlockIndex {
+    fn new(k: &Kernels, cube: Real) -> Self {
+        let n = k.center.len();
+        let lo = (0..n)
+            .map(|j| k.center[j] - k.extent[j])
+            .fold(Vec3::splat(Real::MAX), |a, b| a.min(b));
+        let origin = (lo / cube).floor() * cube - Vec3::splat(2.0 * B as Real * cube);
+        let ranges: Vec<(IVec3, IVec3)> = (0..n)
+            .into_par_iter()
+            .map(|j| vertex_range(k, j, origin, cube))
             .collect();
-        if promote.is_empty() {
-            break;
+        let reach = (0..n)
+            .map(|j| k.extent[j].max_element())
+            .fold(cube, Real::max)
+            + 2.0 * cube;
+        let order = neighbors::z_order(&k.center, reach);
+        let centers = neighbors::permute(&k.center, &order);
+        let grid = Grid::build(&centers, reach);
+        Self {
+            origin,
+            cube,
+            ranges,
+            order,
+            grid,
+            reach,
         }
-        promote.sort_by_key(|b| Key::of(*b));
-        log::debug!(
-            "narrow band: sampling {} blocks that could not be confirmed inside",
-            promote.len()
+    }
+
+    /// Kernels whose vertex range overlaps block `b`, in z-order, through `f`.
+    fn overlapping(&self, b: IVec3, f: &mut dyn FnMut(usize)) {
+        let (blo, bhi) = (b * B, b * B + IVec3::splat(B - 1));
+        let lo = self.origin
+            + Vec3::new((b.x * B) as Real, (b.y * B) as Real, (b.z * B) as Real) * self.cube;
+        let (qlo, qhi) = (
+            lo - Vec3::splat(self.reach),
+            lo + Vec3::splat((B - 1) as Real * self.cube + self.reach),
         );
-        let fresh: Vec<Vec<Real>> = promote
-            .par_iter()
-            .map(|&b| {
-                let mut out = vec![0.0 as Real; BLOCK_LEN];
-                sample_block(b, &mut out);
-                out
-            })
-            .collect();
-        for (b, vals) in promote.iter().zip(fresh) {
-            field.interior.remove(b);
-            field.index.insert(*b, blocks.len() as u32);
-            blocks.push(*b);
-            field.values.extend_from_slice(&vals);
-        }
-        for &b in &promote {
-            for d in neighbours26() {
-                let nb = b + d;
-                if field.index.contains_key(&nb) || field.interior.contains(&nb) {
-                    continue;
+        self.grid.visit_box(qlo, qhi, |s, e| {
+            for &j in &self.order[s..e] {
+                let (a, c) = self.ranges[j as usize];
+                if a.cmple(bhi).all() && c.cmpge(blo).all() {
+                    f(j as usize);
                 }
-                let mut hit = false;
-                overlapping(nb, &mut |_| hit = true);
-                if hit {
-                    field.interior.insert(nb);
+            }
+        });
+    }
+
+    /// Whether any kernel reaches block `b`.
+    fn reached(&self, b: IVec3) -> bool {
+        let mut hit = false;
+        self.overlapping(b, &mut |_| hit = true);
+        hit
+    }
+
+    /// The field values of block `b` into `out`.
+    fn sample_block(&self, k: &Kernels, b: IVec3, out: &mut [Real]) {
+        let base = b * B;
+        self.overlapping(b, &mut |j| {
+            splat(k, j, self.ranges[j], self.origin, self.cube, base, out)
+        });
+    }
+
+    /// The blocks to sample (those of the surface kernels, in key order) and the shell of
+    /// blocks around them that an (interior) kernel reaches, taken as inside; blocks further
+    /// away are never looked up.
+    fn narrow_band(&self, k: &Kernels) -> (Vec<IVec3>, FxHashSet<IVec3>) {
+        let mut surface_blocks: Vec<Key> = (0..k.center.len())
+            .into_par_iter()
+            .filter(|&j| k.surface[j])
+            .flat_map_iter(|j| blocks_of(self.ranges[j]))
+            .collect();
+        surface_blocks.par_sort_unstable();
+        surface_blocks.dedup();
+        let mut shell: Vec<Key> = surface_blocks
+            .par_iter()
+            .flat_map_iter(|b| {
+                let c = b.get();
+                (-1..=1).flat_map(move |z| {
+                    (-1..=1)
+                        .flat_map(move |y| (-1..=1).map(move |x| Key::of(c + IVec3::new(x, y, z))))
+                })
+            })
+            .filter(|b| surface_blocks.binary_search(b).is_err())
+            .collect();
+        shell.par_sort_unstable();
+        shell.dedup();
+        let interior: FxHashSet<IVec3> = shell
+            .par_iter()
+            .filter(|b| self.reached(b.get()))
+            .map(|b| b.get())
+            .collect();
+        (surface_blocks.iter().map(|b| b.get()).collect(), interior)
+    }
+
+    /// Verifies the "inside" blocks: a sampled vertex next to one must be inside too (> iso),
+    /// else the block is sampled after all, and its untouched neighbours join the shell.
+    /// Repeats until every inside block is confirmed by all its sampled neighbours.
+    fn confirm_interior(&self, k: &Kernels, field: &mut Field, iso: Real) {
+        loop {
+            let mut promote: Vec<IVec3> = field
+                .interior
+                .par_iter()
+                .filter(|&&b| !confirmed_inside(field, b, iso))
+                .copied()
+                .collect();
+            if promote.is_empty() {
+                return;
+            }
+            promote.sort_by_key(|b| Key::of(*b));
+            log::debug!(
+                "narrow band: sampling {} blocks that could not be confirmed inside",
+                promote.len()
+            );
+            let fresh: Vec<Vec<Real>> = promote
+                .par_iter()
+                .map(|&b| {
+                    let mut out = vec![0.0 as Real; BLOCK_LEN];
+                    self.sample_block(k, b, &mut out);
+                    out
+                })
+                .collect();
+            for (b, vals) in promote.iter().zip(fresh) {
+                field.interior.remove(b);
+                field.index.insert(*b, field.blocks.len() as u32);
+                field.blocks.push(*b);
+                field.values.extend_from_slice(&vals);
+            }
+            for &b in &promote {
+                for d in neighbours26() {
+                    let nb = b + d;
+                    if field.index.contains_key(&nb) || field.interior.contains(&nb) {
+                        continue;
+                    }
+                    if self.reached(nb) {
+                        field.interior.insert(nb);
+                    }
                 }
             }
         }
     }
-    field.blocks = blocks;
-    field
 }
 
 /// The 26 neighbour offsets of a block.

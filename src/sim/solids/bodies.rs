@@ -42,17 +42,20 @@ impl Bodies {
         let mut free = Vec::with_capacity(scene.boundary.len());
         for (i, b) in scene.boundary.iter().enumerate() {
             let entry = format!("boundary[{i}]");
-            let failed = |message| BuildError::Geometry {
-                entry: entry.clone(),
-                message,
-            };
-            let shape = Shape::build(b, assets.get(&entry), r, h).map_err(failed)?;
+            let shape =
+                Shape::build(b, assets.get(&entry), r, h).map_err(|cause| BuildError::Solid {
+                    entry: entry.clone(),
+                    cause,
+                })?;
             let (lo, hi) = shape.bounds();
             motions.push(Motion::new(b.motion(), (lo + hi) * 0.5));
             free.push(match b.density() {
                 None => None,
                 Some(rho) => Some(RigidBody::new(&shape, rho, r).ok_or_else(|| {
-                    failed(format!("the free solid holds no volume at the particle radius {r} m. Fix: enlarge it or lower particle_radius"))
+                    BuildError::Geometry {
+                        entry: entry.clone(),
+                        message: format!("the free solid holds no volume at the particle radius {r} m. Fix: enlarge it or lower particle_radius"),
+                    }
                 })?),
             });
             shapes.push(shape);

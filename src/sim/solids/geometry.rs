@@ -4,12 +4,12 @@
 //! Sign convention: `fluid_distance(x) > 0` in the fluid region (outside a solid, inside a
 //! container), `< 0` inside solid material. All lengths in metres.
 
-use crate::primitives::tri_mesh::TriMesh;
+use crate::primitives::tri_mesh::{MeshProblem, TriMesh};
 use crate::scene::{Boundary, Loaded, Transform};
 use crate::sim::solids::solid_mesh::SolidMesh;
 use crate::{vec3, Vec3};
 use glam::{DAffine3, DVec3};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// A solid shape in simulation coordinates (f64 for exact setup geometry).
@@ -100,9 +100,12 @@ pub fn solid_mesh(
     r: f64,
     h: f64,
     authored: bool,
-) -> Result<SolidMesh, String> {
+) -> Result<SolidMesh, GeometryError> {
     mesh.check_closed(authored)
-        .map_err(|e| format!("{}: the mesh {e}", what.display()))?;
+        .map_err(|problem| GeometryError::Mesh {
+            path: what.to_path_buf(),
+            problem,
+        })?;
     let mut mesh = mesh.transformed(&placement(t));
     mesh.orient_outward();
     let band = h + 2.0 * r;
@@ -110,32 +113,66 @@ pub fn solid_mesh(
     let (lo, hi) = mesh.bounds();
     let ext = hi - lo;
     if ext.max_element() > 1.0e4 {
-        return Err(format!(
-            "{}: the mesh spans {:.3e} m after its transform; units are metres. Fix: set transform.scale (e.g. 0.01 for centimetres)",
-            what.display(),
-            ext.max_element()
-        ));
+        return Err(GeometryError::TooLarge {
+            path: what.to_path_buf(),
+            extent: ext.max_element(),
+        });
     }
     if ext.min_element() < r {
-        return Err(format!(
-            "{}: the mesh is {:.3e} m thin along one axis, thinner than the particle radius ({r} m); SPH cannot resolve it. Fix: scale it up (transform.scale) or lower particle_radius",
-            what.display(),
-            ext.min_element()
-        ));
+        return Err(GeometryError::TooThin {
+            path: what.to_path_buf(),
+            thickness: ext.min_element(),
+            r,
+        });
     }
     Ok(SolidMesh::new(mesh, cell, band))
 }
 
-/// The message for a mesh entry whose file was not loaded before the world was built.
-pub fn not_loaded() -> String {
-    "its mesh file is not loaded. Fix (library use): load the scene's files with scene::Assets::load and build with World::with_assets".to_string()
+/// A solid's geometry cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum GeometryError {
+    /// The entry's mesh file was not loaded before the world was built.
+    #[error("its mesh file is not loaded. Fix (library use): load the scene's files with scene::Assets::load and build with World::with_assets")]
+    NotLoaded,
+    /// The mesh cannot bound a solid.
+    #[error("{}: the mesh {problem}", path.display())]
+    Mesh {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        #[source]
+        problem: MeshProblem,
+    },
+    /// The placed mesh is implausibly large (units are metres).
+    #[error("{}: the mesh spans {extent:.3e} m after its transform; units are metres. Fix: set transform.scale (e.g. 0.01 for centimetres)", path.display())]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its largest extent (m).
+        extent: f64,
+    },
+    /// The placed mesh is thinner than a particle.
+    #[error("{}: the mesh is {thickness:.3e} m thin along one axis, thinner than the particle radius ({r} m); SPH cannot resolve it. Fix: scale it up (transform.scale) or lower particle_radius", path.display())]
+    TooThin {
+        /// The file.
+        path: PathBuf,
+        /// Its smallest extent (m).
+        thickness: f64,
+        /// The particle radius (m).
+        r: f64,
+    },
 }
 
 impl Shape {
     /// The shape of scene boundary entry `b`; a mesh or VDB entry takes its triangles from
     /// `file` (loaded by `scene::Assets`), and its distance grid is built for particle radius
     /// `r` and support `h` (m).
-    pub fn build(b: &Boundary, file: Option<&Loaded>, r: f64, h: f64) -> Result<Self, String> {
+    pub fn build(
+        b: &Boundary,
+        file: Option<&Loaded>,
+        r: f64,
+        h: f64,
+    ) -> Result<Self, GeometryError> {
         // An OBJ mesh is authored (checked strictly); a VDB surface is extracted by us.
         let (transform, authored) = match b {
             Boundary::Mesh(m) => (&m.transform, true),
@@ -149,7 +186,7 @@ impl Shape {
             }
             other => return Ok(Self::analytic(other)),
         };
-        let f = file.ok_or_else(not_loaded)?;
+        let f = file.ok_or(GeometryError::NotLoaded)?;
         let mesh = (*f.mesh).clone();
         let solid = solid_mesh(mesh, transform, &f.path, r, h, authored)?;
         Ok(Shape::Mesh(Arc::new(solid)))
