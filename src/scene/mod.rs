@@ -182,8 +182,8 @@ pub struct Solver {
     /// Smallest adaptive time step (s). Default 1e-5.
     pub dt_min: f64,
     /// Largest adaptive time step (s). Default: sqrt(0.004 r / |g|), the step in which gravity
-    /// alone moves a particle by 0.1 % of its diameter (2.0 ms at r = 1 cm; IISPH at 0.1 % error
-    /// oscillates in a resting column at r = 1 cm from 5 ms on, BENCHMARKS.md).
+    /// alone moves a particle by 0.1 % of its diameter (2.0 ms at r = 1 cm), so that a resting
+    /// column stays at rest (the measurement behind it is in BENCHMARKS.md).
     pub dt_max: Option<f64>,
     /// Fixed time step (s); when set, CFL is off. Steps are shortened evenly so that they land on
     /// every output frame. Default: unset (adaptive CFL step).
