@@ -832,14 +832,7 @@ impl Scene {
     /// The asset files the scene reads (meshes and level sets): each `path` as written in the
     /// scene, and resolved against the scene's folder.
     pub fn asset_paths(&self) -> Vec<(String, std::path::PathBuf)> {
-        let resolve = |p: &str| {
-            let path = std::path::Path::new(p);
-            if path.is_absolute() {
-                path.to_path_buf()
-            } else {
-                self.base_dir.join(path)
-            }
-        };
+        let resolve = |p: &str| asset_path(&self.base_dir, p);
         let mut out: Vec<(String, std::path::PathBuf)> = Vec::new();
         for f in &self.fluid {
             if let FluidBlock::Mesh(m) = f {

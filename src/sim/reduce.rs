@@ -46,9 +46,7 @@ where
             (s, m)
         })
         .collect();
-    partials
-        .iter()
-        .fold((0.0, 0.0), |(s, m), &(ps, pm)| (s + ps, m.max(pm)))
+    combine(&partials)
 }
 
 /// Runs `f(i, &mut out[i])` for every element of `out` in parallel; `f` updates the element and
@@ -72,6 +70,11 @@ where
             (s, m)
         })
         .collect();
+    combine(&partials)
+}
+
+/// The chunk partials (sum, max) added and maximised in index order.
+fn combine(partials: &[(f64, f64)]) -> (f64, f64) {
     partials
         .iter()
         .fold((0.0, 0.0), |(s, m), &(ps, pm)| (s + ps, m.max(pm)))

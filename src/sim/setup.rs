@@ -9,7 +9,7 @@ use crate::sim::particles::Fluid;
 use crate::sim::pressure::{dfsph::Dfsph, iisph::Iisph};
 use crate::sim::solids::bodies::Bodies;
 use crate::sim::solids::boundary::{self, BoundaryModel};
-use crate::sim::solids::geometry::{self, GeometryError};
+use crate::sim::solids::geometry;
 use crate::sim::solids::rigid::RigidState;
 use crate::sim::solids::solid_mesh::SolidMesh;
 use crate::sim::turbulence::rankine::RefineReport;
@@ -227,18 +227,14 @@ fn fluid_meshes(scene: &Scene, assets: &Assets) -> Result<Vec<Option<Arc<SolidMe
                     entry: entry.clone(),
                     cause,
                 };
-                let file = assets
-                    .get(&entry)
-                    .ok_or(GeometryError::NotLoaded)
-                    .map_err(solid)?;
-                let mesh = (*file.mesh).clone();
-                let s = geometry::solid_mesh(mesh, &m.transform, &file.path, r, h, true)
-                    .map_err(solid)?;
+                let file = assets.get(&entry);
+                let s = geometry::solid_mesh(file, &m.transform, r, h, true).map_err(solid)?;
                 let n = s.mesh.signed_volume().abs() / (2.0 * r).powi(3);
                 if n > 5.0e7 {
+                    let path = file.map(|f| f.path.display().to_string()).unwrap_or_default();
                     return Err(BuildError::Geometry {
                         entry,
-                        message: format!("{}: the mesh holds about {n:.2e} particles, more than 50 million. Fix: raise particle_radius or scale the mesh down", file.path.display()),
+                        message: format!("{path}: the mesh holds about {n:.2e} particles, more than 50 million. Fix: raise particle_radius or scale the mesh down"),
                     });
                 }
                 Ok(Some(Arc::new(s)))

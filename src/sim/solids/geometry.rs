@@ -9,7 +9,7 @@ use crate::scene::{Boundary, Loaded, Transform};
 use crate::sim::solids::solid_mesh::SolidMesh;
 use crate::{vec3, Vec3};
 use glam::{DAffine3, DVec3};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 
 /// A solid shape in simulation coordinates (f64 for exact setup geometry).
@@ -91,16 +91,19 @@ pub fn placement(t: &Transform) -> DAffine3 {
     )
 }
 
-/// Validates and places a mesh, and builds its distance grid for particle radius `r` and kernel
-/// support `h` (m). `what` names the file in messages.
+/// Validates and places the loaded mesh `file` (None: not loaded) with transform `t`, and builds
+/// its distance grid for particle radius `r` and kernel support `h` (m). An `authored` mesh (an
+/// OBJ file) is checked strictly; a surface we extracted (a VDB level set) is not.
 pub fn solid_mesh(
-    mesh: TriMesh,
+    file: Option<&Loaded>,
     t: &Transform,
-    what: &Path,
     r: f64,
     h: f64,
     authored: bool,
 ) -> Result<SolidMesh, GeometryError> {
+    let file = file.ok_or(GeometryError::NotLoaded)?;
+    let what = file.path.as_path();
+    let mesh: TriMesh = (*file.mesh).clone();
     mesh.check_closed(authored)
         .map_err(|problem| GeometryError::Mesh {
             path: what.to_path_buf(),
@@ -173,7 +176,6 @@ impl Shape {
         r: f64,
         h: f64,
     ) -> Result<Self, GeometryError> {
-        // An OBJ mesh is authored (checked strictly); a VDB surface is extracted by us.
         let (transform, authored) = match b {
             Boundary::Mesh(m) => (&m.transform, true),
             Boundary::Vdb(v) => (&v.transform, false),
@@ -186,9 +188,7 @@ impl Shape {
             }
             other => return Ok(Self::analytic(other)),
         };
-        let f = file.ok_or(GeometryError::NotLoaded)?;
-        let mesh = (*f.mesh).clone();
-        let solid = solid_mesh(mesh, transform, &f.path, r, h, authored)?;
+        let solid = solid_mesh(file, transform, r, h, authored)?;
         Ok(Shape::Mesh(Arc::new(solid)))
     }
 
