@@ -30,15 +30,15 @@ struct Run {
     turbulence_s: f64,
 }
 
-struct Options {
+struct BenchOptions {
     rounds: usize,
     end_time: f64,
     threads: usize,
     peer: bool,
 }
 
-fn options() -> Options {
-    let mut o = Options {
+fn options() -> BenchOptions {
+    let mut o = BenchOptions {
         rounds: 2,
         end_time: 1.0,
         threads: 2,

@@ -139,6 +139,22 @@ pub struct MeshSummary {
     pub particle_radius: f64,
 }
 
+impl MeshSummary {
+    /// Counts one written mesh of `triangles` triangles and its surface-stage statistics.
+    fn add(&mut self, stats: &SurfaceStats, triangles: usize) {
+        self.written += 1;
+        self.triangles += triangles;
+        let s = &mut self.stages;
+        s.particles += stats.particles;
+        s.blocks = s.blocks.max(stats.blocks);
+        s.field_bytes = s.field_bytes.max(stats.field_bytes);
+        s.kernels += stats.kernels;
+        s.field += stats.field;
+        s.contour += stats.contour;
+        s.post += stats.post;
+    }
+}
+
 /// Frame numbers and files of the input, sorted.
 pub fn input_frames(input: &Input) -> Result<Vec<(u64, PathBuf)>, MeshError> {
     match input {
@@ -222,6 +238,52 @@ pub fn run(
     progress: &mut dyn FnMut(&MeshProgress),
 ) -> Result<MeshSummary, MeshError> {
     let start = Instant::now();
+    let (params, fps) = resolve_params(job)?;
+    let frames = select_frames(job)?;
+    std::fs::create_dir_all(&job.output).map_err(|source| MeshError::Io {
+        path: job.output.clone(),
+        source,
+    })?;
+    let mut summary = MeshSummary {
+        iso: params.iso.unwrap_or_default(),
+        particle_radius: params.particle_radius,
+        ..Default::default()
+    };
+    let total = frames.len();
+    for (done, (frame, path)) in frames.into_iter().enumerate() {
+        let out = job
+            .output
+            .join(format!("fluid_{frame:04}.{}", job.format.ext()));
+        let skipped = out.exists() && !job.force;
+        let mut triangles = 0;
+        if skipped {
+            summary.skipped += 1;
+        } else {
+            if stop.requested() {
+                return Err(MeshError::Stopped {
+                    written: summary.written,
+                    output: job.output.clone(),
+                });
+            }
+            let stats = mesh_frame(job.format, &params, fps, frame, &path, &out)?;
+            triangles = stats.1;
+            summary.add(&stats.0, triangles);
+        }
+        progress(&MeshProgress {
+            frame,
+            done: done + 1,
+            total,
+            triangles,
+            skipped,
+        });
+    }
+    summary.wall = start.elapsed();
+    Ok(summary)
+}
+
+/// The job's surface parameters completed from the cache's scene (particle radius) and
+/// validated, with the calibrated iso value fixed; and the cache's frame rate (1/s) if known.
+fn resolve_params(job: &MeshJob) -> Result<(SurfaceParams, Option<f64>), MeshError> {
     let mut params = job.params.clone();
     let mut fps = None;
     if let Input::Cache(dir) = &job.input {
@@ -246,6 +308,12 @@ pub fn run(
             message,
             fix: "see `rankine mesh --help` for the ranges".into(),
         })?;
+    params.iso = Some(params.iso_value());
+    Ok((params, fps))
+}
+
+/// The input's particle frames (number, path) within the job's frame range; at least one.
+fn select_frames(job: &MeshJob) -> Result<Vec<(u64, PathBuf)>, MeshError> {
     let mut frames = input_frames(&job.input)?;
     if let Some((a, b)) = job.frames {
         frames.retain(|(f, _)| (a..=b).contains(f));
@@ -260,84 +328,47 @@ pub fn run(
             fix: "check the path, the pattern or --frames".into(),
         });
     }
-    std::fs::create_dir_all(&job.output).map_err(|source| MeshError::Io {
-        path: job.output.clone(),
+    Ok(frames)
+}
+
+/// Meshes the particle frame `path` (number `frame`) into `out`, written atomically with the
+/// frame's time, frame rate `fps` (1/s) and particle radius in its comments. Returns the
+/// surface stage's statistics and the triangle count.
+fn mesh_frame(
+    format: Format,
+    params: &SurfaceParams,
+    fps: Option<f64>,
+    frame: u64,
+    path: &Path,
+    out: &Path,
+) -> Result<(SurfaceStats, usize), MeshError> {
+    let cloud = cache::read_point_cloud(path)?;
+    check_positions(&cloud.positions(), path, params.cube())?;
+    let (mesh, stats) = surface::reconstruct(&cloud.positions(), params);
+    let mut comments = vec![
+        "rankine format 1".to_string(),
+        format!("rankine frame {frame}"),
+    ];
+    if let Some(t) = cloud.meta("time") {
+        comments.push(format!("rankine time {t}"));
+    }
+    if let Some(f) = fps
+        .map(|f| f.to_string())
+        .or_else(|| cloud.meta("fps").map(str::to_owned))
+    {
+        comments.push(format!("rankine fps {f}"));
+    }
+    comments.push(format!(
+        "rankine particle_radius {}",
+        params.particle_radius
+    ));
+    let result = cache::atomic::write(out, |w| match format {
+        Format::Ply => ply::write_mesh(w, &comments, &mesh),
+        Format::Obj => obj::write_mesh(w, &comments, &mesh),
+    });
+    result.map_err(|source| MeshError::Io {
+        path: out.to_path_buf(),
         source,
     })?;
-    params.iso = Some(params.iso_value());
-    let mut summary = MeshSummary {
-        iso: params.iso.unwrap_or_default(),
-        particle_radius: params.particle_radius,
-        ..Default::default()
-    };
-    let total = frames.len();
-    for (done, (frame, path)) in frames.into_iter().enumerate() {
-        let out = job
-            .output
-            .join(format!("fluid_{frame:04}.{}", job.format.ext()));
-        if out.exists() && !job.force {
-            summary.skipped += 1;
-            progress(&MeshProgress {
-                frame,
-                done: done + 1,
-                total,
-                triangles: 0,
-                skipped: true,
-            });
-            continue;
-        }
-        if stop.requested() {
-            return Err(MeshError::Stopped {
-                written: summary.written,
-                output: job.output.clone(),
-            });
-        }
-        let cloud = cache::read_point_cloud(&path)?;
-        check_positions(&cloud.positions(), &path, params.cube())?;
-        let (mesh, stats) = surface::reconstruct(&cloud.positions(), &params);
-        let mut comments = vec![
-            "rankine format 1".to_string(),
-            format!("rankine frame {frame}"),
-        ];
-        if let Some(t) = cloud.meta("time") {
-            comments.push(format!("rankine time {t}"));
-        }
-        if let Some(f) = fps
-            .map(|f| f.to_string())
-            .or_else(|| cloud.meta("fps").map(str::to_owned))
-        {
-            comments.push(format!("rankine fps {f}"));
-        }
-        comments.push(format!(
-            "rankine particle_radius {}",
-            params.particle_radius
-        ));
-        let result = cache::atomic::write(&out, |w| match job.format {
-            Format::Ply => ply::write_mesh(w, &comments, &mesh),
-            Format::Obj => obj::write_mesh(w, &comments, &mesh),
-        });
-        result.map_err(|source| MeshError::Io {
-            path: out.clone(),
-            source,
-        })?;
-        summary.written += 1;
-        summary.triangles += mesh.triangles.len();
-        let s = &mut summary.stages;
-        s.particles += stats.particles;
-        s.blocks = s.blocks.max(stats.blocks);
-        s.field_bytes = s.field_bytes.max(stats.field_bytes);
-        s.kernels += stats.kernels;
-        s.field += stats.field;
-        s.contour += stats.contour;
-        s.post += stats.post;
-        progress(&MeshProgress {
-            frame,
-            done: done + 1,
-            total,
-            triangles: mesh.triangles.len(),
-            skipped: false,
-        });
-    }
-    summary.wall = start.elapsed();
-    Ok(summary)
+    Ok((stats, mesh.triangles.len()))
 }

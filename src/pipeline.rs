@@ -22,17 +22,17 @@ pub struct Pipeline {
     pub output: PathBuf,
     /// Mesh settings.
     #[serde(default)]
-    pub mesh: MeshSettings,
+    pub mesh: MeshOptions,
 }
 
 /// Surface-stage settings of a pipeline (lengths in particle radii).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
-pub struct MeshSettings {
+pub struct MeshOptions {
     /// `ply` or `obj`. Default ply.
     pub format: Format,
     /// `anisotropic` or `isotropic`. Default anisotropic.
-    pub kernel: Kernel,
+    pub kernel: KernelShape,
     /// Smoothing length (r). Default 2.
     pub smoothing_length: f64,
     /// Cube size (r). Default 0.5.
@@ -50,19 +50,19 @@ pub struct MeshSettings {
 /// Kernel choice.
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
-pub enum Kernel {
+pub enum KernelShape {
     /// Yu & Turk 2013 anisotropic kernels.
     Anisotropic,
     /// Isotropic spheres.
     Isotropic,
 }
 
-impl Default for MeshSettings {
+impl Default for MeshOptions {
     fn default() -> Self {
         let d = SurfaceParams::default();
         Self {
             format: Format::Ply,
-            kernel: Kernel::Anisotropic,
+            kernel: KernelShape::Anisotropic,
             smoothing_length: d.smoothing_length,
             cube_size: d.cube_size,
             iso: None,
@@ -73,7 +73,7 @@ impl Default for MeshSettings {
     }
 }
 
-impl MeshSettings {
+impl MeshOptions {
     /// Surface parameters for particle radius `r` (m; <= 0 = from the cache).
     pub fn params(&self, r: f64) -> SurfaceParams {
         SurfaceParams {
@@ -81,7 +81,7 @@ impl MeshSettings {
             smoothing_length: self.smoothing_length,
             cube_size: self.cube_size,
             iso: self.iso,
-            anisotropic: self.kernel == Kernel::Anisotropic,
+            anisotropic: self.kernel == KernelShape::Anisotropic,
             normals: self.normals,
             smoothing_iterations: self.smoothing_iterations,
             min_component_triangles: self.min_component_triangles,

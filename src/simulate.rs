@@ -138,44 +138,8 @@ pub fn run(
             cause,
         })?;
     let last_frame = scene.last_frame();
-    let unstable = |cause, frame, kept| SimulateError::Unstable {
-        cause,
-        frame,
-        kept,
-        dir: out.to_path_buf(),
-    };
-    let written = |frame: u64| {
-        move |e| match e {
-            FrameWriteError::Cache(c) => SimulateError::Cache(c),
-            FrameWriteError::Unstable(u) => unstable(u, frame, frame.saturating_sub(1)),
-        }
-    };
-
-    let mut solid_lines = Vec::new();
-    let (first_frame, mut lines) = match checkpoint {
-        Some(ck) => {
-            let lines = cache.read_stats(ck.frame)?;
-            solid_lines = cache.read_solids(ck.frame)?;
-            let frame = ck.frame;
-            if frame < last_frame {
-                // A resumed run may extend the end time; record the scene as it is run now.
-                cache.write_scene(scene)?;
-            }
-            world
-                .restore(ck.state)
-                .map_err(|e| unstable(e, frame + 1, frame))?;
-            (frame + 1, lines)
-        }
-        None => {
-            cache.write_scene(scene)?;
-            let mut row = measure(&mut world, 0).map_err(|e| unstable(e, 0, 0))?;
-            (row.avg_density_error, row.max_density_error) = world.density_error();
-            let lines = vec![row.to_csv()];
-            write_frame(&cache, scene, &mut world, 0, &lines, &mut solid_lines)
-                .map_err(written(0))?;
-            (1, lines)
-        }
-    };
+    let (first_frame, mut lines, mut solid_lines) =
+        begin(&cache, scene, &mut world, checkpoint, last_frame)?;
 
     let mut summary = Summary::start(out, first_frame, last_frame, &world);
     let mut totals = Steps::default();
@@ -183,10 +147,10 @@ pub fn run(
     for frame in first_frame..=last_frame {
         let target = scene.frame_time(frame);
         let t0 = Instant::now();
-        let steps =
-            advance(&mut world, target, frame_dt).map_err(|e| unstable(e, frame, frame - 1))?;
+        let steps = advance(&mut world, target, frame_dt)
+            .map_err(|e| unstable(out, e, frame, frame - 1))?;
         let wall_frame = t0.elapsed();
-        let mut row = measure(&mut world, frame).map_err(|e| unstable(e, frame, frame - 1))?;
+        let mut row = measure(&mut world, frame).map_err(|e| unstable(out, e, frame, frame - 1))?;
         steps.fill(&mut row);
         row.time = target;
         row.wall_seconds = wall_frame.as_secs_f64();
@@ -194,7 +158,7 @@ pub fn run(
         totals.add(&steps);
         lines.push(row.to_csv());
         write_frame(&cache, scene, &mut world, frame, &lines, &mut solid_lines)
-            .map_err(written(frame))?;
+            .map_err(written(out, frame))?;
         progress(&FrameProgress {
             frame,
             last_frame,
@@ -213,6 +177,61 @@ pub fn run(
     }
     summary.finish(&totals, &world, wall.elapsed());
     Ok(summary)
+}
+
+/// Puts `world` where the run starts: restored from the checkpoint, or at frame 0 (written).
+/// Returns the first frame to simulate and the stats.csv and solids.csv lines so far.
+fn begin(
+    cache: &CacheDir,
+    scene: &Scene,
+    world: &mut World,
+    checkpoint: Option<Checkpoint>,
+    last_frame: u64,
+) -> Result<(u64, Vec<String>, Vec<String>), SimulateError> {
+    let out = cache.root();
+    match checkpoint {
+        Some(ck) => {
+            let lines = cache.read_stats(ck.frame)?;
+            let solid_lines = cache.read_solids(ck.frame)?;
+            let frame = ck.frame;
+            if frame < last_frame {
+                // A resumed run may extend the end time; record the scene as it is run now.
+                cache.write_scene(scene)?;
+            }
+            world
+                .restore(ck.state)
+                .map_err(|e| unstable(out, e, frame + 1, frame))?;
+            Ok((frame + 1, lines, solid_lines))
+        }
+        None => {
+            cache.write_scene(scene)?;
+            let mut row = measure(world, 0).map_err(|e| unstable(out, e, 0, 0))?;
+            (row.avg_density_error, row.max_density_error) = world.density_error();
+            let lines = vec![row.to_csv()];
+            let mut solid_lines = Vec::new();
+            write_frame(cache, scene, world, 0, &lines, &mut solid_lines)
+                .map_err(written(out, 0))?;
+            Ok((1, lines, solid_lines))
+        }
+    }
+}
+
+/// The run went unstable at `frame`; frames up to `kept` are on disk in `out`.
+fn unstable(out: &Path, cause: Unstable, frame: u64, kept: u64) -> SimulateError {
+    SimulateError::Unstable {
+        cause,
+        frame,
+        kept,
+        dir: out.to_path_buf(),
+    }
+}
+
+/// Maps a failure to write `frame` into `out` to the run's error.
+fn written(out: &Path, frame: u64) -> impl Fn(FrameWriteError) -> SimulateError + '_ {
+    move |e| match e {
+        FrameWriteError::Cache(c) => SimulateError::Cache(c),
+        FrameWriteError::Unstable(u) => unstable(out, u, frame, frame.saturating_sub(1)),
+    }
 }
 
 /// The columns of a frame's stats row that describe the state at the frame time (not its steps):

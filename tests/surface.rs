@@ -1,7 +1,7 @@
 //! Surface reconstruction accuracy: a ball of particles, resting water, a thin sheet, droplets,
 //! and the mesh writers against independent readers.
 
-use rankine::surface::mesh::Mesh;
+use rankine::surface::mesh::SurfaceMesh;
 use rankine::surface::{reconstruct, SurfaceParams};
 
 /// Deterministic xorshift in [-1, 1).
@@ -48,7 +48,7 @@ fn lattice(
 }
 
 /// Least-squares sphere through the vertices: (centre, radius, rms and max distance).
-fn sphere_fit(m: &Mesh) -> ([f64; 3], f64, f64, f64) {
+fn sphere_fit(m: &SurfaceMesh) -> ([f64; 3], f64, f64, f64) {
     let n = m.vertices.len() as f64;
     let c = [0, 1, 2].map(|k| m.vertices.iter().map(|v| v[k] as f64).sum::<f64>() / n);
     let d: Vec<f64> = m
@@ -67,7 +67,7 @@ fn sphere_fit(m: &Mesh) -> ([f64; 3], f64, f64, f64) {
     (c, r, rms, max)
 }
 
-fn euler(m: &Mesh) -> i64 {
+fn euler(m: &SurfaceMesh) -> i64 {
     let mut edges = std::collections::HashSet::new();
     for t in &m.triangles {
         for k in 0..3 {

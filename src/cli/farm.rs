@@ -2,7 +2,7 @@
 //! [--dry-run] [...]` and `rankine farm status OUT`.
 
 use anyhow::Context;
-use rankine::farm::plan::{self, Kind, Options};
+use rankine::farm::plan::{self, Kind, PlanOptions};
 use rankine::farm::slurm::{self, SlurmOptions};
 use rankine::farm::status;
 use std::path::PathBuf;
@@ -104,7 +104,7 @@ fn submit(a: SlurmArgs) -> anyhow::Result<()> {
         Some(b) => Some(program(b).with_context(|| format!("--blender {}", b.display()))?),
         None => None,
     };
-    let opts = Options {
+    let opts = PlanOptions {
         binary,
         cpus,
         chunk: a.chunk,
@@ -123,32 +123,7 @@ fn submit(a: SlurmArgs) -> anyhow::Result<()> {
         Kind::Study => "study",
     };
     if a.dry_run {
-        println!(
-            "# rankine farm slurm --dry-run: {what} {}",
-            plan.source.display()
-        );
-        let frames: Vec<String> = plan
-            .last_frames
-            .iter()
-            .map(|(n, l)| format!("{n}: frames 0..{l}"))
-            .collect();
-        println!(
-            "# output {}; {}; about {} particles at the peak",
-            plan.output.display(),
-            frames.join(", "),
-            plan.particles
-        );
-        for (k, job) in plan.jobs.iter().enumerate() {
-            println!("# ==> {}", slurm::script_path(&plan, job).display());
-            print!("{}", slurm::script(&plan, k, &slurm_opts));
-        }
-        for (path, _) in &plan.files {
-            println!("# ==> {} (copied from the binary)", path.display());
-        }
-        println!("# submission, in order ($NAME is the id sbatch printed for job NAME):");
-        for (k, job) in plan.jobs.iter().enumerate() {
-            println!("{}=$({})", job.name, slurm::sbatch_line(&plan, k));
-        }
+        print_dry_run(&plan, what, &slurm_opts);
         return Ok(());
     }
     if !a.force {
@@ -166,6 +141,42 @@ fn submit(a: SlurmArgs) -> anyhow::Result<()> {
     }
     let record = slurm::submit(&plan, &slurm_opts)
         .with_context(|| format!("submitting {}", plan.source.display()))?;
+    print_submitted(&plan, what, &record);
+    Ok(())
+}
+
+/// Prints the job scripts and the sbatch lines `--dry-run` would submit.
+fn print_dry_run(plan: &plan::Plan, what: &str, slurm_opts: &SlurmOptions) {
+    println!(
+        "# rankine farm slurm --dry-run: {what} {}",
+        plan.source.display()
+    );
+    let frames: Vec<String> = plan
+        .last_frames
+        .iter()
+        .map(|(n, l)| format!("{n}: frames 0..{l}"))
+        .collect();
+    println!(
+        "# output {}; {}; about {} particles at the peak",
+        plan.output.display(),
+        frames.join(", "),
+        plan.particles
+    );
+    for (k, job) in plan.jobs.iter().enumerate() {
+        println!("# ==> {}", slurm::script_path(plan, job).display());
+        print!("{}", slurm::script(plan, k, slurm_opts));
+    }
+    for (path, _) in &plan.files {
+        println!("# ==> {} (copied from the binary)", path.display());
+    }
+    println!("# submission, in order ($NAME is the id sbatch printed for job NAME):");
+    for (k, job) in plan.jobs.iter().enumerate() {
+        println!("{}=$({})", job.name, slurm::sbatch_line(plan, k));
+    }
+}
+
+/// Prints the submitted jobs and how to follow them.
+fn print_submitted(plan: &plan::Plan, what: &str, record: &slurm::Record) {
     println!(
         "submitted {what} {} (output {}):",
         plan.name,
@@ -194,7 +205,6 @@ fn submit(a: SlurmArgs) -> anyhow::Result<()> {
         plan.output.display()
     );
     println!("resume:   run this command again; finished frames and variants are skipped");
-    Ok(())
 }
 
 /// The absolute, canonical path of an executable: a bare name is looked up on PATH, a path is

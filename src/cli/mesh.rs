@@ -2,7 +2,7 @@
 
 use indicatif::{ProgressBar, ProgressStyle};
 use rankine::meshing::{self, Format, Input, MeshJob};
-use rankine::pipeline::{Kernel, MeshSettings};
+use rankine::pipeline::{KernelShape, MeshOptions};
 use rankine::stop::StopToken;
 use rankine::surface::SurfaceParams;
 use std::path::PathBuf;
@@ -34,11 +34,11 @@ enum KernelArg {
     Isotropic,
 }
 
-impl From<KernelArg> for Kernel {
+impl From<KernelArg> for KernelShape {
     fn from(k: KernelArg) -> Self {
         match k {
-            KernelArg::Anisotropic => Kernel::Anisotropic,
-            KernelArg::Isotropic => Kernel::Isotropic,
+            KernelArg::Anisotropic => KernelShape::Anisotropic,
+            KernelArg::Isotropic => KernelShape::Isotropic,
         }
     }
 }
@@ -111,7 +111,7 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
         output: args.output.clone(),
         format: args.format.into(),
         frames: args.frames,
-        params: MeshSettings {
+        params: MeshOptions {
             format: args.format.into(),
             kernel: args.kernel.into(),
             smoothing_length: args.smoothing_length,

@@ -34,33 +34,7 @@ pub struct Args {
 
 pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
     super::init_threads(args.common.threads)?;
-    let mut scene = rankine::scene::load(&args.scene)?;
-    if let Some(t) = args.end_time {
-        anyhow::ensure!(
-            t.is_finite() && t >= 0.0,
-            "--end-time must be a non-negative number of seconds, got {t}"
-        );
-        scene.output.end_time = t;
-    }
-    anyhow::ensure!(
-        args.resolution.is_finite() && args.resolution > 0.0 && args.resolution <= 16.0,
-        "--resolution must lie in (0, 16], got {}",
-        args.resolution
-    );
-    if args.resolution != 1.0 {
-        scene = scene.with_resolution(args.resolution);
-        rankine::scene::revalidate(&scene, &args.scene).with_context(|| {
-            format!(
-                "at --resolution {} (particle radius {} m)",
-                args.resolution, scene.particle_radius
-            )
-        })?;
-        log::info!(
-            "resolution x{}: particle radius {} m",
-            args.resolution,
-            scene.particle_radius
-        );
-    }
+    let scene = load_scene(&args)?;
     let mode = if args.resume {
         Mode::Resume
     } else if args.force {
@@ -112,6 +86,45 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
         );
         return Ok(());
     }
+    print_summary(&s);
+    Ok(())
+}
+
+/// The scene file with the command line's `--end-time` and `--resolution` applied (and
+/// validated again at the new resolution).
+fn load_scene(args: &Args) -> anyhow::Result<rankine::Scene> {
+    let mut scene = rankine::scene::load(&args.scene)?;
+    if let Some(t) = args.end_time {
+        anyhow::ensure!(
+            t.is_finite() && t >= 0.0,
+            "--end-time must be a non-negative number of seconds, got {t}"
+        );
+        scene.output.end_time = t;
+    }
+    anyhow::ensure!(
+        args.resolution.is_finite() && args.resolution > 0.0 && args.resolution <= 16.0,
+        "--resolution must lie in (0, 16], got {}",
+        args.resolution
+    );
+    if args.resolution != 1.0 {
+        scene = scene.with_resolution(args.resolution);
+        rankine::scene::revalidate(&scene, &args.scene).with_context(|| {
+            format!(
+                "at --resolution {} (particle radius {} m)",
+                args.resolution, scene.particle_radius
+            )
+        })?;
+        log::info!(
+            "resolution x{}: particle radius {} m",
+            args.resolution,
+            scene.particle_radius
+        );
+    }
+    Ok(scene)
+}
+
+/// Prints what the run did (and logs its stage times).
+fn print_summary(s: &simulate::Summary) {
     let ns = s.step_wall.as_secs_f64() * 1e9 / (s.particle_steps.max(1) as f64);
     println!(
         "{}: frames {}..={} ({} steps, {:.1} s wall, {:.0} ns/particle-step, {} fluid + {} boundary particles, {} removed, {:.2} pressure iterations/step, density error avg {:.3} % max {:.3} %)",
@@ -143,5 +156,4 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
         st.pressure.as_secs_f64(),
         st.integration.as_secs_f64()
     );
-    Ok(())
 }

@@ -3,7 +3,7 @@
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use rankine::stop::StopToken;
-use rankine::study::{self, Event, Options};
+use rankine::study::{self, Event, StudyOptions};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -39,7 +39,7 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
         ProgressStyle::with_template("{prefix:>16} {bar:30.cyan/blue} frame {pos}/{len}  {msg}")
             .expect("valid template"),
     );
-    let opts = Options {
+    let opts = StudyOptions {
         only: args.variant.clone(),
         charts_only: args.charts_only,
         force: args.force,

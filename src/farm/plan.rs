@@ -12,7 +12,7 @@
 //! task per variant, and `charts`, `rankine study STUDY -o OUT --charts-only` after all of them.
 
 use super::{absolute, FarmError};
-use crate::pipeline::{Kernel, MeshSettings, Pipeline};
+use crate::pipeline::{KernelShape, MeshOptions, Pipeline};
 use crate::scene::Scene;
 use crate::study::{self, Study};
 use std::path::{Path, PathBuf};
@@ -111,7 +111,7 @@ impl Plan {
 
 /// Options of a farm submission.
 #[derive(Clone, Debug)]
-pub struct Options {
+pub struct PlanOptions {
     /// The `rankine` binary the tasks run (absolute).
     pub binary: PathBuf,
     /// Cores per task (also each task's `--threads`).
@@ -130,7 +130,7 @@ pub struct Options {
     pub blender: Option<PathBuf>,
 }
 
-impl Default for Options {
+impl Default for PlanOptions {
     fn default() -> Self {
         Self {
             binary: PathBuf::from("rankine"),
@@ -164,7 +164,7 @@ pub fn kind_of(path: &Path) -> Result<Kind, FarmError> {
 }
 
 /// Plans the farm run of a pipeline or study file.
-pub fn plan(path: &Path, opts: &Options) -> Result<Plan, FarmError> {
+pub fn plan(path: &Path, opts: &PlanOptions) -> Result<Plan, FarmError> {
     check_options(opts)?;
     let source = std::fs::canonicalize(path).map_err(|source| FarmError::Io {
         path: path.to_path_buf(),
@@ -176,7 +176,7 @@ pub fn plan(path: &Path, opts: &Options) -> Result<Plan, FarmError> {
     }
 }
 
-fn check_options(opts: &Options) -> Result<(), FarmError> {
+fn check_options(opts: &PlanOptions) -> Result<(), FarmError> {
     let bad = |message: String, fix: &str| FarmError::Invalid {
         path: PathBuf::from("rankine farm"),
         message,
@@ -225,7 +225,7 @@ fn path_arg(p: &Path) -> String {
     p.to_string_lossy().into_owned()
 }
 
-fn plan_pipeline(source: &Path, opts: &Options) -> Result<Plan, FarmError> {
+fn plan_pipeline(source: &Path, opts: &PlanOptions) -> Result<Plan, FarmError> {
     let pipe = Pipeline::load(source).map_err(|e| FarmError::Invalid {
         path: e.path,
         message: e.message,
@@ -274,7 +274,13 @@ fn plan_pipeline(source: &Path, opts: &Options) -> Result<Plan, FarmError> {
 
 /// The simulation job of a pipeline: one task, frames 0..=`last` of `scene_path` into `cache`,
 /// resumed where a previous attempt stopped; memory from its `particles`.
-fn simulate_job(opts: &Options, scene_path: &Path, cache: &Path, last: u64, particles: u64) -> Job {
+fn simulate_job(
+    opts: &PlanOptions,
+    scene_path: &Path,
+    cache: &Path,
+    last: u64,
+    particles: u64,
+) -> Job {
     Job {
         name: "simulate".into(),
         resources: Resources {
@@ -304,14 +310,14 @@ fn simulate_job(opts: &Options, scene_path: &Path, cache: &Path, last: u64, part
 }
 
 /// The `rankine mesh` flags of a pipeline's `[mesh]` settings.
-fn mesh_flags(m: &MeshSettings) -> Vec<String> {
+fn mesh_flags(m: &MeshOptions) -> Vec<String> {
     let mut flags = vec![
         "--format".to_string(),
         m.format.ext().to_string(),
         "--kernel".into(),
         match m.kernel {
-            Kernel::Anisotropic => "anisotropic".into(),
-            Kernel::Isotropic => "isotropic".into(),
+            KernelShape::Anisotropic => "anisotropic".into(),
+            KernelShape::Isotropic => "isotropic".into(),
         },
         "--smoothing-length".into(),
         m.smoothing_length.to_string(),
@@ -335,8 +341,8 @@ fn mesh_flags(m: &MeshSettings) -> Vec<String> {
 /// `meshes` in chunks of `opts.chunk` frames, one array task each; memory from the `fluid`
 /// particle count.
 fn mesh_job(
-    opts: &Options,
-    m: &MeshSettings,
+    opts: &PlanOptions,
+    m: &MeshOptions,
     cache: &Path,
     meshes: &Path,
     last: u64,
@@ -380,7 +386,13 @@ fn mesh_job(
 
 /// The assembly job, after the meshing: `blender` (Blender itself, or a Python with the `bpy`
 /// module) runs the import `script` on `meshes` and saves `blend`.
-fn assemble_job(opts: &Options, blender: &Path, script: &Path, meshes: &Path, blend: &Path) -> Job {
+fn assemble_job(
+    opts: &PlanOptions,
+    blender: &Path,
+    script: &Path,
+    meshes: &Path,
+    blend: &Path,
+) -> Job {
     let is_python = blender
         .file_name()
         .is_some_and(|n| n.to_string_lossy().starts_with("python"));
@@ -419,7 +431,7 @@ fn assemble_job(opts: &Options, blender: &Path, script: &Path, meshes: &Path, bl
 /// depend on a source checkout.
 const IMPORT_SCRIPT: &str = include_str!("../../pipelines/blender/import_fluid.py");
 
-fn plan_study(source: &Path, opts: &Options) -> Result<Plan, FarmError> {
+fn plan_study(source: &Path, opts: &PlanOptions) -> Result<Plan, FarmError> {
     let invalid = |e: study::StudyError| FarmError::Invalid {
         path: source.to_path_buf(),
         message: e.to_string(),

@@ -3,11 +3,15 @@
 //! writes OBJ; the format is three line types. Numbers use Rust's shortest round-trip formatting,
 //! so a reader gets the exact f32 values back.
 
-use crate::surface::mesh::Mesh;
+use crate::surface::mesh::SurfaceMesh;
 use std::io::Write;
 
 /// Writes `mesh` as OBJ with the given comment lines.
-pub fn write_mesh<W: Write>(out: &mut W, comments: &[String], mesh: &Mesh) -> std::io::Result<()> {
+pub fn write_mesh<W: Write>(
+    out: &mut W,
+    comments: &[String],
+    mesh: &SurfaceMesh,
+) -> std::io::Result<()> {
     for c in comments {
         writeln!(out, "# {c}")?;
     }

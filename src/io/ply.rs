@@ -204,7 +204,7 @@ impl PropertyAccess for MeshFace {
 pub fn write_mesh<W: Write>(
     out: &mut W,
     comments: &[String],
-    mesh: &crate::surface::mesh::Mesh,
+    mesh: &crate::surface::mesh::SurfaceMesh,
 ) -> std::io::Result<()> {
     let with_normals = !mesh.normals.is_empty();
     let mut header = Header::new();
@@ -254,11 +254,11 @@ pub fn write_mesh<W: Write>(
 }
 
 /// Reads a triangle mesh PLY (vertex x y z [nx ny nz], face vertex_indices).
-pub fn read_mesh<R: BufRead>(input: R) -> std::io::Result<crate::surface::mesh::Mesh> {
+pub fn read_mesh<R: BufRead>(input: R) -> std::io::Result<crate::surface::mesh::SurfaceMesh> {
     let mut reader = Reader::new(input);
     let vp = Parser::<MeshVertex>::new();
     let header = vp.read_header(&mut reader)?;
-    let mut mesh = crate::surface::mesh::Mesh::default();
+    let mut mesh = crate::surface::mesh::SurfaceMesh::default();
     for (name, def) in &header.elements {
         match name.as_str() {
             "vertex" => {

@@ -227,28 +227,8 @@ impl World {
         }
         let t = Instant::now();
         let h = self.params.kernel.support();
-        let domain = self.params.domain;
+        self.remove_escaped();
         let fluid = &mut self.state.fluid;
-        let sinks = &self.sinks;
-        let fate: Vec<u8> = fluid
-            .x
-            .par_iter()
-            .map(|&p| {
-                if !inside(p, domain) {
-                    1
-                } else if sinks.iter().any(|s| emitters::in_sink(s, p)) {
-                    2
-                } else {
-                    0
-                }
-            })
-            .collect();
-        if fate.iter().any(|&f| f != 0) {
-            self.state.removed += fate.iter().filter(|&&f| f == 1).count() as u64;
-            self.state.sunk += fate.iter().filter(|&&f| f == 2).count() as u64;
-            let keep: Vec<bool> = fate.iter().map(|&f| f == 0).collect();
-            fluid.retain(&keep);
-        }
         let perm = neighbors::z_order(&fluid.x, h);
         if perm.iter().enumerate().any(|(k, &p)| p as usize != k) {
             fluid.permute(&perm);
@@ -290,6 +270,40 @@ impl World {
         }
         self.density_error = diagnostics::density_error(&self.rho, self.params.rho0);
         self.times.neighbors += t.elapsed();
+        self.check_density()
+    }
+
+    /// Removes the particles that left the domain or entered a sink (counted as removed and
+    /// sunk).
+    fn remove_escaped(&mut self) {
+        let domain = self.params.domain;
+        let sinks = &self.sinks;
+        let fate: Vec<u8> = self
+            .state
+            .fluid
+            .x
+            .par_iter()
+            .map(|&p| {
+                if !inside(p, domain) {
+                    1
+                } else if sinks.iter().any(|s| emitters::in_sink(s, p)) {
+                    2
+                } else {
+                    0
+                }
+            })
+            .collect();
+        if fate.iter().any(|&f| f != 0) {
+            self.state.removed += fate.iter().filter(|&&f| f == 1).count() as u64;
+            self.state.sunk += fate.iter().filter(|&&f| f == 2).count() as u64;
+            let keep: Vec<bool> = fate.iter().map(|&f| f == 0).collect();
+            self.state.fluid.retain(&keep);
+        }
+    }
+
+    /// The instability guard on density: stops when a particle's density exceeds
+    /// `solver.max_density_ratio` rho0.
+    fn check_density(&self) -> Result<(), Unstable> {
         let limit = self.params.max_density_ratio;
         if self.density_error.1 + 1.0 > limit {
             let i = self
@@ -431,13 +445,38 @@ impl World {
         }
         let t = Instant::now();
         let p = &self.params;
-        let Viscosity {
-            model,
-            coefficient: coeff,
-            boundary: nu_b,
-        } = p.viscosity;
         let mut acc = vec![p.gravity; self.state.fluid.len()];
-        let h = p.kernel.support();
+        self.add_turbulence_forces(&mut acc, dt);
+        let (p, f) = (&self.params, &self.state.fluid);
+        if p.surface_tension > 0.0 {
+            surface_tension::akinci(
+                p.surface_tension,
+                p.kernel.support(),
+                p.rho0,
+                p.mass,
+                &f.x,
+                &self.rho,
+                &self.nb,
+                &mut acc,
+            );
+        }
+        self.add_viscosity(&mut acc);
+        let (p, f) = (&self.params, &self.state.fluid);
+        // XSPH advects with the smoothed velocity.
+        let smoothed = (p.viscosity.model == ViscosityModel::Xsph).then(|| {
+            let (nu, k) = (p.viscosity.coefficient, &p.kernel);
+            viscosity::xsph(nu, k, p.mass, &f.x, &f.v, &self.rho, &self.nb)
+        });
+        let v = smoothed.as_deref().unwrap_or(&f.v);
+        let v_adv = v.par_iter().zip(&acc).map(|(&v, &a)| v + a * dt).collect();
+        self.times.advection += t.elapsed();
+        v_adv
+    }
+
+    /// Micropolar SPH (spin and its coupling force) or vorticity confinement, into `acc`
+    /// (m/s^2); nothing for the other models.
+    fn add_turbulence_forces(&mut self, acc: &mut [Vec3], dt: Real) {
+        let p = &self.params;
         if let Some(mp) = p.turbulence.micropolar() {
             let f = &mut self.state.fluid;
             mp.step(
@@ -449,17 +488,10 @@ impl World {
                 &self.nb,
                 &self.boundary,
                 &mut f.spin,
-                &mut acc,
+                acc,
                 dt,
             );
         }
-        // The Rankine refinement's refined vorticity, curl of the refined velocity (Eq. 6),
-        // becomes the next step's previous state; the viscosity pass sums it on the way.
-        let mut refined = p
-            .turbulence
-            .rankine()
-            .map(|_| std::mem::take(&mut self.state.fluid.omega_prev));
-        let f = &self.state.fluid;
         if let Some(epsilon) = p.turbulence.confinement() {
             turbulence::confinement::accelerate(
                 epsilon,
@@ -467,54 +499,48 @@ impl World {
                 &self.omega,
                 &self.rho,
                 &self.nb,
-                &mut acc,
+                acc,
             );
         }
-        if p.surface_tension > 0.0 {
-            surface_tension::akinci(
-                p.surface_tension,
-                h,
-                p.rho0,
-                p.mass,
-                &f.x,
-                &self.rho,
-                &self.nb,
-                &mut acc,
-            );
-        }
+    }
+
+    /// The artificial-viscosity pass (fluid and boundary friction) into `acc` (m/s^2). With the
+    /// Rankine refinement the pass also sums the refined vorticity, the curl of the refined
+    /// velocity (Eq. 6), which becomes the next step's previous state.
+    fn add_viscosity(&mut self, acc: &mut [Vec3]) {
+        let p = &self.params;
+        let Viscosity {
+            model,
+            coefficient,
+            boundary: nu_b,
+        } = p.viscosity;
+        let mut refined = p
+            .turbulence
+            .rankine()
+            .map(|_| std::mem::take(&mut self.state.fluid.omega_prev));
         // XSPH keeps only the boundary friction of the artificial-viscosity pass.
         let nu = if model == ViscosityModel::Artificial {
-            coeff
+            coefficient
         } else {
             0.0
         };
+        let f = &self.state.fluid;
         viscosity::artificial(
             nu,
             nu_b,
-            h,
+            p.kernel.support(),
             p.mass,
             &f.x,
             &f.v,
             &self.rho,
             &self.nb,
             &self.boundary,
-            &mut acc,
+            acc,
             refined.as_deref_mut(),
         );
-        let v_adv = if model == ViscosityModel::Xsph {
-            let vs = viscosity::xsph(coeff, &p.kernel, p.mass, &f.x, &f.v, &self.rho, &self.nb);
-            vs.par_iter().zip(&acc).map(|(&v, &a)| v + a * dt).collect()
-        } else {
-            f.v.par_iter()
-                .zip(&acc)
-                .map(|(&v, &a)| v + a * dt)
-                .collect()
-        };
         if let Some(w) = refined {
             self.state.fluid.omega_prev = w;
         }
-        self.times.advection += t.elapsed();
-        v_adv
     }
 
     /// Pressure solve (Algorithm 1, line 9): IISPH, or DFSPH's density solver.

@@ -78,7 +78,7 @@ pub struct VariantResult {
 
 /// Options of a study run.
 #[derive(Clone, Debug, Default)]
-pub struct Options {
+pub struct StudyOptions {
     /// Run only this variant (and draw no charts): one task of a farm's job array.
     pub only: Option<String>,
     /// Run no simulation: measure what the caches hold and draw the charts.
@@ -159,7 +159,7 @@ pub fn run(
     study: &Study,
     study_path: &Path,
     out: &Path,
-    opts: &Options,
+    opts: &StudyOptions,
     progress: &mut dyn FnMut(Event),
 ) -> Result<Report, RunError> {
     if let Some(only) = &opts.only {

@@ -38,7 +38,7 @@ use rayon::prelude::*;
 
 /// Per-particle kernels of the surface field.
 #[derive(Clone, Debug, Default)]
-pub struct Kernels {
+pub struct ParticleKernels {
     /// Kernel centres (m): smoothed for anisotropic kernels, the positions for isotropic ones.
     pub center: Vec<Vec3>,
     /// Particle volumes V_j = 1 / sum_k W(|x_jk|) (m^3), so that the field is ~1 in the bulk.
@@ -132,7 +132,7 @@ fn smoothstep(a: f64, b: f64, x: f64) -> f64 {
 }
 
 /// The kernels of `points` (already in z-order for cell size `p.anisotropy_radius()`).
-pub fn kernels(points: &[Vec3], p: &SurfaceParams) -> Kernels {
+pub fn kernels(points: &[Vec3], p: &SurfaceParams) -> ParticleKernels {
     let h = p.support_radius() as Real;
     let iso = CubicSpline::new(h);
     let ra = p.anisotropy_radius() as Real;
@@ -156,7 +156,7 @@ pub fn kernels(points: &[Vec3], p: &SurfaceParams) -> Kernels {
     let surface: Vec<bool> = counts.iter().map(|&n| (n as f64) < full).collect();
     if !p.anisotropic {
         let e = Vec3::splat(h);
-        return Kernels {
+        return ParticleKernels {
             center: points.to_vec(),
             volume,
             g: None,
@@ -209,7 +209,7 @@ pub fn kernels(points: &[Vec3], p: &SurfaceParams) -> Kernels {
             )
         })
         .collect();
-    let mut k = Kernels {
+    let mut k = ParticleKernels {
         volume,
         surface,
         ..Default::default()

@@ -10,7 +10,7 @@
 //! row over the exact x interval where |G r| < 1.
 
 use crate::primitives::neighbors::{self, Grid};
-use crate::surface::anisotropy::{unit_cubic, Kernels};
+use crate::surface::anisotropy::{unit_cubic, ParticleKernels};
 use crate::{Real, Vec3};
 use glam::IVec3;
 use rayon::prelude::*;
@@ -82,7 +82,7 @@ impl Field {
 }
 
 /// Vertex range [lo, hi] covered by kernel `j`, expanded by one cube.
-fn vertex_range(k: &Kernels, j: usize, origin: Vec3, cube: Real) -> (IVec3, IVec3) {
+fn vertex_range(k: &ParticleKernels, j: usize, origin: Vec3, cube: Real) -> (IVec3, IVec3) {
     let lo = ((k.center[j] - k.extent[j] - origin) / cube).floor();
     let hi = ((k.center[j] + k.extent[j] - origin) / cube).ceil();
     (
@@ -100,7 +100,7 @@ fn blocks_of((a, b): (IVec3, IVec3)) -> impl Iterator<Item = Key> {
 }
 
 /// Samples the field of `kernels` on a grid of cube size `cube` (m) for contouring at `iso`.
-pub fn sample(k: &Kernels, cube: Real, iso: Real) -> Field {
+pub fn sample(k: &ParticleKernels, cube: Real, iso: Real) -> Field {
     let index = BlockIndex::new(k, cube);
     let (blocks, interior) = index.narrow_band(k);
     let mut values = vec![0.0 as Real; blocks.len() * BLOCK_LEN];
@@ -143,7 +143,7 @@ struct BlockIndex {
 }
 
 impl BlockIndex {
-    fn new(k: &Kernels, cube: Real) -> Self {
+    fn new(k: &ParticleKernels, cube: Real) -> Self {
         let n = k.center.len();
         let lo = (0..n)
             .map(|j| k.center[j] - k.extent[j])
@@ -197,7 +197,7 @@ impl BlockIndex {
     }
 
     /// The field values of block `b` into `out`.
-    fn sample_block(&self, k: &Kernels, b: IVec3, out: &mut [Real]) {
+    fn sample_block(&self, k: &ParticleKernels, b: IVec3, out: &mut [Real]) {
         let base = b * B;
         self.overlapping(b, &mut |j| {
             splat(k, j, self.ranges[j], self.origin, self.cube, base, out)
@@ -207,7 +207,7 @@ impl BlockIndex {
     /// The blocks to sample (those of the surface kernels, in key order) and the shell of
     /// blocks around them that an (interior) kernel reaches, taken as inside; blocks further
     /// away are never looked up.
-    fn narrow_band(&self, k: &Kernels) -> (Vec<IVec3>, FxHashSet<IVec3>) {
+    fn narrow_band(&self, k: &ParticleKernels) -> (Vec<IVec3>, FxHashSet<IVec3>) {
         let mut surface_blocks: Vec<Key> = (0..k.center.len())
             .into_par_iter()
             .filter(|&j| k.surface[j])
@@ -239,7 +239,7 @@ impl BlockIndex {
     /// Verifies the "inside" blocks: a sampled vertex next to one must be inside too (> iso),
     /// else the block is sampled after all, and its untouched neighbours join the shell.
     /// Repeats until every inside block is confirmed by all its sampled neighbours.
-    fn confirm_interior(&self, k: &Kernels, field: &mut Field, iso: Real) {
+    fn confirm_interior(&self, k: &ParticleKernels, field: &mut Field, iso: Real) {
         loop {
             let mut promote: Vec<IVec3> = field
                 .interior
@@ -325,7 +325,7 @@ fn confirmed_inside(f: &Field, b: IVec3, iso: Real) -> bool {
 /// Adds kernel `j` to the block at vertex `base`: for every (y, z) row, only the x interval inside
 /// the ellipsoid |G r| < 1 is evaluated, with |G r|^2 = |a + x b|^2 a quadratic in x.
 fn splat(
-    k: &Kernels,
+    k: &ParticleKernels,
     j: usize,
     (a, b): (IVec3, IVec3),
     origin: Vec3,

@@ -11,7 +11,7 @@ use rustc_hash::FxHashMap;
 
 /// An indexed triangle mesh (m), counter-clockwise seen from outside.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Mesh {
+pub struct SurfaceMesh {
     /// Vertex positions (m).
     pub vertices: Vec<[f32; 3]>,
     /// Unit vertex normals pointing out of the fluid (empty when not computed).
@@ -22,7 +22,7 @@ pub struct Mesh {
 
 /// Numbers the vertex keys of all blocks, places the vertices on their grid edges and, with
 /// `normals`, gives each the outward normal -grad(phi)/|grad(phi)| interpolated along its edge.
-pub fn assemble(field: &Field, iso: Real, blocks: Vec<BlockMesh>, normals: bool) -> Mesh {
+pub fn assemble(field: &Field, iso: Real, blocks: Vec<BlockMesh>, normals: bool) -> SurfaceMesh {
     let mut keys: Vec<VertexKey> = blocks
         .par_iter()
         .flat_map_iter(|b| b.triangles.iter().flatten().copied())
@@ -66,7 +66,7 @@ pub fn assemble(field: &Field, iso: Real, blocks: Vec<BlockMesh>, normals: bool)
             None => edge_vertex(k),
         })
         .collect();
-    let mut mesh = Mesh {
+    let mut mesh = SurfaceMesh {
         vertices: placed
             .iter()
             .map(|(p, _)| [p.x as f32, p.y as f32, p.z as f32])
@@ -111,7 +111,7 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     ]
 }
 
-/// Result of [`Mesh::check`].
+/// Result of [`SurfaceMesh::check`].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct MeshReport {
     /// Edges used by one triangle only (holes).
@@ -138,7 +138,7 @@ impl MeshReport {
     }
 }
 
-impl Mesh {
+impl SurfaceMesh {
     /// Topology and volume of the mesh.
     pub fn check(&self) -> MeshReport {
         let mut r = MeshReport::default();

@@ -9,7 +9,7 @@ pub mod mesh;
 
 use crate::primitives::neighbors;
 use crate::{Real, Vec3};
-use mesh::Mesh;
+use mesh::SurfaceMesh;
 use std::time::{Duration, Instant};
 
 /// Reconstruction parameters; lengths in multiples of the particle radius r where noted.
@@ -183,13 +183,13 @@ pub struct SurfaceStats {
 }
 
 /// Reconstructs the surface of the particles at `positions` (m).
-pub fn reconstruct(positions: &[[f32; 3]], p: &SurfaceParams) -> (Mesh, SurfaceStats) {
+pub fn reconstruct(positions: &[[f32; 3]], p: &SurfaceParams) -> (SurfaceMesh, SurfaceStats) {
     let mut stats = SurfaceStats {
         particles: positions.len(),
         ..Default::default()
     };
     if positions.is_empty() {
-        return (Mesh::default(), stats);
+        return (SurfaceMesh::default(), stats);
     }
     let t = Instant::now();
     let pts: Vec<Vec3> = positions

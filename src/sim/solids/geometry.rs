@@ -335,52 +335,12 @@ impl Shape {
                 point,
                 normal,
                 size,
-            } => {
-                let (t, b) = normal.any_orthonormal_pair();
-                let n = (size / s).round().max(1.0) as usize;
-                let step = size / n as f64;
-                let origin = point - normal * offset - (t + b) * (size * 0.5);
-                let mut v = Vec::with_capacity((n + 1) * (n + 1));
-                for i in 0..=n {
-                    for j in 0..=n {
-                        v.push(origin + t * (i as f64 * step) + b * (j as f64 * step));
-                    }
-                }
-                v
-            }
+            } => plane_surface(point - normal * offset, normal, size, s),
             Shape::Hemisphere {
                 center,
                 axis,
                 radius,
-            } => {
-                // The surface moved `offset` inwards: the dome shrinks to radius R - offset
-                // about the same centre, cut by the flat face moved `offset` up the axis.
-                let r = (radius - offset).max(0.0);
-                let cut = if r > 0.0 { (offset / r).min(1.0) } else { 1.0 };
-                let n = ((4.0 * std::f64::consts::PI * r * r) / (s * s))
-                    .round()
-                    .max(2.0) as usize;
-                let (t, b) = axis.any_orthonormal_pair();
-                let mut v: Vec<DVec3> = fibonacci_sphere(n)
-                    .into_iter()
-                    .filter(|u| u.z >= cut)
-                    .map(|u| center + (t * u.x + b * u.y + axis * u.z) * r)
-                    .collect();
-                // The flat face: the centre and concentric rings out to the rim.
-                let origin = center + axis * offset.min(radius);
-                let rim = (r * r - offset * offset).max(0.0).sqrt();
-                v.push(origin);
-                let rings = ((rim / s).round() as usize).max(1);
-                for k in 1..=rings {
-                    let rad = rim * k as f64 / rings as f64;
-                    let m = ((2.0 * std::f64::consts::PI * rad / s).round() as usize).max(1);
-                    for i in 0..m {
-                        let a = 2.0 * std::f64::consts::PI * i as f64 / m as f64;
-                        v.push(origin + (t * a.cos() + b * a.sin()) * rad);
-                    }
-                }
-                v
-            }
+            } => hemisphere_surface(center, axis, radius, offset, s),
             Shape::Mesh(ref m) => return m.sample_surface(s, offset, true),
         };
         pts.into_iter().map(|p| vec3(p.to_array())).collect()
@@ -392,6 +352,53 @@ fn box_sdf(x: DVec3, min: DVec3, max: DVec3) -> f64 {
     let half = (max - min) * 0.5;
     let q = (x - c).abs() - half;
     q.max(DVec3::ZERO).length() + q.max_element().min(0.0)
+}
+
+/// Points of a square of side `size` (m) centred on `center` with unit `normal`, at spacing
+/// about `s` (m), corners included.
+fn plane_surface(center: DVec3, normal: DVec3, size: f64, s: f64) -> Vec<DVec3> {
+    let (t, b) = normal.any_orthonormal_pair();
+    let n = (size / s).round().max(1.0) as usize;
+    let step = size / n as f64;
+    let origin = center - (t + b) * (size * 0.5);
+    let mut v = Vec::with_capacity((n + 1) * (n + 1));
+    for i in 0..=n {
+        for j in 0..=n {
+            v.push(origin + t * (i as f64 * step) + b * (j as f64 * step));
+        }
+    }
+    v
+}
+
+/// Points of a hemisphere (dome on `center` towards unit `axis`, radius `radius`, m) with its
+/// flat face, moved `offset` (m) inwards, at spacing about `s` (m): the dome shrinks to radius
+/// R - offset about the same centre, cut by the flat face moved `offset` up the axis.
+fn hemisphere_surface(center: DVec3, axis: DVec3, radius: f64, offset: f64, s: f64) -> Vec<DVec3> {
+    let r = (radius - offset).max(0.0);
+    let cut = if r > 0.0 { (offset / r).min(1.0) } else { 1.0 };
+    let n = ((4.0 * std::f64::consts::PI * r * r) / (s * s))
+        .round()
+        .max(2.0) as usize;
+    let (t, b) = axis.any_orthonormal_pair();
+    let mut v: Vec<DVec3> = fibonacci_sphere(n)
+        .into_iter()
+        .filter(|u| u.z >= cut)
+        .map(|u| center + (t * u.x + b * u.y + axis * u.z) * r)
+        .collect();
+    // The flat face: the centre and concentric rings out to the rim.
+    let origin = center + axis * offset.min(radius);
+    let rim = (r * r - offset * offset).max(0.0).sqrt();
+    v.push(origin);
+    let rings = ((rim / s).round() as usize).max(1);
+    for k in 1..=rings {
+        let rad = rim * k as f64 / rings as f64;
+        let m = ((2.0 * std::f64::consts::PI * rad / s).round() as usize).max(1);
+        for i in 0..m {
+            let a = 2.0 * std::f64::consts::PI * i as f64 / m as f64;
+            v.push(origin + (t * a.cos() + b * a.sin()) * rad);
+        }
+    }
+    v
 }
 
 /// Lattice points on the surface of the box `min..max`, spacing fitted to each side (about `s`),

@@ -217,11 +217,26 @@ impl DistanceGrid {
     fn build(mesh: &TriMesh, cell: f64, band: f64) -> Self {
         let (lo, hi) = mesh.bounds();
         let pad = band + 2.0 * cell;
-        let origin = lo - pad;
-        let dims = [0, 1, 2].map(|k| ((hi[k] - lo[k] + 2.0 * pad) / cell).ceil() as usize + 1);
-        let [nx, ny, nz] = dims;
-        let node =
-            |i: usize, j: usize, k: usize| origin + DVec3::new(i as f64, j as f64, k as f64) * cell;
+        let mut grid = Self {
+            origin: lo - pad,
+            cell,
+            dims: [0, 1, 2].map(|k| ((hi[k] - lo[k] + 2.0 * pad) / cell).ceil() as usize + 1),
+            band: band as f32,
+            values: Vec::new(),
+        };
+        grid.values = grid.unsigned_distances(mesh, band);
+        grid.mark_inside(mesh);
+        grid
+    }
+
+    /// Position of node (i, j, k) (m).
+    fn node(&self, i: usize, j: usize, k: usize) -> DVec3 {
+        self.origin + DVec3::new(i as f64, j as f64, k as f64) * self.cell
+    }
+
+    /// Distance from every node to the nearest triangle within `band` (m) of it, `band` beyond.
+    fn unsigned_distances(&self, mesh: &TriMesh, band: f64) -> Vec<f32> {
+        let ([nx, ny, nz], origin, cell) = (self.dims, self.origin, self.cell);
         // Triangles per z-layer of nodes they can reach within the band.
         let mut per_layer: Vec<Vec<u32>> = vec![Vec::new(); nz];
         let mut boxes = Vec::with_capacity(mesh.triangles.len());
@@ -237,8 +252,7 @@ impl DistanceGrid {
             }
             boxes.push(([i0.x as usize, i0.y as usize], [i1[0], i1[1]]));
         }
-        let far = band as f32;
-        let mut values = vec![far; nx * ny * nz];
+        let mut values = vec![self.band; nx * ny * nz];
         values
             .par_chunks_mut(nx * ny)
             .enumerate()
@@ -248,7 +262,7 @@ impl DistanceGrid {
                     let ([x0, y0], [x1, y1]) = boxes[t as usize];
                     for j in y0..=y1 {
                         for i in x0..=x1 {
-                            let d = point_triangle_distance(node(i, j, k), tri) as f32;
+                            let d = point_triangle_distance(self.node(i, j, k), tri) as f32;
                             let v = &mut layer[j * nx + i];
                             if d < *v {
                                 *v = d;
@@ -257,9 +271,15 @@ impl DistanceGrid {
                     }
                 }
             });
-        // Sign by ray parity along +x through every row of nodes. The rays are nudged off the
-        // node lattice by irrational fractions of a cell so that they never graze a vertex or
-        // an edge of a mesh authored on the same lattice.
+        values
+    }
+
+    /// Makes the values of nodes inside the mesh negative: ray parity along +x through every
+    /// row of nodes, counted per shell (a node is inside when it is inside any shell).
+    fn mark_inside(&mut self, mesh: &TriMesh) {
+        let ([nx, ny, nz], origin, cell) = (self.dims, self.origin, self.cell);
+        // The rays are nudged off the node lattice by irrational fractions of a cell so that
+        // they never graze a vertex or an edge of a mesh authored on the same lattice.
         let nudge = DVec3::new(0.0, 0.000_731_1 * cell, 0.000_417_3 * cell);
         let mut rows: FxHashMap<(usize, usize), Vec<u32>> = FxHashMap::default();
         for t in 0..mesh.triangles.len() {
@@ -275,13 +295,12 @@ impl DistanceGrid {
                 }
             }
         }
-        // Parity is counted per shell, and a node is inside when it is inside any shell.
         let shell = mesh.shells();
         let row_keys: Vec<(usize, usize)> = rows.keys().copied().collect();
         let inside_runs: Vec<((usize, usize), Vec<f64>)> = row_keys
             .par_iter()
             .map(|&(j, k)| {
-                let p = node(0, j, k) + nudge;
+                let p = self.node(0, j, k) + nudge;
                 let mut xs: Vec<(u32, f64)> = rows[&(j, k)]
                     .iter()
                     .filter_map(|&t| {
@@ -302,17 +321,10 @@ impl DistanceGrid {
                 let i0 = ((pair[0] - origin.x) / cell).ceil().max(0.0) as usize;
                 let i1 = (((pair[1] - origin.x) / cell).floor() as usize).min(nx - 1);
                 for i in i0..=i1 {
-                    let v = &mut values[(k * ny + j) * nx + i];
+                    let v = &mut self.values[(k * ny + j) * nx + i];
                     *v = -v.abs();
                 }
             }
-        }
-        Self {
-            origin,
-            cell,
-            dims,
-            band: far,
-            values,
         }
     }
 
