@@ -33,6 +33,7 @@ pub mod cache;
 #[cfg(feature = "farm")]
 pub mod farm;
 pub mod io;
+pub mod lock;
 pub mod meshing;
 pub mod pipeline;
 pub mod primitives;

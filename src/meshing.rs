@@ -3,6 +3,7 @@
 
 use crate::cache::{self, CacheDir, CacheError};
 use crate::io::{obj, ply};
+use crate::lock::OutputLock;
 use crate::stop::StopToken;
 use crate::surface::{self, SurfaceParams, SurfaceStats};
 use std::path::{Path, PathBuf};
@@ -57,6 +58,9 @@ impl Input {
 /// A problem of the surface stage, naming what and how to fix it.
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
+    /// Another process writes the output folder (or an overlapping frame range of it).
+    #[error(transparent)]
+    Lock(#[from] crate::lock::LockError),
     /// Bad input.
     #[error("{what}: {message}. Fix: {fix}")]
     Input {
@@ -103,6 +107,14 @@ pub struct MeshJob {
     pub params: SurfaceParams,
     /// Rewrite meshes that exist.
     pub force: bool,
+}
+
+impl MeshJob {
+    /// Where the mesh of `frame` goes: `OUT/fluid_NNNN.ply` (or `.obj`).
+    pub fn mesh_path(&self, frame: u64) -> PathBuf {
+        self.output
+            .join(format!("fluid_{frame:04}.{}", self.format.ext()))
+    }
 }
 
 /// Progress after each frame.
@@ -240,10 +252,11 @@ pub fn run(
     let start = Instant::now();
     let (params, fps) = resolve_params(job)?;
     let frames = select_frames(job)?;
-    std::fs::create_dir_all(&job.output).map_err(|source| MeshError::Io {
-        path: job.output.clone(),
-        source,
-    })?;
+    refuse_overwriting_inputs(job, &frames)?;
+    let _lock = match job.frames {
+        Some((a, b)) => OutputLock::frames(&job.output, a, b)?,
+        None => OutputLock::exclusive(&job.output)?,
+    };
     let mut summary = MeshSummary {
         iso: params.iso.unwrap_or_default(),
         particle_radius: params.particle_radius,
@@ -251,9 +264,7 @@ pub fn run(
     };
     let total = frames.len();
     for (done, (frame, path)) in frames.into_iter().enumerate() {
-        let out = job
-            .output
-            .join(format!("fluid_{frame:04}.{}", job.format.ext()));
+        let out = job.mesh_path(frame);
         let skipped = out.exists() && !job.force;
         let mut triangles = 0;
         if skipped {
@@ -310,6 +321,26 @@ fn resolve_params(job: &MeshJob) -> Result<(SurfaceParams, Option<f64>), MeshErr
         })?;
     params.iso = Some(params.iso_value());
     Ok((params, fps))
+}
+
+/// Refuses when a mesh this job writes is one of its input frames (the same file, also through
+/// a symbolic link or `..`): `--force` must never replace particle clouds with meshes.
+fn refuse_overwriting_inputs(job: &MeshJob, frames: &[(u64, PathBuf)]) -> Result<(), MeshError> {
+    for (frame, input) in frames {
+        let out = job.mesh_path(*frame);
+        if let (Ok(a), Ok(b)) = (std::fs::canonicalize(&out), std::fs::canonicalize(input)) {
+            if a == b {
+                return Err(MeshError::Input {
+                    what: out.display().to_string(),
+                    message: format!(
+                        "is the input particle frame {frame} of this command; writing the mesh there would destroy it (nothing was written)"
+                    ),
+                    fix: "write the meshes to another folder with -o".into(),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The input's particle frames (number, path) within the job's frame range; at least one.

@@ -3,6 +3,7 @@
 use crate::cache::checkpoint::Checkpoint;
 use crate::cache::stats::FrameStats;
 use crate::cache::{CacheDir, CacheError};
+use crate::lock::OutputLock;
 use crate::scene::{Assets, Scene};
 use crate::sim::{BuildError, StageTimes, Unstable, World};
 use crate::stop::StopToken;
@@ -85,6 +86,9 @@ pub struct Summary {
 /// Why a run stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum SimulateError {
+    /// Another process writes the output folder.
+    #[error(transparent)]
+    Lock(#[from] crate::lock::LockError),
     /// Cache problem.
     #[error(transparent)]
     Cache(#[from] CacheError),
@@ -128,7 +132,13 @@ pub fn run(
     progress: &mut dyn FnMut(&FrameProgress),
 ) -> Result<Summary, SimulateError> {
     let wall = Instant::now();
+    let _lock = OutputLock::exclusive(out)?;
     let cache = CacheDir::new(out);
+    let mut inputs = vec![("the scene".to_string(), scene_path.to_path_buf())];
+    for (label, path) in scene.asset_paths() {
+        inputs.push((format!("asset `{label}`"), path));
+    }
+    cache.check_inputs_outside(&inputs)?;
     let checkpoint = open_cache(&cache, scene, mode)?;
     let mut world = Assets::load(scene)
         .map_err(BuildError::from)
@@ -433,7 +443,11 @@ fn open_cache(
                 dir: cache.root().to_path_buf(),
             })
         }
-        Mode::Force if populated => cache.clear()?,
+        Mode::Force if populated => {
+            cache.check_ours()?;
+            cache.clear()?
+        }
+        Mode::Resume if populated => cache.check_ours()?,
         _ => {}
     }
     cache.create()?;

@@ -148,3 +148,16 @@ pub fn spinning_disc(turbulence: &str) -> rankine::sim::World {
     w.restore(state).unwrap();
     w
 }
+
+/// Copies frames `0..n` of `cache` into the folder `to` (created) under the names `name(frame)`:
+/// another tool's particle sequence.
+pub fn copy_frames(cache: &Path, to: &Path, n: u64, name: impl Fn(u64) -> String) {
+    std::fs::create_dir_all(to).expect("sequence folder");
+    for f in 0..n {
+        std::fs::copy(
+            cache.join(format!("frames/frame_{f:04}.ply")),
+            to.join(name(f)),
+        )
+        .expect("copy frame");
+    }
+}

@@ -8,6 +8,7 @@ mod emitters;
 mod energy;
 mod farm_cli;
 mod geometry_sources;
+mod hardening;
 mod hydrostatic;
 mod kernel;
 mod martin_moyce;

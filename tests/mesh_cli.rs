@@ -84,14 +84,7 @@ fn meshes_a_ply_pattern_and_reports_bad_input() {
     assert!(common::simulate(&scene, &cache, &[]).status.success());
     // Another simulator's sequence: same PLY files under other names.
     let seq = dir.path().join("seq");
-    std::fs::create_dir(&seq).unwrap();
-    for f in 0..2 {
-        std::fs::copy(
-            cache.join(format!("frames/frame_{f:04}.ply")),
-            seq.join(format!("particles_{f}.ply")),
-        )
-        .unwrap();
-    }
+    common::copy_frames(&cache, &seq, 2, |f| format!("particles_{f}.ply"));
     let pattern = format!("{}/particles_{{}}.ply", seq.display());
     let out = dir.path().join("m");
     let o = common::rankine(&["mesh", &pattern, "-o", out.to_str().unwrap(), "--quiet"]);

@@ -48,6 +48,24 @@ pub enum CacheError {
         /// What differs.
         detail: String,
     },
+    /// `--force` would delete files that rankine did not write.
+    #[error("{} was not written by rankine ({message}); --force deletes only rankine's own cache, so nothing was deleted. Fix: choose an empty or new output folder, or move that file away yourself", path.display())]
+    Foreign {
+        /// The file that is not ours.
+        path: PathBuf,
+        /// Why it is not recognised.
+        message: String,
+    },
+    /// An input of the command is one of the files the cache would write.
+    #[error("{} is an input of this run ({what}) and also a file the cache in {} writes; it would be overwritten. Fix: keep inputs outside the output folder's cache files (e.g. move the scene next to it, not as DIR/scene.toml), or choose another output folder", path.display(), dir.display())]
+    InputInCache {
+        /// The input file.
+        path: PathBuf,
+        /// What it is ("the scene", "asset `mesh.obj`").
+        what: String,
+        /// Cache folder.
+        dir: PathBuf,
+    },
     /// A cache file is unreadable or corrupt.
     #[error("{}: {message}. Fix: {fix}", path.display())]
     Corrupt {
@@ -66,6 +84,9 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> CacheError + '_ {
         source,
     }
 }
+
+/// How a scene recorded by rankine begins (followed by the version).
+const SCENE_HEADER: &str = "# The scene as run by rankine";
 
 /// Paths of a cache folder.
 #[derive(Clone, Debug)]
@@ -153,6 +174,93 @@ impl CacheDir {
         Ok(())
     }
 
+    /// Refuses when a file the cache writes or deletes is one of `inputs` (label, path): the
+    /// scene file or an asset, also reached through a symbolic link or `..`.
+    pub fn check_inputs_outside(&self, inputs: &[(String, PathBuf)]) -> Result<(), CacheError> {
+        let Ok(root) = fs::canonicalize(&self.root) else {
+            return Ok(()); // no folder yet, so no file of it can be an input
+        };
+        let frames = root.join("frames");
+        let written = ["scene.toml", "stats.csv", "solids.csv", "checkpoint.bin"];
+        for (what, input) in inputs {
+            let Ok(path) = fs::canonicalize(input) else {
+                continue;
+            };
+            let in_root = path.parent() == Some(root.as_path())
+                && path
+                    .file_name()
+                    .is_some_and(|n| written.iter().any(|w| n == *w));
+            let in_frames = path.parent() == Some(frames.as_path())
+                && path.file_name().is_some_and(|n| {
+                    let n = n.to_string_lossy();
+                    n.starts_with("frame_") && n.ends_with(".ply")
+                });
+            if in_root || in_frames {
+                return Err(CacheError::InputInCache {
+                    path: input.clone(),
+                    what: what.clone(),
+                    dir: self.root.clone(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Refuses unless every cache file present was written by rankine: the recorded scene
+    /// carries rankine's header, frames are rankine PLY frames, the checkpoint has its magic,
+    /// stats.csv its header. `--force` deletes only such a cache.
+    pub fn check_ours(&self) -> Result<(), CacheError> {
+        let starts = |p: &Path, n: usize| -> Result<Option<Vec<u8>>, CacheError> {
+            if !p.exists() {
+                return Ok(None);
+            }
+            let mut head = vec![0u8; n];
+            let mut f = fs::File::open(p).map_err(io_err(p))?;
+            let got = std::io::Read::read(&mut f, &mut head).map_err(io_err(p))?;
+            head.truncate(got);
+            Ok(Some(head))
+        };
+        let foreign = |path: PathBuf, message: &str| {
+            Err(CacheError::Foreign {
+                path,
+                message: message.into(),
+            })
+        };
+        let scene = self.scene_path();
+        if let Some(h) = starts(&scene, 64)? {
+            if !h.starts_with(SCENE_HEADER.as_bytes()) {
+                return foreign(scene, "it lacks the header of a scene recorded by rankine");
+            }
+        }
+        let stats = self.stats_path();
+        if let Some(h) = starts(&stats, 11)? {
+            if !h.starts_with(b"frame,time,") {
+                return foreign(stats, "it lacks the header of rankine's stats.csv");
+            }
+        }
+        let solids = self.solids_path();
+        if let Some(h) = starts(&solids, 17)? {
+            if !h.starts_with(b"frame,time,solid,") {
+                return foreign(solids, "it lacks the header of rankine's solids.csv");
+            }
+        }
+        let ck = self.checkpoint_path();
+        if let Some(h) = starts(&ck, 7)? {
+            if h != b"RNKCKPT" {
+                return foreign(ck, "it is not a rankine checkpoint");
+            }
+        }
+        for f in self.frames()? {
+            let p = self.frame_path(f);
+            let head = starts(&p, 256)?.unwrap_or_default();
+            let text = String::from_utf8_lossy(&head);
+            if !(text.starts_with("ply") && text.contains("comment rankine format")) {
+                return foreign(p, "it is not a rankine particle frame");
+            }
+        }
+        Ok(())
+    }
+
     /// Creates the folders.
     pub fn create(&self) -> Result<(), CacheError> {
         let d = self.frames_dir();
@@ -180,7 +288,7 @@ impl CacheDir {
     pub fn write_scene(&self, scene: &Scene) -> Result<(), CacheError> {
         let p = self.scene_path();
         let mut text = format!(
-            "# The scene as run by rankine {} (every default written out).\n",
+            "{SCENE_HEADER} {} (every default written out).\n",
             env!("CARGO_PKG_VERSION")
         );
         for (label, fingerprint) in asset_fingerprints(scene) {

@@ -23,6 +23,9 @@ use std::path::PathBuf;
 /// A farm request cannot be planned, submitted or reported.
 #[derive(Debug, thiserror::Error)]
 pub enum FarmError {
+    /// Another submission writes the farm folder.
+    #[error(transparent)]
+    Lock(#[from] crate::lock::LockError),
     /// The pipeline, study or scene is invalid, or an option is impossible.
     #[error("{}: {message}\n  fix: {fix}", path.display())]
     Invalid {

@@ -170,10 +170,26 @@ pub fn plan(path: &Path, opts: &PlanOptions) -> Result<Plan, FarmError> {
         path: path.to_path_buf(),
         source,
     })?;
-    match kind_of(&source)? {
-        Kind::Pipeline => plan_pipeline(&source, opts),
-        Kind::Study => plan_study(&source, opts),
+    let plan = match kind_of(&source)? {
+        Kind::Pipeline => plan_pipeline(&source, opts)?,
+        Kind::Study => plan_study(&source, opts)?,
+    };
+    // `#SBATCH` directives are one line each and are not shell-quoted by Slurm: a folder whose
+    // name holds a newline would end a directive and start a command.
+    for (what, p) in [
+        ("the output folder", &plan.output),
+        ("the pipeline or study file", &plan.source),
+        ("the rankine binary", &plan.binary),
+    ] {
+        if p.to_string_lossy().chars().any(char::is_control) {
+            return Err(FarmError::Invalid {
+                path: p.clone(),
+                message: format!("{what} has a control character (e.g. a newline) in its path"),
+                fix: "rename it without control characters".into(),
+            });
+        }
     }
+    Ok(plan)
 }
 
 fn check_options(opts: &PlanOptions) -> Result<(), FarmError> {

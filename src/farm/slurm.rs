@@ -31,6 +31,28 @@ pub fn script_path(plan: &Plan, job: &Job) -> PathBuf {
     plan.farm_dir().join(format!("{}.sbatch", job.name))
 }
 
+/// `s` for a `#` comment line of a script: control characters (a newline would end the comment
+/// and start a command) become `?`.
+fn comment_text(s: &str) -> String {
+    s.chars()
+        .map(|c| if c.is_control() { '?' } else { c })
+        .collect()
+}
+
+/// `s` as a Slurm job name: letters, digits and `_-.` kept, anything else `_`, so that the
+/// `#SBATCH` line holds one token whatever a scene or study is called.
+fn safe_name(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "_-.".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
 /// Quotes `s` for a POSIX shell (unchanged when it needs no quoting).
 pub fn sh_quote(s: &str) -> String {
     let safe = |c: char| c.is_ascii_alphanumeric() || "_./:=@%+-,".contains(c);
@@ -60,18 +82,18 @@ pub fn script(plan: &Plan, index: usize, opts: &SlurmOptions) -> String {
     s.push_str("#!/bin/bash\n");
     s.push_str(&format!(
         "# rankine farm: job `{}` of {what} {}\n",
-        job.name,
-        plan.source.display()
+        comment_text(&job.name),
+        comment_text(&plan.source.to_string_lossy())
     ));
     s.push_str(&format!(
         "# Written by rankine {} ({}). Safe to requeue: outputs are atomic and finished work is skipped.\n",
         env!("CARGO_PKG_VERSION"),
-        plan.binary.display()
+        comment_text(&plan.binary.to_string_lossy())
     ));
     let mut directive = |d: String| s.push_str(&format!("#SBATCH {d}\n"));
     directive(format!(
         "--job-name={}",
-        sh_quote(&format!("rankine-{}-{}", plan.name, job.name))
+        safe_name(&format!("rankine-{}-{}", plan.name, job.name))
     ));
     if let Some(p) = &opts.partition {
         directive(format!("--partition={}", sh_quote(p)));
@@ -111,14 +133,14 @@ pub fn script(plan: &Plan, index: usize, opts: &SlurmOptions) -> String {
     if job.is_array() {
         s.push_str("case \"${SLURM_ARRAY_TASK_ID:?not an array task}\" in\n");
         for (k, t) in job.tasks.iter().enumerate() {
-            s.push_str(&format!("  {k}) # {}\n", t.label));
+            s.push_str(&format!("  {k}) # {}\n", comment_text(&t.label)));
             s.push_str(&format!("    exec {} ;;\n", command_line(&t.argv)));
         }
         s.push_str(
             "  *) echo \"rankine farm: no task ${SLURM_ARRAY_TASK_ID} in this job\" >&2; exit 2 ;;\nesac\n",
         );
     } else {
-        s.push_str(&format!("# {}\n", job.tasks[0].label));
+        s.push_str(&format!("# {}\n", comment_text(&job.tasks[0].label)));
         s.push_str(&format!("exec {}\n", command_line(&job.tasks[0].argv)));
     }
     s
@@ -252,6 +274,7 @@ fn write(path: &Path, text: &str) -> Result<(), FarmError> {
 /// `OUT/farm/jobs.json`). When a submission fails, the jobs already submitted are cancelled.
 pub fn submit(plan: &Plan, opts: &SlurmOptions) -> Result<Record, FarmError> {
     let farm = plan.farm_dir();
+    let _lock = crate::lock::OutputLock::exclusive(&farm)?;
     let logs = farm.join("logs");
     std::fs::create_dir_all(&logs).map_err(|source| FarmError::Io {
         path: logs.clone(),

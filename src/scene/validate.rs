@@ -210,6 +210,13 @@ pub(super) fn check(s: &Scene) -> Problems {
 
 /// Checks the top-level fields, `[output]` and `domain`.
 fn check_scene(c: &mut Checker, s: &Scene) {
+    if s.name.chars().any(char::is_control) {
+        c.fail(
+            "name",
+            format!("has a control character: {:?}", s.name),
+            "use a name on one line without tabs or newlines",
+        );
+    }
     c.positive("particle_radius", s.particle_radius, "m", "0.01");
     if s.particle_radius.is_finite() && s.particle_radius > 1.0 {
         c.fail(

@@ -116,6 +116,9 @@ pub enum Event<'a> {
 /// A study run failed.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
+    /// Another process writes the study folder.
+    #[error(transparent)]
+    Lock(#[from] crate::lock::LockError),
     /// The study file or a variant's scene is invalid.
     #[error(transparent)]
     Study(#[from] StudyError),
@@ -189,6 +192,12 @@ pub fn run(
     let mut report = Report::default();
     std::fs::create_dir_all(out)
         .map_err(|e| RunError::Output(format!("{}: {e}", out.display())))?;
+    // One variant (a farm task) writes only its own cache, which simulate::run locks; the whole
+    // study also writes the tables, charts and peer results here.
+    let _lock = match opts.only {
+        Some(_) => None,
+        None => Some(crate::lock::OutputLock::exclusive(out)?),
+    };
     if !opts.charts_only {
         for (v, scene) in study.variants.iter().zip(&scenes) {
             if opts.only.as_ref().is_some_and(|o| o != &v.name) {

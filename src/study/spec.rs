@@ -194,10 +194,24 @@ pub fn load(path: &Path) -> Result<Study, StudyError> {
         .unwrap_or(Path::new("."))
         .to_path_buf();
     if study.name.is_empty() {
+        // Derived from the file name: unsafe characters become `_`.
         study.name = path
             .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
+            .map(|s| {
+                s.to_string_lossy()
+                    .chars()
+                    .map(|c| if folder_char(c) { c } else { '_' })
+                    .collect()
+            })
             .unwrap_or_else(|| "study".into());
+    } else if !is_folder_name(&study.name) {
+        return Err(invalid(
+            format!(
+                "study name `{}` is not a folder name",
+                study.name.escape_debug()
+            ),
+            "use letters, digits, `_`, `-` and `.` only (it names folders and farm jobs)",
+        ));
     }
     if study.variants.is_empty() {
         return Err(invalid(
@@ -207,14 +221,12 @@ pub fn load(path: &Path) -> Result<Study, StudyError> {
     }
     let mut seen = std::collections::HashSet::new();
     for v in &study.variants {
-        let ok = !v.name.is_empty()
-            && v.name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
-            && !v.name.starts_with('.');
-        if !ok {
+        if !is_folder_name(&v.name) {
             return Err(invalid(
-                format!("variant name `{}` is not a folder name", v.name),
+                format!(
+                    "variant name `{}` is not a folder name",
+                    v.name.escape_debug()
+                ),
                 "use letters, digits, `_`, `-` and `.` only",
             ));
         }
@@ -361,4 +373,14 @@ fn set_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<
     }
     t.insert(last.to_string(), value);
     Ok(())
+}
+
+/// A character of a study or variant name: letters, digits, `_`, `-`, `.`.
+fn folder_char(c: char) -> bool {
+    c.is_ascii_alphanumeric() || "_-.".contains(c)
+}
+
+/// A safe folder and job name: non-empty, [`folder_char`]s only, not hidden.
+fn is_folder_name(s: &str) -> bool {
+    !s.is_empty() && s.chars().all(folder_char) && !s.starts_with('.')
 }

@@ -1,0 +1,371 @@
+//! Issue 13: ordinary mistakes end in a clear refusal, never in a mixed cache or a destroyed
+//! input. One writer per output folder (released when the writer dies, `kill -9` included);
+//! no command overwrites a file that is its own input; `--force` deletes only rankine's files.
+
+use crate::common;
+use rankine::lock::OutputLock;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// 8,000 particles in a tank: a few frames take seconds, long enough to collide with.
+const LONG: &str = "particle_radius = 0.005\n[output]\nfps = 50\nend_time = 2.0\n\
+    [[fluid]]\nshape = \"box\"\nmin = [0, 0, 0]\nmax = [0.2, 0.2, 0.2]\n\
+    [[boundary]]\nshape = \"container\"\nmin = [0, 0, 0]\nmax = [0.4, 0.2, 0.3]\n";
+
+const SHORT: &str = "particle_radius = 0.01\n[output]\nfps = 20\nend_time = 0.1\n\
+    [[fluid]]\nshape = \"box\"\nmin = [0, 0, 0]\nmax = [0.2, 0.2, 0.2]\n\
+    [[boundary]]\nshape = \"container\"\nmin = [0, 0, 0]\nmax = [0.4, 0.2, 0.3]\n";
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Every file under `dir` with its bytes, sorted by path (lock files left out).
+fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if !p
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with(".rankine")
+            {
+                out.push((p.display().to_string(), std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn a_second_writer_is_refused_and_a_killed_writer_releases_the_folder() {
+    let dir = common::tempdir();
+    let long = common::write(dir.path(), "long.toml", LONG);
+    let short = common::write(dir.path(), "short.toml", SHORT);
+    let out = dir.path().join("cache");
+    let mut first = Command::new(env!("CARGO_BIN_EXE_rankine"))
+        .args([
+            "simulate",
+            long.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--quiet",
+        ])
+        .env("RUST_LOG", "error")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until the first writer holds the lock and has written frame 0.
+    let start = Instant::now();
+    while !out.join("frames/frame_0000.ply").exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "first run never wrote frame 0"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    for extra in [&["--force"][..], &["--resume"], &[]] {
+        let o = common::simulate(&short, &out, extra);
+        let err = stderr(&o);
+        assert!(!o.status.success(), "second writer ({extra:?}) accepted");
+        assert!(
+            err.contains("is being written by pid")
+                && err.contains(&first.id().to_string())
+                && err.contains("long.toml"),
+            "{err}"
+        );
+    }
+    // The same for a mesh run into the cache folder (one writer per folder, whatever writes).
+    let o = common::rankine(&[
+        "mesh",
+        out.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("is being written by pid"),
+        "{}",
+        stderr(&o)
+    );
+    // kill -9: the operating system releases the lock; the cache resumes as the first scene.
+    first.kill().unwrap();
+    first.wait().unwrap();
+    let recorded = std::fs::read_to_string(out.join("scene.toml")).unwrap();
+    assert!(recorded.contains("particle_radius = 0.005"), "{recorded}");
+    let o = common::simulate(&long, &out, &["--resume", "--end-time", "0.1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn mesh_writers_share_a_folder_only_over_disjoint_frame_ranges() {
+    let dir = common::tempdir();
+    let scene = common::write(dir.path(), "s.toml", SHORT);
+    let cache = dir.path().join("cache");
+    assert!(common::simulate(&scene, &cache, &[]).status.success());
+    let meshes = dir.path().join("meshes");
+    let mesh = |frames: Option<&str>| {
+        let mut args = vec![
+            "mesh",
+            cache.to_str().unwrap(),
+            "-o",
+            meshes.to_str().unwrap(),
+            "--quiet",
+        ];
+        if let Some(f) = frames {
+            args.extend(["--frames", f]);
+        }
+        common::rankine(&args)
+    };
+    {
+        // This test process plays a farm task meshing frames 0..=1.
+        let _held = OutputLock::frames(&meshes, 0, 1).unwrap();
+        for refused in [None, Some("1..2"), Some("0")] {
+            let o = mesh(refused);
+            assert!(
+                !o.status.success() && stderr(&o).contains("is being written by pid"),
+                "{refused:?}: {}",
+                stderr(&o)
+            );
+        }
+        let o = mesh(Some("2"));
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(meshes.join("fluid_0002.ply").exists() && !meshes.join("fluid_0000.ply").exists());
+    }
+    {
+        // A whole-folder writer excludes every ranged one.
+        let _held = OutputLock::exclusive(&meshes).unwrap();
+        let o = mesh(Some("0"));
+        assert!(
+            !o.status.success() && stderr(&o).contains("is being written by pid"),
+            "{}",
+            stderr(&o)
+        );
+    }
+    let o = mesh(None);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn simulate_never_overwrites_its_own_scene_or_foreign_files() {
+    let dir = common::tempdir();
+    let d = dir.path().join("shot");
+    std::fs::create_dir(&d).unwrap();
+    // The user's hand-written scene in the output folder, where the cache records its copy.
+    let scene = common::write(&d, "scene.toml", SHORT);
+    let before = snapshot(&d);
+    let link = dir.path().join("link.toml");
+    std::os::unix::fs::symlink(&scene, &link).unwrap();
+    let dotted = d.join("..").join("shot").join("scene.toml");
+    for input in [&scene, &link, &dotted] {
+        for extra in [&["--force"][..], &["--resume"], &[]] {
+            let o = common::simulate(input, &d, extra);
+            let err = stderr(&o);
+            assert!(
+                !o.status.success() && err.contains("is an input of this run"),
+                "{} {extra:?}: {err}",
+                input.display()
+            );
+            assert_eq!(
+                snapshot(&d),
+                before,
+                "{} {extra:?} touched the folder",
+                input.display()
+            );
+        }
+    }
+    // The scene elsewhere, but the folder holds the user's own scene.toml: --force and --resume
+    // refuse (it is not a scene rankine recorded), and nothing is deleted.
+    let elsewhere = common::write(dir.path(), "s.toml", SHORT);
+    for extra in ["--force", "--resume"] {
+        let o = common::simulate(&elsewhere, &d, &[extra]);
+        let err = stderr(&o);
+        assert!(
+            !o.status.success() && err.contains("was not written by rankine"),
+            "{extra}: {err}"
+        );
+        assert_eq!(snapshot(&d), before);
+    }
+    // A folder of another program's frames: --force refuses to delete them.
+    let other = dir.path().join("other");
+    std::fs::create_dir_all(other.join("frames")).unwrap();
+    common::write(
+        &other.join("frames"),
+        "frame_0000.ply",
+        "ply\nformat ascii 1.0\nend_header\n",
+    );
+    let before = snapshot(&other);
+    let o = common::simulate(&elsewhere, &other, &["--force"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("not a rankine particle frame"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(snapshot(&other), before);
+    // rankine's own cache is still replaced by --force.
+    let cache = dir.path().join("cache");
+    assert!(common::simulate(&elsewhere, &cache, &[]).status.success());
+    let o = common::simulate(&elsewhere, &cache, &["--force"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn mesh_never_overwrites_its_input_frames() {
+    let dir = common::tempdir();
+    let scene = common::write(dir.path(), "s.toml", SHORT);
+    let cache = dir.path().join("cache");
+    assert!(common::simulate(&scene, &cache, &[]).status.success());
+    // Another tool's sequence named like rankine's meshes.
+    let d = dir.path().join("seq");
+    common::copy_frames(&cache, &d, 2, |f| format!("fluid_{f:04}.ply"));
+    let link = dir.path().join("seq_link");
+    std::os::unix::fs::symlink(&d, &link).unwrap();
+    let before = snapshot(&d);
+    let pattern = format!("{}/fluid_{{}}.ply", d.display());
+    for out in [d.clone(), link.clone(), d.join("..").join("seq")] {
+        for extra in [&["--force"][..], &[]] {
+            let mut args = vec![
+                "mesh",
+                &pattern,
+                "-o",
+                out.to_str().unwrap(),
+                "--particle-radius",
+                "0.01",
+                "--quiet",
+            ];
+            args.extend_from_slice(extra);
+            let o = common::rankine(&args);
+            let err = stderr(&o);
+            assert!(
+                !o.status.success() && err.contains("is the input particle frame"),
+                "{} {extra:?}: {err}",
+                out.display()
+            );
+            assert_eq!(
+                snapshot(&d),
+                before,
+                "{} {extra:?} touched the inputs",
+                out.display()
+            );
+        }
+    }
+}
+
+/// The job scripts a `farm slurm --dry-run` prints (the files it would copy left out).
+fn dry_run_scripts(stdout: &str) -> Vec<String> {
+    let mut scripts: Vec<String> = Vec::new();
+    let mut current: Option<String> = None;
+    for line in stdout.lines() {
+        if line.starts_with("# ==> ") || line.starts_with("# submission") {
+            scripts.extend(current.take());
+            if line.starts_with("# ==> ") && !line.ends_with("(copied from the binary)") {
+                current = Some(String::new());
+            }
+        } else if let Some(s) = current.as_mut() {
+            s.push_str(line);
+            s.push('\n');
+        }
+    }
+    scripts.extend(current);
+    scripts
+}
+
+#[test]
+fn hostile_names_cannot_add_commands_to_farm_scripts() {
+    let dir = common::tempdir();
+    let hostile = "shot $(touch PWNED1) `touch PWNED2`; touch PWNED3 'q' \\\" & touch PWNED4";
+    let scene = common::write(
+        dir.path(),
+        "s.toml",
+        &format!("name = \"{hostile}\"\n{SHORT}"),
+    );
+    let pipe = common::write(
+        dir.path(),
+        "p.toml",
+        &format!(
+            "scene = \"{}\"\noutput = \"out $(touch PWNED5); x\"\n",
+            scene.display()
+        ),
+    );
+    let o = Command::new(env!("CARGO_BIN_EXE_rankine"))
+        .args([
+            "farm",
+            "slurm",
+            pipe.to_str().unwrap(),
+            "--dry-run",
+            "--binary",
+            "/bin/echo",
+        ])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let scripts = dry_run_scripts(&String::from_utf8_lossy(&o.stdout));
+    assert!(scripts.len() >= 2, "simulate and mesh jobs expected");
+    for (k, text) in scripts.iter().enumerate() {
+        // Everything before `set -eu` is the shebang, comments and #SBATCH directives.
+        let head: Vec<&str> = text.lines().take_while(|l| *l != "set -eu").collect();
+        assert!(head.iter().all(|l| l.starts_with('#')), "{text}");
+        assert!(
+            head.iter().filter(|l| l.starts_with("#SBATCH ")).count() >= 8,
+            "{text}"
+        );
+        let path = dir.path().join(format!("job{k}.sh"));
+        std::fs::write(&path, text).unwrap();
+        let check = Command::new("bash").arg("-n").arg(&path).output().unwrap();
+        assert!(
+            check.status.success(),
+            "bash -n: {}\n{text}",
+            stderr(&check)
+        );
+        // Run it (the binary is /bin/echo): the hostile text must arrive as plain arguments.
+        let run = Command::new("bash")
+            .arg(&path)
+            .env("SLURM_ARRAY_TASK_ID", "0")
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(run.status.success(), "{}\n{text}", stderr(&run));
+        let printed = String::from_utf8_lossy(&run.stdout);
+        assert!(printed.contains("out $(touch PWNED5); x"), "{printed}");
+    }
+    let pwned: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("PWNED"))
+        .collect();
+    assert!(
+        pwned.is_empty(),
+        "the scripts ran injected commands: {pwned:?}"
+    );
+    // Names with a newline are refused where they are written: a study's name, a scene's name.
+    let study = common::write(
+        dir.path(),
+        "st.toml",
+        &format!(
+            "name = \"x\\nrm -rf ~\"\nscene = \"{}\"\n[[variant]]\nname = \"a\"\n",
+            common::write(dir.path(), "plain.toml", SHORT).display()
+        ),
+    );
+    let o = common::rankine(&["farm", "slurm", study.to_str().unwrap(), "--dry-run"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("is not a folder name"),
+        "{}",
+        stderr(&o)
+    );
+    let scene = common::write(dir.path(), "nl.toml", &format!("name = \"a\\nb\"\n{SHORT}"));
+    let o = common::simulate(&scene, &dir.path().join("c"), &[]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("control character"),
+        "{}",
+        stderr(&o)
+    );
+}
