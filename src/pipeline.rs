@@ -105,7 +105,7 @@ pub struct PipelineError {
 impl Pipeline {
     /// Parses pipeline text (`path` for messages).
     pub fn parse(text: &str, path: &Path) -> Result<Self, PipelineError> {
-        toml::from_str(text).map_err(|e| {
+        let pipe: Self = toml::from_str(text).map_err(|e| {
             let line = e
                 .span()
                 .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1)
@@ -115,7 +115,22 @@ impl Pipeline {
                 message: format!("line {line}: {}", e.message()),
                 fix: "see pipelines/default.toml for the fields".into(),
             }
-        })
+        })?;
+        pipe.check(path)?;
+        Ok(pipe)
+    }
+
+    /// Checks every stage's settings before any stage runs, naming the pipeline field (the
+    /// `[mesh]` lengths are in particle radii, so they are checked at r = 1).
+    fn check(&self, path: &Path) -> Result<(), PipelineError> {
+        self.mesh
+            .params(1.0)
+            .validate()
+            .map_err(|(what, message)| PipelineError {
+                path: path.to_path_buf(),
+                message: format!("field `mesh.{}`: {message}", what.replace('-', "_")),
+                fix: "see pipelines/default.toml for the [mesh] fields and their ranges".into(),
+            })
     }
 
     /// Reads a pipeline file.

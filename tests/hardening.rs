@@ -369,3 +369,157 @@ fn hostile_names_cannot_add_commands_to_farm_scripts() {
         stderr(&o)
     );
 }
+
+#[test]
+fn settings_are_checked_before_any_stage_runs() {
+    let dir = common::tempdir();
+    let scene = common::write(dir.path(), "s.toml", SHORT);
+    let cache = dir.path().join("cache");
+    assert!(common::simulate(&scene, &cache, &[]).status.success());
+    let before = snapshot(&cache);
+    // A command-line override is checked like the scene field, before anything is recorded.
+    for extra in [
+        &["--resume", "--end-time", "1e7"][..],
+        &["--force", "--end-time", "1e7"],
+    ] {
+        let o = common::simulate(&scene, &cache, extra);
+        let err = stderr(&o);
+        assert!(
+            !o.status.success() && err.contains("--end-time") && err.contains("output.end_time"),
+            "{err}"
+        );
+        assert_eq!(snapshot(&cache), before, "{extra:?} changed the cache");
+    }
+    // A pipeline's [mesh] settings are checked before the simulation starts, by name.
+    let out = dir.path().join("shot");
+    let pipe = common::write(
+        dir.path(),
+        "p.toml",
+        &format!(
+            "scene = \"{}\"\noutput = \"{}\"\n[mesh]\nsmoothing_length = 2.0\ncube_size = 50.0\n",
+            scene.display(),
+            out.display()
+        ),
+    );
+    for args in [
+        &["run", pipe.to_str().unwrap(), "--quiet"][..],
+        &["farm", "slurm", pipe.to_str().unwrap(), "--dry-run"],
+    ] {
+        let o = common::rankine(args);
+        let err = stderr(&o);
+        assert!(
+            !o.status.success() && err.contains("p.toml") && err.contains("mesh.cube_size"),
+            "{args:?}: {err}"
+        );
+        assert!(!out.exists(), "{args:?} started work");
+    }
+}
+
+/// `rankine run PIPE [--force]` in `dir`, asserting success; returns stdout.
+fn run_pipeline(dir: &Path, pipe: &Path, extra: &[&str]) -> String {
+    let o = Command::new(env!("CARGO_BIN_EXE_rankine"))
+        .args(["run", pipe.to_str().unwrap(), "--quiet"])
+        .args(extra)
+        .current_dir(dir)
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+#[test]
+fn meshes_follow_their_source_frames_and_settings() {
+    let dir = common::tempdir();
+    let scene = common::write(dir.path(), "s.toml", SHORT);
+    let pipe_text = |mesh: &str| {
+        format!(
+            "scene = \"{}\"\noutput = \"shot\"\n[mesh]\n{mesh}",
+            scene.display()
+        )
+    };
+    let pipe = common::write(dir.path(), "p.toml", &pipe_text("smoothing_length = 2.0\n"));
+    let meshes = dir.path().join("shot/meshes");
+    let text = run_pipeline(dir.path(), &pipe, &[]);
+    assert!(
+        text.contains("3 meshes written (0 replacing stale ones)"),
+        "{text}"
+    );
+    let text = run_pipeline(dir.path(), &pipe, &[]);
+    assert!(
+        text.contains("0 meshes written") && text.contains("3 skipped (current)"),
+        "{text}"
+    );
+    // Other [mesh] settings: every mesh is remade.
+    let first = std::fs::read(meshes.join("fluid_0002.ply")).unwrap();
+    common::write(dir.path(), "p.toml", &pipe_text("smoothing_length = 2.5\n"));
+    let text = run_pipeline(dir.path(), &pipe, &[]);
+    assert!(
+        text.contains("3 meshes written (3 replacing stale ones)"),
+        "{text}"
+    );
+    assert_ne!(std::fs::read(meshes.join("fluid_0002.ply")).unwrap(), first);
+    // A re-simulated cache (another scene, same frame count): the meshes are stale, and farm
+    // status counts them as missing until they are remade.
+    let cache = dir.path().join("shot/cache");
+    let moved = SHORT.replace("max = [0.2, 0.2, 0.2]", "max = [0.2, 0.15, 0.2]");
+    let moved_scene = common::write(dir.path(), "moved.toml", &moved);
+    assert!(common::simulate(&moved_scene, &cache, &["--force"])
+        .status
+        .success());
+    let status = common::rankine(&["farm", "status", dir.path().join("shot").to_str().unwrap()]);
+    let status_text = String::from_utf8_lossy(&status.stdout);
+    assert!(
+        status_text.contains("meshes:     0/3 frames"),
+        "{status_text}"
+    );
+    let o = common::rankine(&[
+        "mesh",
+        cache.to_str().unwrap(),
+        "-o",
+        meshes.to_str().unwrap(),
+        "--smoothing-length",
+        "2.5",
+        "--quiet",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && text.contains("3 meshes written (3 replacing stale ones)"),
+        "{text}{}",
+        stderr(&o)
+    );
+    // A shorter shot with --force: meshes past its last frame are deleted.
+    common::write(
+        dir.path(),
+        "s.toml",
+        &SHORT.replace("end_time = 0.1", "end_time = 0.05"),
+    );
+    let text = run_pipeline(dir.path(), &pipe, &["--force"]);
+    assert!(
+        text.contains("2 meshes written") && text.contains("1 deleted (no source frame)"),
+        "{text}"
+    );
+    assert!(!meshes.join("fluid_0002.ply").exists() && meshes.join("fluid_0001.ply").exists());
+    // A file rankine did not write is never replaced without --force.
+    std::fs::write(
+        meshes.join("fluid_0001.ply"),
+        "ply\nformat ascii 1.0\nend_header\n",
+    )
+    .unwrap();
+    let o = common::rankine(&[
+        "mesh",
+        cache.to_str().unwrap(),
+        "-o",
+        meshes.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("was not written by rankine"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        std::fs::read(meshes.join("fluid_0001.ply")).unwrap(),
+        b"ply\nformat ascii 1.0\nend_header\n"
+    );
+}

@@ -33,9 +33,16 @@ fn meshes_a_cache_in_chunks_and_skips_existing_meshes() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
     let read = |d: &std::path::Path| {
+        // Meshes only: the folder also holds the writers' lock files.
         let mut v: Vec<_> = std::fs::read_dir(d)
             .unwrap()
             .map(|e| e.unwrap().path())
+            .filter(|p| {
+                !p.file_name()
+                    .unwrap()
+                    .to_string_lossy()
+                    .starts_with(".rankine")
+            })
             .collect();
         v.sort();
         v.into_iter()
@@ -54,9 +61,13 @@ fn meshes_a_cache_in_chunks_and_skips_existing_meshes() {
         let mesh = rankine::io::ply::read_mesh(std::io::Cursor::new(bytes)).unwrap();
         assert!(mesh.check().is_watertight());
     }
-    // A second run skips everything; --force rewrites.
+    // A second run skips everything (every mesh is current); --force rewrites.
     let o = common::rankine(&["mesh", c, "-o", whole.to_str().unwrap()]);
-    assert!(String::from_utf8_lossy(&o.stdout).contains("0 meshes written, 5 skipped"));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("0 meshes written") && text.contains("5 skipped (current)"),
+        "{text}"
+    );
     let o = common::rankine(&[
         "mesh",
         c,

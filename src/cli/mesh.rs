@@ -144,17 +144,19 @@ pub fn mesh_job(job: &MeshJob, quiet: bool, stop: &StopToken) -> anyhow::Result<
         bar.set_length(p.total as u64);
         bar.set_position(p.done as u64);
         bar.set_message(if p.skipped {
-            format!("frame {} exists, skipped", p.frame)
+            format!("frame {} is current, skipped", p.frame)
         } else {
             format!("frame {}: {} triangles", p.frame, p.triangles)
         });
     })?;
     bar.finish_and_clear();
     println!(
-        "{}: {} meshes written, {} skipped (existing), {} triangles, {:.1} s (kernels {:.1} s, field {:.1} s, contour {:.1} s), iso {:.3}, r {} m",
+        "{}: {} meshes written ({} replacing stale ones), {} skipped (current), {} deleted (no source frame), {} triangles, {:.1} s (kernels {:.1} s, field {:.1} s, contour {:.1} s), iso {:.3}, r {} m",
         job.output.display(),
         s.written,
+        s.stale,
         s.skipped,
+        s.deleted,
         s.triangles,
         s.wall.as_secs_f64(),
         s.stages.kernels.as_secs_f64(),

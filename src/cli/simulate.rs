@@ -100,6 +100,10 @@ fn load_scene(args: &Args) -> anyhow::Result<rankine::Scene> {
             "--end-time must be a non-negative number of seconds, got {t}"
         );
         scene.output.end_time = t;
+        // The override is checked like the scene field it replaces (frame count, ...) before
+        // anything is recorded.
+        rankine::scene::revalidate(&scene, &args.scene)
+            .with_context(|| format!("with --end-time {t} (output.end_time)"))?;
     }
     anyhow::ensure!(
         args.resolution.is_finite() && args.resolution > 0.0 && args.resolution <= 16.0,

@@ -6,6 +6,7 @@ use super::plan::Kind;
 use super::slurm::{self, Record};
 use super::FarmError;
 use crate::cache::CacheDir;
+use crate::meshing::provenance::{self, MeshState};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -46,7 +47,7 @@ pub enum Report {
         last_frame: Option<u64>,
         /// Frames in `OUT/cache/frames`.
         simulated: Vec<u64>,
-        /// Frames in `OUT/meshes`.
+        /// Frames whose mesh in `OUT/meshes` is current (made from the cached frame now on disk).
         meshed: Vec<u64>,
         /// Assembled Blender files in `OUT`.
         blends: Vec<PathBuf>,
@@ -157,6 +158,27 @@ fn cache_err(e: crate::cache::CacheError, path: &Path) -> FarmError {
     }
 }
 
+/// Frames whose mesh in `dir` is current: made by rankine from the frame now in `cache` (a mesh
+/// of a re-simulated frame is stale and counts as missing). The mesh settings are not checked
+/// here: the status knows only the output folder; `rankine mesh` checks them when it runs.
+fn current_meshes(cache: &CacheDir, dir: &Path) -> Result<Vec<u64>, FarmError> {
+    let mut out = Vec::new();
+    for frame in mesh_frames(dir)? {
+        let source = cache.frame_path(frame);
+        let Ok(fingerprint) = provenance::source_fingerprint(&source) else {
+            continue; // no source frame: not a mesh of this shot
+        };
+        let current = ["ply", "obj"].iter().any(|ext| {
+            let mesh = dir.join(format!("fluid_{frame:04}.{ext}"));
+            provenance::mesh_state(&mesh, &fingerprint, None) == MeshState::Current
+        });
+        if current {
+            out.push(frame);
+        }
+    }
+    Ok(out)
+}
+
 /// Mesh frames (`fluid_NNNN.ply|obj`) in `dir`.
 fn mesh_frames(dir: &Path) -> Result<Vec<u64>, FarmError> {
     if !dir.exists() {
@@ -231,7 +253,7 @@ pub fn read(out: &Path) -> Result<Report, FarmError> {
                 output: out.to_path_buf(),
                 last_frame,
                 simulated,
-                meshed: mesh_frames(&out.join("meshes"))?,
+                meshed: current_meshes(&cache, &out.join("meshes"))?,
                 blends: files_with(out, &["blend"])?,
                 record,
             })

@@ -1,11 +1,17 @@
 //! The surface stage end to end: particle frames (a rankine cache or any PLY sequence) -> meshes
-//! `OUT/fluid_NNNN.ply|obj`, written atomically, skipping meshes already on disk.
+//! `OUT/fluid_NNNN.ply|obj`, written atomically. A rerun skips the meshes that are current (made
+//! from the same source frame with the same settings, as each mesh records: [`provenance`]),
+//! remeshes the stale ones, and, over the whole folder, deletes the meshes whose source frame is
+//! gone.
+
+pub mod provenance;
 
 use crate::cache::{self, CacheDir, CacheError};
 use crate::io::{obj, ply};
 use crate::lock::OutputLock;
 use crate::stop::StopToken;
 use crate::surface::{self, SurfaceParams, SurfaceStats};
+use provenance::MeshState;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -137,8 +143,13 @@ pub struct MeshProgress {
 pub struct MeshSummary {
     /// Meshes written.
     pub written: usize,
-    /// Meshes skipped because they exist.
+    /// Meshes skipped because they are current (same source frame and settings).
     pub skipped: usize,
+    /// Of the meshes written, those that replaced a stale mesh (another source frame or other
+    /// settings).
+    pub stale: usize,
+    /// Meshes deleted because their frame has no source frame any more.
+    pub deleted: usize,
     /// Triangles written.
     pub triangles: usize,
     /// Wall time.
@@ -257,15 +268,16 @@ pub fn run(
         Some((a, b)) => OutputLock::frames(&job.output, a, b)?,
         None => OutputLock::exclusive(&job.output)?,
     };
+    let settings = provenance::settings_fingerprint(job.format, &params);
+    let plan = plan_frames(job, frames, &settings)?;
     let mut summary = MeshSummary {
         iso: params.iso.unwrap_or_default(),
         particle_radius: params.particle_radius,
         ..Default::default()
     };
-    let total = frames.len();
-    for (done, (frame, path)) in frames.into_iter().enumerate() {
-        let out = job.mesh_path(frame);
-        let skipped = out.exists() && !job.force;
+    let total = plan.len();
+    for (done, f) in plan.iter().enumerate() {
+        let skipped = f.state == MeshState::Current && !job.force;
         let mut triangles = 0;
         if skipped {
             summary.skipped += 1;
@@ -276,20 +288,92 @@ pub fn run(
                     output: job.output.clone(),
                 });
             }
-            let stats = mesh_frame(job.format, &params, fps, frame, &path, &out)?;
+            let record = provenance::record_comments(&f.source, &settings);
+            let out = job.mesh_path(f.frame);
+            let stats = mesh_frame(job.format, &params, fps, f.frame, &f.path, &out, &record)?;
             triangles = stats.1;
             summary.add(&stats.0, triangles);
+            summary.stale += usize::from(f.state == MeshState::Stale);
         }
         progress(&MeshProgress {
-            frame,
+            frame: f.frame,
             done: done + 1,
             total,
             triangles,
             skipped,
         });
     }
+    if job.frames.is_none() {
+        summary.deleted = delete_orphans(job, &plan)?;
+    }
     summary.wall = start.elapsed();
     Ok(summary)
+}
+
+/// One frame of a mesh job: its source, the source's fingerprint, and the state of its mesh.
+struct FramePlan {
+    frame: u64,
+    path: PathBuf,
+    source: String,
+    state: MeshState,
+}
+
+/// Fingerprints every source frame and classifies its mesh, refusing before anything is
+/// written when a mesh file rankine did not write would be replaced (without `--force`).
+fn plan_frames(
+    job: &MeshJob,
+    frames: Vec<(u64, PathBuf)>,
+    settings: &str,
+) -> Result<Vec<FramePlan>, MeshError> {
+    let mut plan = Vec::with_capacity(frames.len());
+    for (frame, path) in frames {
+        let source = provenance::source_fingerprint(&path).map_err(|source| MeshError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        let out = job.mesh_path(frame);
+        let state = provenance::mesh_state(&out, &source, Some(settings));
+        if state == MeshState::Foreign && !job.force {
+            return Err(MeshError::Input {
+                what: out.display().to_string(),
+                message: "exists but was not written by rankine (it has no rankine header); nothing was written".into(),
+                fix: "move it away, write to another folder with -o, or pass --force to replace it".into(),
+            });
+        }
+        plan.push(FramePlan {
+            frame,
+            path,
+            source,
+            state,
+        });
+    }
+    Ok(plan)
+}
+
+/// Deletes the meshes rankine wrote in the job's folder (either format) whose frame has no
+/// source frame any more (a shorter re-simulation); returns how many.
+fn delete_orphans(job: &MeshJob, plan: &[FramePlan]) -> Result<usize, MeshError> {
+    let sources: std::collections::HashSet<u64> = plan.iter().map(|f| f.frame).collect();
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| MeshError::Io { path, source }
+    };
+    let mut deleted = 0;
+    for e in std::fs::read_dir(&job.output).map_err(io(&job.output))? {
+        let path = e.map_err(io(&job.output))?.path();
+        let name = path.file_name().unwrap_or_default().to_string_lossy();
+        let frame = name
+            .strip_prefix("fluid_")
+            .and_then(|s| s.strip_suffix(".ply").or_else(|| s.strip_suffix(".obj")))
+            .and_then(|n| n.parse::<u64>().ok());
+        if let Some(frame) = frame {
+            if !sources.contains(&frame) && provenance::is_rankine_mesh(&path) {
+                std::fs::remove_file(&path).map_err(io(&path))?;
+                deleted += 1;
+            }
+        }
+    }
+    Ok(deleted)
 }
 
 /// The job's surface parameters completed from the cache's scene (particle radius) and
@@ -372,6 +456,7 @@ fn mesh_frame(
     frame: u64,
     path: &Path,
     out: &Path,
+    record: &[String],
 ) -> Result<(SurfaceStats, usize), MeshError> {
     let cloud = cache::read_point_cloud(path)?;
     check_positions(&cloud.positions(), path, params.cube())?;
@@ -393,6 +478,7 @@ fn mesh_frame(
         "rankine particle_radius {}",
         params.particle_radius
     ));
+    comments.extend_from_slice(record);
     let result = cache::atomic::write(out, |w| match format {
         Format::Ply => ply::write_mesh(w, &comments, &mesh),
         Format::Obj => obj::write_mesh(w, &comments, &mesh),
