@@ -424,6 +424,7 @@ fn write_frame(
     }
     cache
         .write_checkpoint(&Checkpoint {
+            scene: Some(scene_fingerprint(scene)),
             frame,
             state: world.state().clone(),
         })
@@ -488,30 +489,45 @@ fn open_cache(
     let Some(ck) = cache.read_checkpoint()? else {
         return Ok(None);
     };
-    let frame_path = cache.frame_path(ck.frame);
-    if !frame_path.exists() {
+    if let Some(recorded) = ck.scene.filter(|&f| f != scene_fingerprint(scene)) {
         return Err(CacheError::Corrupt {
-            path: frame_path,
+            path: cache.checkpoint_path(),
             message: format!(
-                "the checkpoint is at frame {} but that frame is missing",
-                ck.frame
+                "was written by a run of another scene (scene fingerprint {recorded:08x}, this cache's scene {:08x})",
+                scene_fingerprint(scene)
             ),
-            fix: "run with --force to start over".into(),
+            fix: "put back this cache's own checkpoint.bin, or run with --force to start over".into(),
+        });
+    }
+    let damaged = cache.damaged_up_to(ck.frame)?;
+    if !damaged.is_empty() {
+        return Err(CacheError::Damaged {
+            dir: cache.root().to_path_buf(),
+            frame: ck.frame,
+            files: damaged.join("\n  "),
         });
     }
     Ok(Some(ck))
 }
 
 /// A description of how two scenes differ in anything but their end time and name.
+/// The scene with what a resume may change left out (end time, name, its folder).
+fn resumable_part(s: &Scene) -> Scene {
+    let mut s = s.clone();
+    s.output.end_time = 0.0;
+    s.name.clear();
+    s.base_dir = Default::default();
+    s
+}
+
+/// CRC-32 of the scene as run, without what a resume may change: the checkpoint carries it, so
+/// that a checkpoint from another scene's cache is refused by name.
+pub fn scene_fingerprint(scene: &Scene) -> u32 {
+    crc32fast::hash(resumable_part(scene).to_toml().as_bytes())
+}
+
 fn scene_difference(a: &Scene, b: &Scene) -> Option<String> {
-    let norm = |s: &Scene| {
-        let mut s = s.clone();
-        s.output.end_time = 0.0;
-        s.name.clear();
-        s.base_dir = Default::default();
-        s
-    };
-    let (a, b) = (norm(a), norm(b));
+    let (a, b) = (resumable_part(a), resumable_part(b));
     if a == b {
         return None;
     }

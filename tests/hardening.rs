@@ -523,3 +523,75 @@ fn meshes_follow_their_source_frames_and_settings() {
         b"ply\nformat ascii 1.0\nend_header\n"
     );
 }
+
+#[test]
+fn resume_verifies_every_file_it_relies_on() {
+    let dir = common::tempdir();
+    let scene = common::write(
+        dir.path(),
+        "s.toml",
+        &SHORT.replace("end_time = 0.1", "end_time = 0.2"),
+    );
+    let cache = dir.path().join("cache");
+    // Three frames and a checkpoint at frame 2, as a run killed there leaves them.
+    assert!(common::simulate(&scene, &cache, &["--end-time", "0.1"])
+        .status
+        .success());
+    let resume = || common::simulate(&scene, &cache, &["--resume"]);
+    let damage = |what: &str, file: &str, f: &dyn Fn(&Path)| {
+        let p = cache.join(file);
+        let keep = std::fs::read(&p).ok();
+        f(&p);
+        let before = snapshot(&cache);
+        let o = resume();
+        let err = stderr(&o);
+        assert!(
+            !o.status.success() && err.contains("cannot resume") && err.contains(file),
+            "{what}: {err}"
+        );
+        assert_eq!(
+            snapshot(&cache),
+            before,
+            "{what}: the refusal changed the cache"
+        );
+        if let Some(bytes) = keep {
+            std::fs::write(&p, bytes).unwrap();
+        }
+    };
+    let truncate = |p: &Path| {
+        let bytes = std::fs::read(p).unwrap();
+        std::fs::write(p, &bytes[..bytes.len() - 7]).unwrap();
+    };
+    damage("truncated middle frame", "frames/frame_0001.ply", &truncate);
+    damage("truncated last frame", "frames/frame_0002.ply", &truncate);
+    damage("deleted middle frame", "frames/frame_0001.ply", &|p| {
+        std::fs::remove_file(p).unwrap()
+    });
+    damage("truncated stats.csv", "stats.csv", &|p| {
+        let text = std::fs::read_to_string(p).unwrap();
+        std::fs::write(p, &text[..text.len() - 40]).unwrap();
+    });
+    // A checkpoint from another scene's cache is refused by name.
+    let other = dir.path().join("other");
+    let viscous = common::write(
+        dir.path(),
+        "v.toml",
+        &format!("{SHORT}[viscosity]\nmodel = \"artificial\"\ncoefficient = 0.02\n"),
+    );
+    assert!(common::simulate(&viscous, &other, &["--end-time", "0.1"])
+        .status
+        .success());
+    let own = std::fs::read(cache.join("checkpoint.bin")).unwrap();
+    std::fs::copy(other.join("checkpoint.bin"), cache.join("checkpoint.bin")).unwrap();
+    let o = resume();
+    let err = stderr(&o);
+    assert!(
+        !o.status.success() && err.contains("checkpoint.bin") && err.contains("another scene"),
+        "{err}"
+    );
+    // Whole again: the resume continues.
+    std::fs::write(cache.join("checkpoint.bin"), own).unwrap();
+    let o = resume();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(cache.join("frames/frame_0004.ply").exists());
+}

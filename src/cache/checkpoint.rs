@@ -1,23 +1,30 @@
 //! The resume checkpoint: the complete persistent [`WorldState`] after an output frame, so that a
 //! killed run restarted with `--resume` continues bit for bit.
 //!
-//! Format (little endian): magic `RNKCKPT3`, u32 bytes per real (4 or 8), u64 frame, f64 time,
+//! Format (little endian): magic `RNKCKPT4`, u32 bytes per real (4 or 8), u32 scene fingerprint
+//! (CRC-32 of the scene as run, end time left out: [`crate::simulate::scene_fingerprint`]),
+//! u64 frame, f64 time,
 //! u64 steps, u64 removed, u64 sunk, u64 emitted, u64 leak corrections, u64 nozzle count k and
 //! k f64 jet advances, u64 free-solid count f and 13 f64 per free solid (centre of mass,
 //! orientation quaternion xyzw, velocity, angular velocity), 7 f64 guards (domain min, max,
 //! speed limit), u8 has_omega_prev, u64 particle count n, then x (3n reals), v (3n),
 //! p (n), omega_prev (3n), spin (3n), and a CRC-32 of everything before it. A torn or foreign file is
-//! rejected, never half-loaded. Version 2 files (no spin) still load, with zero spin. (Solid poses are not stored: they are functions of time.)
+//! rejected, never half-loaded. Version 3 files (no scene fingerprint) still load. (Solid poses
+//! are not stored: they are functions of time.)
 
 use crate::sim::particles::Fluid;
 use crate::sim::WorldState;
 use crate::{Real, Vec3};
 
-const MAGIC: &[u8; 8] = b"RNKCKPT3";
+const MAGIC: &[u8; 8] = b"RNKCKPT4";
+/// The previous version: the same without the scene fingerprint.
+const MAGIC_V3: &[u8; 8] = b"RNKCKPT3";
 
 /// A checkpoint as stored on disk.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Checkpoint {
+    /// Fingerprint of the scene that wrote it (`None` in version 3 files).
+    pub scene: Option<u32>,
     /// Last output frame contained in the cache.
     pub frame: u64,
     /// State right after that frame.
@@ -51,6 +58,7 @@ impl Checkpoint {
         let mut out = Vec::with_capacity(64 + n * 10 * std::mem::size_of::<Real>());
         out.extend_from_slice(MAGIC);
         out.extend_from_slice(&(std::mem::size_of::<Real>() as u32).to_le_bytes());
+        out.extend_from_slice(&self.scene.unwrap_or(0).to_le_bytes());
         out.extend_from_slice(&self.frame.to_le_bytes());
         out.extend_from_slice(&s.time.to_le_bytes());
         out.extend_from_slice(&s.steps.to_le_bytes());
@@ -95,12 +103,13 @@ impl Checkpoint {
 
     /// Decodes a checkpoint, verifying its checksum.
     pub fn decode(bytes: &[u8]) -> Result<Self, CheckpointError> {
-        if bytes.len() >= 8 && &bytes[..7] == b"RNKCKPT" && &bytes[..8] != MAGIC {
+        let v3 = bytes.len() >= 8 && &bytes[..8] == MAGIC_V3;
+        if bytes.len() >= 8 && &bytes[..7] == b"RNKCKPT" && &bytes[..8] != MAGIC && !v3 {
             return Err(CheckpointError::Format(
                 "written by an older rankine version; rerun with --force".into(),
             ));
         }
-        if bytes.len() < 8 || &bytes[..8] != MAGIC {
+        if bytes.len() < 8 || (&bytes[..8] != MAGIC && !v3) {
             return Err(CheckpointError::Format(
                 "not a rankine checkpoint (bad magic)".into(),
             ));
@@ -122,6 +131,7 @@ impl Checkpoint {
                 std::mem::size_of::<Real>()
             )));
         }
+        let scene = if v3 { None } else { Some(r.u32()?) };
         let frame = r.u64()?;
         let time = f64::from_le_bytes(r.take(8)?.try_into().expect("8"));
         let steps = r.u64()?;
@@ -169,6 +179,7 @@ impl Checkpoint {
             return Err(CheckpointError::Corrupt("trailing bytes".into()));
         }
         Ok(Self {
+            scene,
             frame,
             state: WorldState {
                 time,

@@ -66,6 +66,16 @@ pub enum CacheError {
         /// Cache folder.
         dir: PathBuf,
     },
+    /// Files a resume needs are missing or damaged.
+    #[error("{}: cannot resume: the checkpoint is at frame {frame}, and these files up to it are missing or damaged:\n  {files}\nNothing was changed. Fix: restore them from a backup, or run with --force to start over", dir.display())]
+    Damaged {
+        /// Cache folder.
+        dir: PathBuf,
+        /// Frame of the checkpoint.
+        frame: u64,
+        /// One line per damaged file, with what is wrong.
+        files: String,
+    },
     /// A cache file is unreadable or corrupt.
     #[error("{}: {message}. Fix: {fix}", path.display())]
     Corrupt {
@@ -259,6 +269,43 @@ impl CacheDir {
             }
         }
         Ok(())
+    }
+
+    /// The files a resume from frame `last` relies on that are missing or damaged, one line
+    /// each with what is wrong: every frame 0..=last must read whole, and stats.csv must hold
+    /// one complete row per frame 0..=last, in order.
+    pub fn damaged_up_to(&self, last: u64) -> Result<Vec<String>, CacheError> {
+        let mut out = Vec::new();
+        for f in 0..=last {
+            let p = self.frame_path(f);
+            if !p.exists() {
+                out.push(format!("{} (missing)", p.display()));
+            } else if let Err(e) = self.read_frame(f) {
+                out.push(format!("{} ({e})", p.display()));
+            }
+        }
+        let p = self.stats_path();
+        let Ok(text) = fs::read_to_string(&p) else {
+            out.push(format!("{} (missing or unreadable)", p.display()));
+            return Ok(out);
+        };
+        let mut lines = text.lines();
+        let columns = lines.next().map_or(0, |h| h.split(',').count());
+        let mut next = 0;
+        for line in lines {
+            match stats::frame_of_line(line) {
+                Some(f) if f > last => break,
+                Some(f) if f == next && line.split(',').count() == columns => next += 1,
+                _ => break,
+            }
+        }
+        if next <= last {
+            out.push(format!(
+                "{} (the row of frame {next} is missing or incomplete)",
+                p.display()
+            ));
+        }
+        Ok(out)
     }
 
     /// Creates the folders.
