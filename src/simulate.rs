@@ -139,14 +139,20 @@ pub fn run(
         inputs.push((format!("asset `{label}`"), path));
     }
     cache.check_inputs_outside(&inputs)?;
+    let build = |cause| SimulateError::Build {
+        scene: scene_path.to_path_buf(),
+        cause,
+    };
+    // The assets and the memory estimate are checked before the cache is touched.
+    let assets = Assets::load(scene).map_err(|e| build(e.into()))?;
+    crate::sim::budget::check(scene, &assets).map_err(|message| {
+        build(BuildError::Memory {
+            scene: scene.name.clone(),
+            message,
+        })
+    })?;
     let checkpoint = open_cache(&cache, scene, mode)?;
-    let mut world = Assets::load(scene)
-        .map_err(BuildError::from)
-        .and_then(|assets| World::with_assets(scene, &assets))
-        .map_err(|cause| SimulateError::Build {
-            scene: scene_path.to_path_buf(),
-            cause,
-        })?;
+    let mut world = World::with_assets(scene, &assets).map_err(build)?;
     let last_frame = scene.last_frame();
     let (first_frame, mut lines, mut solid_lines) =
         begin(&cache, scene, &mut world, checkpoint, last_frame)?;

@@ -595,3 +595,90 @@ fn resume_verifies_every_file_it_relies_on() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(cache.join("frames/frame_0004.ply").exists());
 }
+
+#[test]
+fn impossible_sizes_are_refused_before_anything_is_allocated() {
+    let dir = common::tempdir();
+    let base = "particle_radius = 0.01\n[output]\nend_time = 1.0\n\
+        [[fluid]]\nshape = \"box\"\nmin = [0, 0, 0]\nmax = [0.2, 0.2, 0.2]\n";
+    let tank = "[[boundary]]\nshape = \"container\"\nmin = [0, 0, 0]\nmax = [0.4, 0.2, 0.3]\n";
+    let cases = [
+        ("300 m container", "[[boundary]]\nshape = \"container\"\nmin = [0, 0, 0]\nmax = [300, 300, 300]\n".to_string()),
+        ("5000 m plane", format!("{tank}[[boundary]]\nshape = \"plane\"\npoint = [0, 0, -1]\nnormal = [0, 0, 1]\nsize = 5000.0\n")),
+        ("999 m sphere", format!("{tank}[[boundary]]\nshape = \"sphere\"\ncenter = [0, 0, -1000]\nradius = 999.0\n")),
+        ("10 m x 10 m nozzle at 10 m/s", format!("{tank}[[emitter]]\nshape = \"rectangle\"\ncenter = [0.1, 0.1, 0.25]\ndirection = [0, 0, -1]\nwidth = 10.0\nheight = 10.0\nspeed = 10.0\n")),
+    ];
+    for (what, solids) in cases {
+        let scene = common::write(dir.path(), "s.toml", &format!("{base}{solids}"));
+        let start = Instant::now();
+        let o = common::simulate(&scene, &dir.path().join("out"), &["--force"]);
+        let err = stderr(&o);
+        assert!(
+            !o.status.success() && err.contains("GB at its peak") && err.contains("Fix:"),
+            "{what}: {err}"
+        );
+        // Refused from the scene alone: a build would take minutes and exhaust the machine.
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "{what}: took {:?}",
+            start.elapsed()
+        );
+        assert!(
+            !dir.path().join("out/frames").exists(),
+            "{what}: the cache was touched"
+        );
+    }
+    // The limit can be set: a small scene under 50 MB is refused, and runs without the limit.
+    let scene = common::write(dir.path(), "s.toml", &format!("{base}{tank}"));
+    let limited = Command::new(env!("CARGO_BIN_EXE_rankine"))
+        .args([
+            "simulate",
+            scene.to_str().unwrap(),
+            "-o",
+            dir.path().join("small").to_str().unwrap(),
+            "--end-time",
+            "0",
+            "--quiet",
+        ])
+        .env("RANKINE_MAX_MEMORY_MB", "50")
+        .output()
+        .unwrap();
+    assert!(
+        !limited.status.success() && stderr(&limited).contains("0.1 GB are available"),
+        "{}",
+        stderr(&limited)
+    );
+    assert!(
+        common::simulate(&scene, &dir.path().join("small"), &["--end-time", "0"])
+            .status
+            .success()
+    );
+    // Meshing: a grid or kernel that would swamp the machine, and unbounded counts.
+    let cache = dir.path().join("small");
+    for (flag, value, field) in [
+        ("--cube-size", "0.001", "--cube-size"),
+        ("--smoothing-length", "1000", "--smoothing-length"),
+        (
+            "--smoothing-iterations",
+            "100000000",
+            "--smoothing-iterations",
+        ),
+        ("--threads", "100000", "--threads"),
+    ] {
+        let o = common::rankine(&[
+            "mesh",
+            cache.to_str().unwrap(),
+            "-o",
+            dir.path().join("m").to_str().unwrap(),
+            flag,
+            value,
+            "--quiet",
+        ]);
+        let err = stderr(&o);
+        assert!(
+            !o.status.success() && err.contains(field),
+            "{flag} {value}: {err}"
+        );
+        assert!(!dir.path().join("m/fluid_0000.ply").exists());
+    }
+}

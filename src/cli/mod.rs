@@ -92,6 +92,10 @@ pub struct Common {
 
 /// Sets the global thread count (0 = all cores).
 fn init_threads(threads: usize) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        threads <= 1024,
+        "--threads {threads} is more than 1024; use 0 for one thread per core"
+    );
     if threads > 0 {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

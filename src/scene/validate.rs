@@ -307,6 +307,16 @@ fn check_solver(c: &mut Checker, s: &Scene) {
             "use the default 100",
         );
     }
+    if sv.max_iterations > 100_000 {
+        c.fail(
+            "solver.max_iterations",
+            format!(
+                "{} is more than 100,000 iterations per step: a solve that has not converged by then will not",
+                sv.max_iterations
+            ),
+            "use the default 100 (or at most 100000)",
+        );
+    }
     if sv.min_iterations > sv.max_iterations {
         c.fail(
             "solver.min_iterations",

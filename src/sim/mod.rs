@@ -1,6 +1,7 @@
 //! The simulation: a [`World`] built from a [`Scene`](crate::scene::Scene) and advanced by [`World::step`], which reads
 //! like Algorithm 1 of Wang et al. 2020 with IISPH as the pressure solver.
 
+pub mod budget;
 pub mod diagnostics;
 pub mod emitters;
 pub mod params;
@@ -60,6 +61,14 @@ pub enum BuildError {
         /// Scene entry, e.g. `boundary[2]`.
         entry: String,
         /// What is wrong, naming the file, and the fix.
+        message: String,
+    },
+    /// The run would need more memory than the machine has.
+    #[error("{scene}: {message}")]
+    Memory {
+        /// Scene name.
+        scene: String,
+        /// The estimate, the memory available and what to change.
         message: String,
     },
     /// A fluid block produced no particle.

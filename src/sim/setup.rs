@@ -3,6 +3,7 @@
 
 use crate::primitives::kernel::CubicSpline;
 use crate::scene::{Assets, FluidBlock, Scene};
+use crate::sim::budget;
 use crate::sim::emitters::Nozzle;
 use crate::sim::params::{Derived, Params};
 use crate::sim::particles::Fluid;
@@ -35,6 +36,10 @@ impl World {
     /// Builds the solids and their boundary particles, seeds the fluid and evaluates the initial
     /// densities. Mesh and VDB entries take their triangles from `assets`.
     pub fn with_assets(scene: &Scene, assets: &Assets) -> Result<Self, BuildError> {
+        budget::check(scene, assets).map_err(|message| BuildError::Memory {
+            scene: scene.name.clone(),
+            message,
+        })?;
         let r = scene.particle_radius;
         let h = scene.support_radius();
         let kernel = CubicSpline::new(h as Real);

@@ -108,6 +108,33 @@ impl SurfaceParams {
                 ));
             }
         }
+        if self.smoothing_length > 8.0 {
+            return Err((
+                "smoothing-length".into(),
+                format!(
+                    "{} r is wider than 8 particle radii: the surface blurs and each kernel touches (4 h / cube)^3 grid vertices",
+                    self.smoothing_length
+                ),
+            ));
+        }
+        if self.cube_size < self.smoothing_length / 16.0 {
+            return Err((
+                "cube-size".into(),
+                format!(
+                    "{} r is finer than 1/16 of the smoothing length ({} r): the grid would need about {:.0} times the vertices of the default; use at least {} r",
+                    self.cube_size,
+                    self.smoothing_length,
+                    (0.5 / self.cube_size).powi(3),
+                    self.smoothing_length / 16.0
+                ),
+            ));
+        }
+        if self.smoothing_iterations > 1000 {
+            return Err((
+                "smoothing-iterations".into(),
+                format!("{} is more than 1000", self.smoothing_iterations),
+            ));
+        }
         if self.cube_size > 4.0 * self.smoothing_length {
             return Err((
                 "cube-size".into(),
