@@ -5,6 +5,7 @@ mod mesh;
 mod run;
 mod simulate;
 mod study;
+mod vdb_probe;
 
 use clap::{Parser, Subcommand};
 use rankine::stop::StopToken;
@@ -33,6 +34,9 @@ enum Command {
     Study(study::Args),
     /// Submit a pipeline or a study to a render farm (Slurm), or report a farm run's progress.
     Farm(farm::Args),
+    /// Read a VDB file in a memory-capped child process (used by simulate and run).
+    #[command(hide = true)]
+    ProbeVdb(vdb_probe::Args),
 }
 
 /// Parses the arguments, runs the command, prints errors with their causes.
@@ -59,6 +63,7 @@ pub fn main() -> ExitCode {
         Command::Run(args) => run::run(args, &stop),
         Command::Study(args) => study::run(args, &stop),
         Command::Farm(args) => farm::run(args),
+        Command::ProbeVdb(args) => vdb_probe::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -35,6 +35,7 @@ pub struct Args {
 pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
     super::init_threads(args.common.threads)?;
     let scene = load_scene(&args)?;
+    super::vdb_probe::check(&scene)?;
     let mode = if args.resume {
         Mode::Resume
     } else if args.force {

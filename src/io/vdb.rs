@@ -77,6 +77,17 @@ pub struct VdbError {
     pub source: Option<std::io::Error>,
 }
 
+/// Runs `f`, turning a panic inside vdb-rs (it panics on some damaged files) into `None` without
+/// printing the panic message: the caller reports the file by name instead. The panic hook is
+/// process-wide, so it is swapped only around the call.
+fn quietly<T>(f: impl FnOnce() -> T) -> Option<T> {
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    std::panic::set_hook(hook);
+    result.ok()
+}
+
 /// Reads grid `grid` (or the file's only grid) of the `.vdb` file at `path`.
 pub fn read_voxels(path: &Path, grid: Option<&str>) -> Result<LevelSetVoxels, VdbError> {
     let err = |message: String| VdbError {
@@ -99,7 +110,8 @@ pub fn read_voxels(path: &Path, grid: Option<&str>) -> Result<LevelSetVoxels, Vd
         ));
     }
     file.rewind().map_err(|e| err(e.to_string()))?;
-    let mut vdb = VdbReader::new(BufReader::new(file))
+    let mut vdb = quietly(|| VdbReader::new(BufReader::new(file)))
+        .ok_or_else(|| err("unreadable VDB file: the VDB reader failed on its header".into()))?
         .map_err(|e| err(format!("unreadable VDB file: {e}")))?;
     let mut names = vdb.available_grids();
     names.sort();
@@ -153,8 +165,8 @@ pub fn read_voxels(path: &Path, grid: Option<&str>) -> Result<LevelSetVoxels, Vd
             "has a {map} transform; only axis-aligned voxels (uniform scale and translation) can be read. Fix: resample the grid without rotation and place it with the scene's `transform` instead"
         ));
     }
-    let g = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| vdb.read_grid::<f32>(&name)))
-        .map_err(|_| err(format!("grid {name:?}: the VDB reader failed on this grid")))?
+    let g = quietly(|| vdb.read_grid::<f32>(&name))
+        .ok_or_else(|| err(format!("grid {name:?}: the VDB reader failed on this grid")))?
         .map_err(|e| err(format!("grid {name:?}: {e}")))?;
     let (scale, translation) = match &g.transform {
         Map::UniformScaleMap { voxel_size, .. } => (voxel_size.to_array(), [0.0; 3]),
