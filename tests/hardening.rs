@@ -682,3 +682,62 @@ fn impossible_sizes_are_refused_before_anything_is_allocated() {
         assert!(!dir.path().join("m/fluid_0000.ply").exists());
     }
 }
+
+#[test]
+fn meshing_refuses_a_particle_radius_the_data_contradicts() {
+    let dir = common::tempdir();
+    let scene = common::write(dir.path(), "s.toml", SHORT);
+    let cache = dir.path().join("cache");
+    assert!(common::simulate(&scene, &cache, &[]).status.success());
+    let seq = dir.path().join("seq");
+    common::copy_frames(&cache, &seq, 1, |f| format!("p_{f}.ply"));
+    let pattern = format!("{}/p_{{}}.ply", seq.display());
+    let mesh = |r: &str| {
+        let out = dir.path().join(format!("m{r}"));
+        common::rankine(&[
+            "mesh",
+            &pattern,
+            "-o",
+            out.to_str().unwrap(),
+            "--particle-radius",
+            r,
+            "--quiet",
+        ])
+    };
+    // The data has r = 0.01 m (spacing 0.02 m): ten times too large or too small is refused
+    // with both numbers; the right radius meshes.
+    for (r, fix) in [
+        ("0.1", "--particle-radius 1.000e-2"),
+        ("0.001", "larger --particle-radius"),
+    ] {
+        let o = mesh(r);
+        let err = stderr(&o);
+        assert!(
+            !o.status.success() && err.contains("2.000e-2 m") == (r == "0.1") && err.contains(fix),
+            "r {r}: {err}"
+        );
+        assert!(err.contains(&format!("particle radius {r} m")), "{err}");
+    }
+    assert!(mesh("0.01").status.success());
+    // 25 coincident points: refused, not an empty mesh with exit 0.
+    let co = dir.path().join("co");
+    std::fs::create_dir(&co).unwrap();
+    let mut f = std::fs::File::create(co.join("c_0.ply")).unwrap();
+    let v = rankine::io::ply::ParticleVertex([0.5; 11]);
+    rankine::io::ply::write_particles(&mut f, &[], &[v; 25]).unwrap();
+    drop(f);
+    let o = common::rankine(&[
+        "mesh",
+        &format!("{}/c_{{}}.ply", co.display()),
+        "-o",
+        dir.path().join("mc").to_str().unwrap(),
+        "--particle-radius",
+        "0.01",
+        "--quiet",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("coincide"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -225,6 +225,67 @@ pub fn input_frames(input: &Input) -> Result<Vec<(u64, PathBuf)>, MeshError> {
 }
 
 /// Positions must be finite and span fewer than 2^20 grid cubes per axis (the grid's key range).
+/// Refuses a particle radius that disagrees with the data: the median distance from a sample
+/// of particles to its nearest neighbour is compared with the spacing 2r the radius implies
+/// (about 1 for a fluid at rest, 0.8-1.2 in splashes); outside [0.5, 2] the surface would be
+/// empty or blobby, so the run stops with both numbers instead of writing it.
+fn check_spacing(p: &[[f32; 3]], path: &Path, r: f64) -> Result<(), MeshError> {
+    if p.len() < 8 {
+        return Ok(());
+    }
+    let cell = 4.0 * r;
+    let key = |x: &[f32; 3]| x.map(|c| (c as f64 / cell).floor() as i64);
+    let mut grid: rustc_hash::FxHashMap<[i64; 3], Vec<u32>> = Default::default();
+    for (i, x) in p.iter().enumerate() {
+        grid.entry(key(x)).or_default().push(i as u32);
+    }
+    let step = (p.len() / 1000).max(1);
+    let mut nearest: Vec<f64> = (0..p.len())
+        .step_by(step)
+        .map(|i| {
+            let (x, c) = (p[i], key(&p[i]));
+            let mut best = f64::INFINITY;
+            for d in 0..27i64 {
+                let o = [d % 3 - 1, d / 3 % 3 - 1, d / 9 - 1];
+                let Some(list) = grid.get(&[c[0] + o[0], c[1] + o[1], c[2] + o[2]]) else {
+                    continue;
+                };
+                for &j in list.iter().filter(|&&j| j as usize != i) {
+                    let q = p[j as usize];
+                    let d2: f64 = (0..3).map(|k| (x[k] as f64 - q[k] as f64).powi(2)).sum();
+                    best = best.min(d2.sqrt());
+                }
+            }
+            best
+        })
+        .collect();
+    nearest.sort_by(f64::total_cmp);
+    let median = nearest[nearest.len() / 2];
+    let ratio = median / (2.0 * r);
+    if (0.5..=2.0).contains(&ratio) {
+        return Ok(());
+    }
+    let seen = if median.is_finite() {
+        format!("{median:.3e} m")
+    } else {
+        format!("more than {:.3e} m", cell)
+    };
+    Err(MeshError::Input {
+        what: path.display().to_string(),
+        message: format!(
+            "the particles lie {seen} apart (median nearest neighbour), but particle radius {r} m means a spacing of {:.3e} m",
+            2.0 * r
+        ),
+        fix: if median == 0.0 {
+            "most particles coincide with another; check the file".into()
+        } else if median.is_finite() {
+            format!("pass --particle-radius {:.3e} (half the spacing in the data)", median / 2.0)
+        } else {
+            "pass a larger --particle-radius: no sampled particle has a neighbour within 4 r".into()
+        },
+    })
+}
+
 fn check_positions(p: &[[f32; 3]], path: &Path, cube: f64) -> Result<(), MeshError> {
     let bad = |message: String, fix: &str| MeshError::Input {
         what: path.display().to_string(),
@@ -459,8 +520,24 @@ fn mesh_frame(
     record: &[String],
 ) -> Result<(SurfaceStats, usize), MeshError> {
     let cloud = cache::read_point_cloud(path)?;
-    check_positions(&cloud.positions(), path, params.cube())?;
-    let (mesh, stats) = surface::reconstruct(&cloud.positions(), params);
+    let positions = cloud.positions();
+    check_positions(&positions, path, params.cube())?;
+    check_spacing(&positions, path, params.particle_radius)?;
+    let (mesh, stats) = surface::reconstruct(&positions, params);
+    // Unless tiny components were asked to be dropped, 8 or more particles always enclose some
+    // volume at the calibrated iso value.
+    if mesh.triangles.is_empty() && positions.len() >= 8 && params.min_component_triangles == 0 {
+        return Err(MeshError::Input {
+            what: path.display().to_string(),
+            message: format!(
+                "{} particles gave an empty mesh (iso {:.3}, particle radius {} m)",
+                positions.len(),
+                params.iso_value(),
+                params.particle_radius
+            ),
+            fix: "check --particle-radius and --iso against the data".into(),
+        });
+    }
     let mut comments = vec![
         "rankine format 1".to_string(),
         format!("rankine frame {frame}"),
