@@ -108,6 +108,16 @@ pub enum SimulateError {
         /// Cache folder.
         dir: PathBuf,
     },
+    /// Frame `frame` (or its stats or checkpoint) could not be written, e.g. the disk is full.
+    #[error("could not write frame {frame}: {cause}\n  {}", kept_note(*frame, dir))]
+    Write {
+        /// Cause (names the file).
+        cause: CacheError,
+        /// Frame being written.
+        frame: u64,
+        /// Cache folder.
+        dir: PathBuf,
+    },
     /// The simulation became unstable.
     #[error("{cause}\n  while computing frame {frame}; frames 0..={kept} are kept in {} and stay valid. Fix the scene, then rerun with --force", dir.display())]
     Unstable {
@@ -232,6 +242,22 @@ fn begin(
     }
 }
 
+/// What is on disk after a failed write of `frame`, and how to continue.
+fn kept_note(frame: u64, dir: &Path) -> String {
+    if frame == 0 {
+        format!(
+            "Nothing was complete yet in {}. Fix the cause (e.g. free disk space) and run the same command again",
+            dir.display()
+        )
+    } else {
+        format!(
+            "Frames 0..={} are complete in {} and stay valid. Fix the cause (e.g. free disk space), then rerun with --resume to continue from frame {frame}",
+            frame - 1,
+            dir.display()
+        )
+    }
+}
+
 /// The run went unstable at `frame`; frames up to `kept` are on disk in `out`.
 fn unstable(out: &Path, cause: Unstable, frame: u64, kept: u64) -> SimulateError {
     SimulateError::Unstable {
@@ -245,7 +271,11 @@ fn unstable(out: &Path, cause: Unstable, frame: u64, kept: u64) -> SimulateError
 /// Maps a failure to write `frame` into `out` to the run's error.
 fn written(out: &Path, frame: u64) -> impl Fn(FrameWriteError) -> SimulateError + '_ {
     move |e| match e {
-        FrameWriteError::Cache(c) => SimulateError::Cache(c),
+        FrameWriteError::Cache(cause) => SimulateError::Write {
+            cause,
+            frame,
+            dir: out.to_path_buf(),
+        },
         FrameWriteError::Unstable(u) => unstable(out, u, frame, frame.saturating_sub(1)),
     }
 }

@@ -741,3 +741,79 @@ fn meshing_refuses_a_particle_radius_the_data_contradicts() {
         stderr(&o)
     );
 }
+
+#[test]
+fn a_failed_write_says_what_is_kept_and_that_resume_continues() {
+    use std::os::unix::process::CommandExt;
+    let dir = common::tempdir();
+    let scene = common::write(dir.path(), "s.toml", SHORT);
+    let cache = dir.path().join("cache");
+    assert!(common::simulate(&scene, &cache, &["--end-time", "0.05"])
+        .status
+        .success());
+    // A file-size limit between the frame (44 kB) and the checkpoint (52 kB) makes the next
+    // frame's checkpoint write fail as a full disk would (EFBIG instead of ENOSPC).
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_rankine"));
+    cmd.args([
+        "simulate",
+        scene.to_str().unwrap(),
+        "-o",
+        cache.to_str().unwrap(),
+        "--resume",
+        "--quiet",
+    ]);
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+            let r = libc::rlimit {
+                rlim_cur: 48_000,
+                rlim_max: 48_000,
+            };
+            libc::setrlimit(libc::RLIMIT_FSIZE, &r);
+            Ok(())
+        });
+    }
+    let o = cmd.output().unwrap();
+    let err = stderr(&o);
+    assert!(!o.status.success(), "the limited run succeeded");
+    assert!(
+        err.contains("could not write frame 2")
+            && err.contains("Frames 0..=1 are complete")
+            && err.contains("--resume to continue from frame 2"),
+        "{err}"
+    );
+    // As the message says: the resume without the limit continues, to the same frames as a
+    // straight run.
+    let o = common::simulate(&scene, &cache, &["--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let straight = dir.path().join("straight");
+    assert!(common::simulate(&scene, &straight, &[]).status.success());
+    assert_eq!(common::frame_bytes(&cache), common::frame_bytes(&straight));
+}
+
+#[test]
+fn a_too_small_time_step_is_named_as_such() {
+    let dir = common::tempdir();
+    let scene = common::write(
+        dir.path(),
+        "s.toml",
+        &format!("{SHORT}[solver]\ndt = 1e-7\n"),
+    );
+    let o = common::simulate(&scene, &dir.path().join("c"), &["--end-time", "0.05"]);
+    let err = stderr(&o);
+    assert!(
+        !o.status.success() && err.contains("is too small") && !err.contains("too large"),
+        "{err}"
+    );
+    // A sane fixed step of the same scene runs.
+    let fine = common::write(
+        dir.path(),
+        "f.toml",
+        &format!("{SHORT}[solver]\ndt = 0.001\n"),
+    );
+    assert!(
+        common::simulate(&fine, &dir.path().join("f"), &["--end-time", "0.05"])
+            .status
+            .success()
+    );
+}

@@ -618,9 +618,21 @@ impl World {
             )));
         }
         if vmax > self.params.max_speed {
+            let limit = self.params.max_speed as f64;
+            let spacing = 2.0 * self.params.particle_radius as f64;
+            // The projection removes a step's density error within the step, at speeds of about
+            // error x spacing / dt: below 2 % x spacing / limit a step is too *short* for it.
+            let cause = if dt_s * limit < 0.02 * spacing {
+                format!(
+                    "the time step ({dt_s:.1e} s) is too small: the pressure solver corrects each step's density error within the step, at speeds of about error x {spacing} m / dt, so a 1 % error already means {:.0} m/s. Use solver.dt of at least {:.1e} s, or leave it unset for the adaptive step",
+                    0.01 * spacing / dt_s,
+                    0.02 * spacing / limit
+                )
+            } else {
+                "the time step is too large for the flow (lower solver.cfl_factor or solver.dt), or fluid overlaps a solid".to_string()
+            };
             return Err(self.unstable(format!(
-                "a particle reached {vmax:.1} m/s, above the limit of {:.1} m/s (solver.max_speed). Likely cause: the time step is too large for the flow (lower solver.cfl_factor or solver.dt), or fluid overlaps a solid",
-                self.params.max_speed
+                "a particle reached {vmax:.1} m/s, above the limit of {limit:.1} m/s (solver.max_speed). Likely cause: {cause}"
             )));
         }
         Ok(())
