@@ -817,3 +817,35 @@ fn a_too_small_time_step_is_named_as_such() {
             .success()
     );
 }
+
+#[test]
+fn a_study_probes_its_vdb_solids_before_it_starts() {
+    let dir = common::tempdir();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/bad_scenes/vdb_oversized_count.toml");
+    let study = common::write(
+        dir.path(),
+        "st.toml",
+        &format!(
+            "name = \"st\"\nscene = \"{}\"\n[[variant]]\nname = \"a\"\n",
+            scene.display()
+        ),
+    );
+    let out = dir.path().join("out");
+    let o = common::rankine(&[
+        "study",
+        study.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let err = stderr(&o);
+    assert!(
+        o.status.code() == Some(1)
+            && err.contains("oversized_count.vdb")
+            && err.contains("asked for more memory"),
+        "{:?}: {err}",
+        o.status
+    );
+    assert!(!out.join("variants/a/frames").exists());
+}

@@ -39,7 +39,7 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
             (pipe, scene, scene_path)
         }
     };
-    super::vdb_probe::check(&scene)?;
+    super::vdb_probe::check(&scene, &scene_path)?;
     let cache = pipe.output.join("cache");
     let meshes = pipe.output.join("meshes");
     let mode = if args.force {

@@ -35,7 +35,7 @@ pub struct Args {
 pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
     super::init_threads(args.common.threads)?;
     let scene = load_scene(&args)?;
-    super::vdb_probe::check(&scene)?;
+    super::vdb_probe::check(&scene, &args.scene)?;
     let mode = if args.resume {
         Mode::Resume
     } else if args.force {

@@ -30,6 +30,14 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
     super::init_threads(args.common.threads)?;
     let spec = study::load(&args.study)?;
     let out = args.output.clone().unwrap_or_else(|| spec.output_dir());
+    if !args.charts_only {
+        // Every VDB solid a variant will load is read first in a capped child (vdb_probe).
+        for v in &spec.variants {
+            if args.variant.as_ref().is_none_or(|only| only == &v.name) {
+                super::vdb_probe::check(&spec.variant_scene(v, &args.study)?, &args.study)?;
+            }
+        }
+    }
     let bar = if args.common.quiet {
         ProgressBar::hidden()
     } else {

@@ -3,8 +3,9 @@
 //! changed bytes, `tests/fuzz_readers.rs`), and an allocation failure aborts the process. So the
 //! CLI reads every VDB file of a scene once in a child process (`rankine probe-vdb`, hidden) whose
 //! address space is capped at what the file can justify; a child that dies turns into a clear
-//! refusal naming the file. The library itself cannot fork the binary, so library callers read
-//! VDB files directly (see `rankine::io::vdb`).
+//! refusal naming the file. `simulate`, `run` and `study` probe before they start. The library
+//! itself cannot fork the binary, so library callers read VDB files directly (see
+//! `rankine::io::vdb`).
 
 use anyhow::Context;
 use rankine::scene::{Boundary, Scene};
@@ -33,8 +34,9 @@ fn cap(path: &Path) -> u64 {
     len.saturating_mul(64).saturating_add(1 << 30)
 }
 
-/// Probes every VDB solid of `scene` in a capped child process.
-pub fn check(scene: &Scene) -> anyhow::Result<()> {
+/// Probes every VDB solid of `scene` (read from `scene_path`, named in the error) in a capped
+/// child process.
+pub fn check(scene: &Scene, scene_path: &Path) -> anyhow::Result<()> {
     let exe = std::env::current_exe().context("locating the rankine binary")?;
     for (i, b) in scene.boundary.iter().enumerate() {
         let Boundary::Vdb(v) = b else { continue };
@@ -67,7 +69,8 @@ pub fn check(scene: &Scene) -> anyhow::Result<()> {
         // its full message): only a child killed or aborted by the cap is refused here.
         if status.code().is_none() || status.code() == Some(134) {
             anyhow::bail!(
-                "boundary[{i}]: {}: the VDB reader asked for more memory than a {}-byte file can hold ({} MB cap), so the file is damaged. Fix: re-export the level set from its source (Houdini, Blender, pyopenvdb)",
+                "{}: boundary[{i}]: {}: the VDB reader asked for more memory than a {}-byte file can hold ({} MB cap), so the file is damaged. Fix: re-export the level set from its source (Houdini, Blender, pyopenvdb)",
+                scene_path.display(),
                 path.display(),
                 std::fs::metadata(&path).map_or(0, |m| m.len()),
                 limit >> 20
