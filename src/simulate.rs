@@ -155,12 +155,7 @@ pub fn run(
     };
     // The assets and the memory estimate are checked before the cache is touched.
     let assets = Assets::load(scene).map_err(|e| build(e.into()))?;
-    crate::sim::budget::check(scene, &assets).map_err(|message| {
-        build(BuildError::Memory {
-            scene: scene.name.clone(),
-            message,
-        })
-    })?;
+    crate::sim::budget::check(scene, &assets).map_err(build)?;
     let checkpoint = open_cache(&cache, scene, mode)?;
     let mut world = World::with_assets(scene, &assets).map_err(build)?;
     let last_frame = scene.last_frame();
@@ -525,12 +520,12 @@ fn open_cache(
     let Some(ck) = cache.read_checkpoint()? else {
         return Ok(None);
     };
-    if let Some(recorded) = ck.scene.filter(|&f| f != scene_fingerprint(scene)) {
+    let fingerprint = scene_fingerprint(scene);
+    if let Some(recorded) = ck.scene.filter(|&f| f != fingerprint) {
         return Err(CacheError::Corrupt {
             path: cache.checkpoint_path(),
             message: format!(
-                "was written by a run of another scene (scene fingerprint {recorded:08x}, this cache's scene {:08x})",
-                scene_fingerprint(scene)
+                "was written by a run of another scene (scene fingerprint {recorded:08x}, this cache's scene {fingerprint:08x})"
             ),
             fix: "put back this cache's own checkpoint.bin, or run with --force to start over".into(),
         });

@@ -191,10 +191,7 @@ fn mesh_frames(dir: &Path) -> Result<Vec<u64>, FarmError> {
             .file_name()
             .to_string_lossy()
             .into_owned();
-        let n = name
-            .strip_prefix("fluid_")
-            .and_then(|s| s.strip_suffix(".ply").or_else(|| s.strip_suffix(".obj")));
-        if let Some(n) = n.and_then(|n| n.parse().ok()) {
+        if let Some(n) = provenance::mesh_frame(&name) {
             out.push(n);
         }
     }

@@ -423,11 +423,7 @@ fn delete_orphans(job: &MeshJob, plan: &[FramePlan]) -> Result<usize, MeshError>
     for e in std::fs::read_dir(&job.output).map_err(io(&job.output))? {
         let path = e.map_err(io(&job.output))?.path();
         let name = path.file_name().unwrap_or_default().to_string_lossy();
-        let frame = name
-            .strip_prefix("fluid_")
-            .and_then(|s| s.strip_suffix(".ply").or_else(|| s.strip_suffix(".obj")))
-            .and_then(|n| n.parse::<u64>().ok());
-        if let Some(frame) = frame {
+        if let Some(frame) = provenance::mesh_frame(&name) {
             if !sources.contains(&frame) && provenance::is_rankine_mesh(&path) {
                 std::fs::remove_file(&path).map_err(io(&path))?;
                 deleted += 1;

@@ -77,6 +77,13 @@ pub fn mesh_state(mesh: &Path, source: &str, settings: Option<&str>) -> MeshStat
     }
 }
 
+/// The frame number of a mesh file name `fluid_NNNN.ply|obj`.
+pub fn mesh_frame(name: &str) -> Option<u64> {
+    name.strip_prefix("fluid_")
+        .and_then(|s| s.strip_suffix(".ply").or_else(|| s.strip_suffix(".obj")))
+        .and_then(|n| n.parse().ok())
+}
+
 /// True when the file at `path` is a mesh rankine wrote.
 pub fn is_rankine_mesh(path: &Path) -> bool {
     read_record(path).is_some()

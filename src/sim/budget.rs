@@ -9,6 +9,7 @@
 //! for 22,500 fluid and 12,864 boundary particles, 212.8 MB for 74,925 and 28,168), with margin.
 
 use crate::scene::{Assets, Boundary, Emitter, FluidBlock, Scene};
+use crate::sim::BuildError;
 use std::f64::consts::PI;
 
 /// Bytes per fluid particle at the peak of a step (state, neighbour lists, solver scratch):
@@ -128,7 +129,14 @@ pub fn available_memory() -> Option<f64> {
 
 /// Refuses when the estimate exceeds the memory available: the message gives the estimate, its
 /// parts and what to change.
-pub fn check(scene: &Scene, assets: &Assets) -> Result<Estimate, String> {
+pub fn check(scene: &Scene, assets: &Assets) -> Result<Estimate, BuildError> {
+    refuse_oversized(scene, assets).map_err(|message| BuildError::Memory {
+        scene: scene.name.clone(),
+        message,
+    })
+}
+
+fn refuse_oversized(scene: &Scene, assets: &Assets) -> Result<Estimate, String> {
     let e = estimate(scene, assets);
     let Some(available) = available_memory() else {
         return Ok(e);

@@ -36,10 +36,7 @@ impl World {
     /// Builds the solids and their boundary particles, seeds the fluid and evaluates the initial
     /// densities. Mesh and VDB entries take their triangles from `assets`.
     pub fn with_assets(scene: &Scene, assets: &Assets) -> Result<Self, BuildError> {
-        budget::check(scene, assets).map_err(|message| BuildError::Memory {
-            scene: scene.name.clone(),
-            message,
-        })?;
+        budget::check(scene, assets)?;
         let r = scene.particle_radius;
         let h = scene.support_radius();
         let kernel = CubicSpline::new(h as Real);
