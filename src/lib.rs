@@ -34,6 +34,7 @@ pub mod cache;
 pub mod farm;
 pub mod io;
 pub mod lock;
+pub mod memory;
 pub mod meshing;
 pub mod pipeline;
 pub mod primitives;

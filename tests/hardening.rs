@@ -681,6 +681,34 @@ fn impossible_sizes_are_refused_before_anything_is_allocated() {
         );
         assert!(!dir.path().join("m/fluid_0000.ply").exists());
     }
+    // A grid within the bounds that does not fit the memory limit: refused with the estimate
+    // and the flag to change, before the grid is allocated; the mesh already there is kept.
+    let mesh = |limit_mb: Option<&str>| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_rankine"));
+        cmd.args(["mesh", cache.to_str().unwrap(), "-o"])
+            .arg(dir.path().join("m"))
+            .args(["--cube-size", "0.15", "--force", "--quiet"]);
+        if let Some(mb) = limit_mb {
+            cmd.env("RANKINE_MAX_MEMORY_MB", mb);
+        }
+        cmd.output().unwrap()
+    };
+    assert!(mesh(None).status.success());
+    let kept = std::fs::read(dir.path().join("m/fluid_0000.ply")).unwrap();
+    let o = mesh(Some("12"));
+    let err = stderr(&o);
+    assert!(
+        !o.status.success()
+            && err.contains("sampled blocks")
+            && err.contains("12 MB are available")
+            && err.contains("--cube-size")
+            && err.contains("frame_0000.ply"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(dir.path().join("m/fluid_0000.ply")).unwrap(),
+        kept
+    );
 }
 
 #[test]

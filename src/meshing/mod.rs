@@ -519,7 +519,15 @@ fn mesh_frame(
     let positions = cloud.positions();
     check_positions(&positions, path, params.cube())?;
     check_spacing(&positions, path, params.particle_radius)?;
-    let (mesh, stats) = surface::reconstruct(&positions, params);
+    let (mesh, stats) = surface::reconstruct_within(&positions, params, crate::memory::available())
+        .map_err(|e| MeshError::Input {
+            what: path.display().to_string(),
+            message: format!("{e}; nothing was written for this frame"),
+            fix: format!(
+                "use a coarser --cube-size (mesh.cube_size in a pipeline; now {} r; the grid's memory falls with the square of the cube size), or set RANKINE_MAX_MEMORY_MB=N if more memory is free",
+                params.cube_size
+            ),
+        })?;
     // Unless tiny components were asked to be dropped, 8 or more particles always enclose some
     // volume at the calibrated iso value.
     if mesh.triangles.is_empty() && positions.len() >= 8 && params.min_component_triangles == 0 {

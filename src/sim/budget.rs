@@ -103,30 +103,6 @@ fn mesh_area(assets: &Assets, i: usize, scale: f64) -> f64 {
         .map_or(0.0, |l| l.mesh.area() * scale * scale)
 }
 
-/// Memory this process may use (bytes): `RANKINE_MAX_MEMORY_MB` when set; otherwise the smaller
-/// of the machine's available memory (`MemAvailable` in /proc/meminfo) and the cgroup limit
-/// (cgroup v2 `memory.max`, as Slurm and containers set it). `None` where none can be read.
-/// Read by hand: two small text files, where the `sysinfo` crate would add a system-wide
-/// dependency for one number.
-pub fn available_memory() -> Option<f64> {
-    if let Some(mb) = std::env::var("RANKINE_MAX_MEMORY_MB")
-        .ok()
-        .and_then(|v| v.trim().parse::<f64>().ok())
-    {
-        return Some(mb * 1.0e6);
-    }
-    let meminfo = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| {
-        t.lines()
-            .find_map(|l| l.strip_prefix("MemAvailable:"))
-            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
-            .map(|kb| kb * 1024.0)
-    });
-    let cgroup = std::fs::read_to_string("/sys/fs/cgroup/memory.max")
-        .ok()
-        .and_then(|t| t.trim().parse::<f64>().ok());
-    [meminfo, cgroup].into_iter().flatten().reduce(f64::min)
-}
-
 /// Refuses when the estimate exceeds the memory available: the message gives the estimate, its
 /// parts and what to change.
 pub fn check(scene: &Scene, assets: &Assets) -> Result<Estimate, BuildError> {
@@ -138,7 +114,7 @@ pub fn check(scene: &Scene, assets: &Assets) -> Result<Estimate, BuildError> {
 
 fn refuse_oversized(scene: &Scene, assets: &Assets) -> Result<Estimate, String> {
     let e = estimate(scene, assets);
-    let Some(available) = available_memory() else {
+    let Some(available) = crate::memory::available() else {
         return Ok(e);
     };
     if e.bytes <= available {

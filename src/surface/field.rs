@@ -100,9 +100,14 @@ fn blocks_of((a, b): (IVec3, IVec3)) -> impl Iterator<Item = Key> {
 }
 
 /// Samples the field of `kernels` on a grid of cube size `cube` (m) for contouring at `iso`.
-pub fn sample(k: &ParticleKernels, cube: Real, iso: Real) -> Field {
+/// Refuses, with the number of blocks the narrow band needs, before allocating more than
+/// `max_blocks` sampled blocks.
+pub fn sample(k: &ParticleKernels, cube: Real, iso: Real, max_blocks: usize) -> Result<Field, usize> {
     let index = BlockIndex::new(k, cube);
     let (blocks, interior) = index.narrow_band(k);
+    if blocks.len() > max_blocks {
+        return Err(blocks.len());
+    }
     let mut values = vec![0.0 as Real; blocks.len() * BLOCK_LEN];
     values
         .par_chunks_mut(BLOCK_LEN)
@@ -121,7 +126,7 @@ pub fn sample(k: &ParticleKernels, cube: Real, iso: Real) -> Field {
         interior,
     };
     index.confirm_interior(k, &mut field, iso);
-    field
+    Ok(field)
 }
 
 /// Which kernels reach which block of the grid: the kernels' vertex ranges, and their centres

@@ -209,15 +209,76 @@ pub struct SurfaceStats {
     pub post: Duration,
 }
 
-/// Reconstructs the surface of the particles at `positions` (m).
+/// Peak memory of the surface stage, as measured (peak RSS of `rankine mesh --frames N`,
+/// 2026-12-17): a dam-break frame at r = 10 mm (22,500 particles) and at r = 6.25 mm (92,160),
+/// cube sizes 0.15 r to 2 r. The process and the frame reader need about 4 MB; the kernels 220
+/// to 330 B per particle; each sampled block of the grid 4.6 to 11 KB: 2 KB of field values
+/// plus the triangles and vertices its surface becomes (more per block on coarse grids, where a
+/// block holds more of the surface). Each constant is rounded up from the largest measurement,
+/// so on fine grids the estimate is up to about 2.2 times the real peak (1355 MB estimated,
+/// 609 MB measured at 0.15 r): a refusal near the limit can be overridden with
+/// `RANKINE_MAX_MEMORY_MB`.
+pub const BASE_BYTES: f64 = 8.0e6;
+/// Surface-stage bytes per particle (kernels, neighbour lists); see [`BASE_BYTES`].
+pub const PARTICLE_BYTES: f64 = 400.0;
+/// Surface-stage bytes per sampled grid block (field and mesh); see [`BASE_BYTES`].
+pub const BLOCK_BYTES: f64 = 12.0e3;
+
+/// The surface of a frame would need more memory than the limit given to
+/// [`reconstruct_within`].
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error(
+    "meshing {particles} particles at cube size {cube} m needs about {:.0} MB{}, but {:.0} MB are available",
+    needed / 1.0e6,
+    blocks.map(|b| format!(" ({b} sampled blocks of 8^3 grid vertices)")).unwrap_or_default(),
+    available / 1.0e6
+)]
+pub struct TooLarge {
+    /// Particles of the frame.
+    pub particles: usize,
+    /// Sampled grid blocks, when the grid was planned before the refusal.
+    pub blocks: Option<usize>,
+    /// Cube size (m).
+    pub cube: f64,
+    /// Estimated peak (bytes).
+    pub needed: f64,
+    /// The limit (bytes).
+    pub available: f64,
+}
+
+/// Reconstructs the surface of the particles at `positions` (m), without a memory limit.
 pub fn reconstruct(positions: &[[f32; 3]], p: &SurfaceParams) -> (SurfaceMesh, SurfaceStats) {
+    reconstruct_within(positions, p, None).expect("no memory limit was set")
+}
+
+/// Reconstructs the surface of the particles at `positions` (m), refusing before the large
+/// allocations when the estimated peak ([`BASE_BYTES`], [`PARTICLE_BYTES`] per particle,
+/// [`BLOCK_BYTES`] per sampled block, counted once the narrow band is known) exceeds `limit`
+/// bytes.
+pub fn reconstruct_within(
+    positions: &[[f32; 3]],
+    p: &SurfaceParams,
+    limit: Option<f64>,
+) -> Result<(SurfaceMesh, SurfaceStats), TooLarge> {
     let mut stats = SurfaceStats {
         particles: positions.len(),
         ..Default::default()
     };
     if positions.is_empty() {
-        return (SurfaceMesh::default(), stats);
+        return Ok((SurfaceMesh::default(), stats));
     }
+    let base = BASE_BYTES + PARTICLE_BYTES * positions.len() as f64;
+    let too_large = |blocks: Option<usize>| TooLarge {
+        particles: positions.len(),
+        blocks,
+        cube: p.cube(),
+        needed: base + BLOCK_BYTES * blocks.unwrap_or(0) as f64,
+        available: limit.unwrap_or(f64::INFINITY),
+    };
+    if limit.is_some_and(|l| base > l) {
+        return Err(too_large(None));
+    }
+    let max_blocks = limit.map_or(usize::MAX, |l| ((l - base) / BLOCK_BYTES) as usize);
     let t = Instant::now();
     let pts: Vec<Vec3> = positions
         .iter()
@@ -230,7 +291,8 @@ pub fn reconstruct(positions: &[[f32; 3]], p: &SurfaceParams) -> (SurfaceMesh, S
 
     let t = Instant::now();
     let iso = p.iso_value() as Real;
-    let field = field::sample(&kernels, p.cube() as Real, iso);
+    let field = field::sample(&kernels, p.cube() as Real, iso, max_blocks)
+        .map_err(|blocks| too_large(Some(blocks)))?;
     log::debug!(
         "{} of {} particles near the surface; {} sampled blocks, {} interior blocks",
         kernels.surface.iter().filter(|&&s| s).count(),
@@ -252,5 +314,5 @@ pub fn reconstruct(positions: &[[f32; 3]], p: &SurfaceParams) -> (SurfaceMesh, S
     mesh.remove_small_components(p.min_component_triangles);
     mesh.taubin_smooth(p.smoothing_iterations);
     stats.post = t.elapsed();
-    (mesh, stats)
+    Ok((mesh, stats))
 }
