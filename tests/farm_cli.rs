@@ -312,8 +312,8 @@ fn sigterm_stops_a_simulation_on_a_complete_frame_and_it_resumes_identically() {
     );
 }
 
-#[test]
-fn status_reports_what_a_shot_has_finished() {
+/// A five-frame shot run locally with `rankine run` into `DIR/shot`: (DIR, pipeline, shot).
+fn run_short_shot() -> (tempfile::TempDir, std::path::PathBuf, std::path::PathBuf) {
     let dir = common::tempdir();
     let scene = common::write(
         dir.path(),
@@ -328,6 +328,12 @@ fn status_reports_what_a_shot_has_finished() {
     let o = rankine_in(dir.path(), &["run", pipe.to_str().unwrap(), "--quiet"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let shot = dir.path().join("shot");
+    (dir, pipe, shot)
+}
+
+#[test]
+fn status_reports_what_a_shot_has_finished() {
+    let (dir, _, shot) = run_short_shot();
     let o = rankine_in(dir.path(), &["farm", "status", "shot", "--check"]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
@@ -343,4 +349,41 @@ fn status_reports_what_a_shot_has_finished() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(!o.status.success(), "a missing mesh is incomplete: {text}");
     assert!(text.contains("meshes:     4/5 frames, missing 2"), "{text}");
+}
+
+/// With a farm record, `farm status` also checks the settings each mesh was made with: meshes
+/// made with other `[mesh]` settings than the submitted ones count as missing.
+#[test]
+fn status_counts_meshes_made_with_other_settings_as_missing() {
+    let (dir, pipe, shot) = run_short_shot();
+    let status_with = |mesh: rankine::pipeline::MeshOptions| {
+        let record = rankine::farm::slurm::Record {
+            kind: rankine::farm::plan::Kind::Pipeline,
+            source: pipe.clone(),
+            name: "s".into(),
+            output: shot.clone(),
+            binary: env!("CARGO_BIN_EXE_rankine").into(),
+            submitted_unix: 0,
+            last_frames: vec![("s".into(), 4)],
+            jobs: Vec::new(),
+            mesh: Some(mesh),
+        };
+        std::fs::create_dir_all(shot.join("farm")).unwrap();
+        std::fs::write(
+            shot.join("farm/jobs.json"),
+            serde_json::to_string(&record).unwrap(),
+        )
+        .unwrap();
+        let o = rankine_in(dir.path(), &["farm", "status", "shot", "--check"]);
+        (o.status.success(), String::from_utf8_lossy(&o.stdout).into_owned())
+    };
+    let defaults = rankine::pipeline::MeshOptions::default();
+    let (ok, text) = status_with(defaults.clone());
+    assert!(ok && text.contains("meshes:     5/5 frames, complete"), "{text}");
+    let finer = rankine::pipeline::MeshOptions {
+        cube_size: 0.4,
+        ..defaults
+    };
+    let (ok, text) = status_with(finer);
+    assert!(!ok && text.contains("meshes:     0/5 frames"), "{text}");
 }

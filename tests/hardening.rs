@@ -473,20 +473,19 @@ fn meshes_follow_their_source_frames_and_settings() {
         status_text.contains("meshes:     0/3 frames"),
         "{status_text}"
     );
-    let o = common::rankine(&[
-        "mesh",
-        cache.to_str().unwrap(),
-        "-o",
-        meshes.to_str().unwrap(),
-        "--smoothing-length",
-        "2.5",
-        "--quiet",
-    ]);
-    let text = String::from_utf8_lossy(&o.stdout);
+    // `rankine mesh` of the cache into the shot's meshes with the pipeline's settings.
+    let mesh = |extra: &[&str]| {
+        let (c, m) = (cache.to_str().unwrap(), meshes.to_str().unwrap());
+        let mut args = vec!["mesh", c, "-o", m, "--smoothing-length", "2.5"];
+        args.extend_from_slice(extra);
+        let o = common::rankine(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let text = mesh(&[]);
     assert!(
-        o.status.success() && text.contains("3 meshes written (3 replacing stale ones)"),
-        "{text}{}",
-        stderr(&o)
+        text.contains("3 meshes written (3 replacing stale ones)"),
+        "{text}"
     );
     // A shorter shot with --force: meshes past its last frame are deleted.
     common::write(
@@ -500,6 +499,17 @@ fn meshes_follow_their_source_frames_and_settings() {
         "{text}"
     );
     assert!(!meshes.join("fluid_0002.ply").exists() && meshes.join("fluid_0001.ply").exists());
+    // Ranged runs (farm chunks) delete orphans in their own range, and the chunk that ends the
+    // shot those above it; a chunk before the end leaves the rest alone.
+    for orphan in ["fluid_0003.ply", "fluid_0005.ply"] {
+        std::fs::copy(meshes.join("fluid_0001.ply"), meshes.join(orphan)).unwrap();
+    }
+    let ranged = |range: &str| mesh(&["--frames", range]);
+    let text = ranged("0..0");
+    assert!(text.contains("0 deleted") && meshes.join("fluid_0005.ply").exists(), "{text}");
+    let text = ranged("1..1");
+    assert!(text.contains("2 deleted (no source frame)"), "{text}");
+    assert!(!meshes.join("fluid_0003.ply").exists() && !meshes.join("fluid_0005.ply").exists());
     // A file rankine did not write is never replaced without --force.
     std::fs::write(
         meshes.join("fluid_0001.ply"),

@@ -100,6 +100,9 @@ pub struct Plan {
     pub jobs: Vec<Job>,
     /// Files the jobs need beside the scripts: (path, contents).
     pub files: Vec<(PathBuf, String)>,
+    /// A shot's `[mesh]` settings (None for a study), recorded so that `farm status` can tell
+    /// meshes made with other settings.
+    pub mesh: Option<MeshOptions>,
 }
 
 impl Plan {
@@ -285,6 +288,7 @@ fn plan_pipeline(source: &Path, opts: &PlanOptions) -> Result<Plan, FarmError> {
         particles: fluid + boundary,
         jobs,
         files,
+        mesh: Some(pipe.mesh.clone()),
     })
 }
 
@@ -532,6 +536,7 @@ fn plan_study(source: &Path, opts: &PlanOptions) -> Result<Plan, FarmError> {
         particles: peak,
         jobs,
         files: Vec::new(),
+        mesh: None,
     })
 }
 

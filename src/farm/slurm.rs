@@ -204,6 +204,10 @@ pub struct Record {
     pub last_frames: Vec<(String, u64)>,
     /// The jobs in submission order.
     pub jobs: Vec<SubmittedJob>,
+    /// A shot's `[mesh]` settings, against which `farm status` checks the meshes (absent in
+    /// records written before it was kept, and for studies).
+    #[serde(default)]
+    pub mesh: Option<crate::pipeline::MeshOptions>,
 }
 
 /// `OUT/farm/jobs.json`.
@@ -337,6 +341,7 @@ pub fn submit(plan: &Plan, opts: &SlurmOptions) -> Result<Record, FarmError> {
             .unwrap_or(0),
         last_frames: plan.last_frames.clone(),
         jobs,
+        mesh: plan.mesh.clone(),
     };
     let json = serde_json::to_string_pretty(&record).expect("a record serialises");
     if let Err(e) = write(&record_path(&plan.output), &json) {

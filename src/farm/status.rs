@@ -159,9 +159,14 @@ fn cache_err(e: crate::cache::CacheError, path: &Path) -> FarmError {
 }
 
 /// Frames whose mesh in `dir` is current: made by rankine from the frame now in `cache` (a mesh
-/// of a re-simulated frame is stale and counts as missing). The mesh settings are not checked
-/// here: the status knows only the output folder; `rankine mesh` checks them when it runs.
-fn current_meshes(cache: &CacheDir, dir: &Path) -> Result<Vec<u64>, FarmError> {
+/// of a re-simulated frame is stale and counts as missing) and, when `settings` (a settings
+/// fingerprint) is given, with those settings. Without a farm record the status knows only the
+/// output folder, not the settings; `rankine mesh` checks them when it runs.
+fn current_meshes(
+    cache: &CacheDir,
+    dir: &Path,
+    settings: Option<&str>,
+) -> Result<Vec<u64>, FarmError> {
     let mut out = Vec::new();
     for frame in mesh_frames(dir)? {
         let source = cache.frame_path(frame);
@@ -170,7 +175,7 @@ fn current_meshes(cache: &CacheDir, dir: &Path) -> Result<Vec<u64>, FarmError> {
         };
         let current = ["ply", "obj"].iter().any(|ext| {
             let mesh = dir.join(format!("fluid_{frame:04}.{ext}"));
-            provenance::mesh_state(&mesh, &fingerprint, None) == MeshState::Current
+            provenance::mesh_state(&mesh, &fingerprint, settings) == MeshState::Current
         });
         if current {
             out.push(frame);
@@ -215,6 +220,27 @@ fn files_with(dir: &Path, exts: &[&str]) -> Result<Vec<PathBuf>, FarmError> {
     Ok(out)
 }
 
+/// The settings fingerprint the shot's mesh jobs record, from the `[mesh]` settings in the farm
+/// record; None without a record, or before the simulation has written the cache's scene.
+fn recorded_mesh_settings(
+    record: &Option<Record>,
+    cache: &CacheDir,
+) -> Result<Option<String>, FarmError> {
+    let Some(mesh) = record.as_ref().and_then(|r| r.mesh.as_ref()) else {
+        return Ok(None);
+    };
+    if cache.read_scene().ok().flatten().is_none() {
+        return Ok(None);
+    }
+    crate::meshing::settings_for_cache(mesh.format, &mesh.params(0.0), cache.root())
+        .map(Some)
+        .map_err(|e| FarmError::Invalid {
+            path: cache.root().to_path_buf(),
+            message: e.to_string(),
+            fix: "check the cache and the pipeline's [mesh] settings".into(),
+        })
+}
+
 fn recorded_last_frame(cache: &CacheDir) -> Result<Option<u64>, FarmError> {
     cache
         .read_scene()
@@ -242,6 +268,7 @@ pub fn read(out: &Path) -> Result<Report, FarmError> {
         Kind::Pipeline => {
             let cache = CacheDir::new(out.join("cache"));
             let simulated = cache.frames().map_err(|e| cache_err(e, cache.root()))?;
+            let settings = recorded_mesh_settings(&record, &cache)?;
             let last_frame = match &record {
                 Some(r) => r.last_frames.first().map(|(_, l)| *l),
                 None => recorded_last_frame(&cache)?,
@@ -250,7 +277,7 @@ pub fn read(out: &Path) -> Result<Report, FarmError> {
                 output: out.to_path_buf(),
                 last_frame,
                 simulated,
-                meshed: current_meshes(&cache, &out.join("meshes"))?,
+                meshed: current_meshes(&cache, &out.join("meshes"), settings.as_deref())?,
                 blends: files_with(out, &["blend"])?,
                 record,
             })

@@ -323,7 +323,7 @@ pub fn run(
 ) -> Result<MeshSummary, MeshError> {
     let start = Instant::now();
     let (params, fps) = resolve_params(job)?;
-    let frames = select_frames(job)?;
+    let (frames, last_source) = select_frames(job)?;
     refuse_overwriting_inputs(job, &frames)?;
     let _lock = match job.frames {
         Some((a, b)) => OutputLock::frames(&job.output, a, b)?,
@@ -364,9 +364,7 @@ pub fn run(
             skipped,
         });
     }
-    if job.frames.is_none() {
-        summary.deleted = delete_orphans(job, &plan)?;
-    }
+    summary.deleted = delete_orphans(job, &plan, last_source)?;
     summary.wall = start.elapsed();
     Ok(summary)
 }
@@ -412,9 +410,20 @@ fn plan_frames(
 }
 
 /// Deletes the meshes rankine wrote in the job's folder (either format) whose frame has no
-/// source frame any more (a shorter re-simulation); returns how many.
-fn delete_orphans(job: &MeshJob, plan: &[FramePlan]) -> Result<usize, MeshError> {
+/// source frame any more (a shorter re-simulation), and returns how many.
+/// A ranged job (`--frames A..B`, a farm chunk) looks only at its own range, plus every frame
+/// above it when B is at or past the last source frame (the chunk that ends the shot), so
+/// that chunks writing one folder side by side never delete each other's meshes.
+fn delete_orphans(
+    job: &MeshJob,
+    plan: &[FramePlan],
+    last_source: u64,
+) -> Result<usize, MeshError> {
     let sources: std::collections::HashSet<u64> = plan.iter().map(|f| f.frame).collect();
+    let in_scope = |frame: u64| match job.frames {
+        None => true,
+        Some((a, b)) => (a..=b).contains(&frame) || (frame > b && b >= last_source),
+    };
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| MeshError::Io { path, source }
@@ -424,13 +433,34 @@ fn delete_orphans(job: &MeshJob, plan: &[FramePlan]) -> Result<usize, MeshError>
         let path = e.map_err(io(&job.output))?.path();
         let name = path.file_name().unwrap_or_default().to_string_lossy();
         if let Some(frame) = provenance::mesh_frame(&name) {
-            if !sources.contains(&frame) && provenance::is_rankine_mesh(&path) {
+            if in_scope(frame) && !sources.contains(&frame) && provenance::is_rankine_mesh(&path)
+            {
                 std::fs::remove_file(&path).map_err(io(&path))?;
                 deleted += 1;
             }
         }
     }
     Ok(deleted)
+}
+
+/// The settings fingerprint ([`provenance::settings_fingerprint`]) that `rankine mesh` records
+/// when it meshes the cache at `cache` with `params` into `format`: what `farm status` compares
+/// a shot's meshes against.
+pub fn settings_for_cache(
+    format: Format,
+    params: &SurfaceParams,
+    cache: &Path,
+) -> Result<String, MeshError> {
+    let job = MeshJob {
+        input: Input::Cache(cache.to_path_buf()),
+        output: cache.to_path_buf(),
+        format,
+        frames: None,
+        params: params.clone(),
+        force: false,
+    };
+    let (resolved, _) = resolve_params(&job)?;
+    Ok(provenance::settings_fingerprint(format, &resolved))
 }
 
 /// The job's surface parameters completed from the cache's scene (particle radius) and
@@ -485,8 +515,9 @@ fn refuse_overwriting_inputs(job: &MeshJob, frames: &[(u64, PathBuf)]) -> Result
 }
 
 /// The input's particle frames (number, path) within the job's frame range; at least one.
-fn select_frames(job: &MeshJob) -> Result<Vec<(u64, PathBuf)>, MeshError> {
+fn select_frames(job: &MeshJob) -> Result<(Vec<(u64, PathBuf)>, u64), MeshError> {
     let mut frames = input_frames(&job.input)?;
+    let last_source = frames.iter().map(|(f, _)| *f).max().unwrap_or(0);
     if let Some((a, b)) = job.frames {
         frames.retain(|(f, _)| (a..=b).contains(f));
     }
@@ -500,7 +531,7 @@ fn select_frames(job: &MeshJob) -> Result<Vec<(u64, PathBuf)>, MeshError> {
             fix: "check the path, the pattern or --frames".into(),
         });
     }
-    Ok(frames)
+    Ok((frames, last_source))
 }
 
 /// Meshes the particle frame `path` (number `frame`) into `out`, written atomically with the
