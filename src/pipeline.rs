@@ -45,6 +45,9 @@ pub struct MeshOptions {
     pub smoothing_iterations: usize,
     /// Drop components with fewer triangles. Default 0.
     pub min_component_triangles: usize,
+    /// Vertex attributes on PLY meshes: velocity_x/y/z and speed (m/s), vorticity (1/s),
+    /// interpolated from the particles. Default true.
+    pub attributes: bool,
 }
 
 /// Kernel choice.
@@ -69,6 +72,7 @@ impl Default for MeshOptions {
             normals: true,
             smoothing_iterations: 0,
             min_component_triangles: 0,
+            attributes: d.attributes,
         }
     }
 }
@@ -85,6 +89,7 @@ impl MeshOptions {
             normals: self.normals,
             smoothing_iterations: self.smoothing_iterations,
             min_component_triangles: self.min_component_triangles,
+            attributes: self.attributes,
             ..SurfaceParams::default()
         }
     }

@@ -158,6 +158,7 @@ pub fn run(
     crate::sim::budget::check(scene, &assets).map_err(build)?;
     let checkpoint = open_cache(&cache, scene, mode)?;
     let mut world = World::with_assets(scene, &assets).map_err(build)?;
+    cache.write_solid_meshes(&crate::sim::solids::render_mesh::all(scene, &world.bodies))?;
     let last_frame = scene.last_frame();
     let (first_frame, mut lines, mut solid_lines) =
         begin(&cache, scene, &mut world, checkpoint, last_frame)?;

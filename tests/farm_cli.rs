@@ -375,11 +375,17 @@ fn status_counts_meshes_made_with_other_settings_as_missing() {
         )
         .unwrap();
         let o = rankine_in(dir.path(), &["farm", "status", "shot", "--check"]);
-        (o.status.success(), String::from_utf8_lossy(&o.stdout).into_owned())
+        (
+            o.status.success(),
+            String::from_utf8_lossy(&o.stdout).into_owned(),
+        )
     };
     let defaults = rankine::pipeline::MeshOptions::default();
     let (ok, text) = status_with(defaults.clone());
-    assert!(ok && text.contains("meshes:     5/5 frames, complete"), "{text}");
+    assert!(
+        ok && text.contains("meshes:     5/5 frames, complete"),
+        "{text}"
+    );
     let finer = rankine::pipeline::MeshOptions {
         cube_size: 0.4,
         ..defaults

@@ -506,7 +506,10 @@ fn meshes_follow_their_source_frames_and_settings() {
     }
     let ranged = |range: &str| mesh(&["--frames", range]);
     let text = ranged("0..0");
-    assert!(text.contains("0 deleted") && meshes.join("fluid_0005.ply").exists(), "{text}");
+    assert!(
+        text.contains("0 deleted") && meshes.join("fluid_0005.ply").exists(),
+        "{text}"
+    );
     let text = ranged("1..1");
     assert!(text.contains("2 deleted (no source frame)"), "{text}");
     assert!(!meshes.join("fluid_0003.ply").exists() && !meshes.join("fluid_0005.ply").exists());

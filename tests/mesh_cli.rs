@@ -38,10 +38,12 @@ fn meshes_a_cache_in_chunks_and_skips_existing_meshes() {
             .unwrap()
             .map(|e| e.unwrap().path())
             .filter(|p| {
-                !p.file_name()
-                    .unwrap()
-                    .to_string_lossy()
-                    .starts_with(".rankine")
+                p.is_file()
+                    && !p
+                        .file_name()
+                        .unwrap()
+                        .to_string_lossy()
+                        .starts_with(".rankine")
             })
             .collect();
         v.sort();
@@ -174,4 +176,87 @@ fn meshes_a_ply_pattern_and_reports_bad_input() {
     ]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("cube-size"));
     assert!(!String::from_utf8_lossy(&o.stderr).contains("panicked"));
+}
+
+/// The solids reach the mesh folder: the simulation writes each solid's render mesh into the
+/// cache (`solids/NN_NAME.obj`, rest placement), `rankine mesh` copies them and `solids.csv`
+/// (as `poses.csv`) next to the fluid meshes; a re-simulation without a solid drops its mesh in
+/// both places; a file rankine did not write is never replaced or deleted.
+#[test]
+fn solids_and_their_poses_reach_the_mesh_folder() {
+    let dir = common::tempdir();
+    let moving = format!(
+        "{SCENE}[[boundary]]\nshape = \"sphere\"\ncenter = [0.3, 0.1, 0.15]\nradius = 0.04\n\
+         [[boundary.motion]]\nkind = \"translate\"\nvelocity = [0.0, 0.0, 0.2]\n"
+    );
+    let scene = common::write(dir.path(), "s.toml", &moving);
+    let cache = dir.path().join("cache");
+    assert!(common::simulate(&scene, &cache, &[]).status.success());
+    let names = |d: &std::path::Path| {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(
+        names(&cache.join("solids")),
+        ["00_container.obj", "01_sphere.obj"]
+    );
+    // The container's mesh spans the scene's box: an open tank of 10 triangles.
+    let tank = std::fs::read_to_string(cache.join("solids/00_container.obj")).unwrap();
+    assert!(tank.starts_with("# rankine solid mesh"));
+    assert_eq!(tank.lines().filter(|l| l.starts_with("f ")).count(), 10);
+    assert!(tank.contains("v 0.4 0.2 0.3"), "{tank}");
+    let meshes = dir.path().join("meshes");
+    let mesh = || {
+        common::rankine(&[
+            "mesh",
+            cache.to_str().unwrap(),
+            "-o",
+            meshes.to_str().unwrap(),
+            "--quiet",
+        ])
+    };
+    assert!(mesh().status.success());
+    let solids = meshes.join("solids");
+    assert_eq!(
+        names(&solids),
+        ["00_container.obj", "01_sphere.obj", "poses.csv"]
+    );
+    assert_eq!(
+        std::fs::read(solids.join("poses.csv")).unwrap(),
+        std::fs::read(cache.join("solids.csv")).unwrap()
+    );
+    assert_eq!(
+        std::fs::read(solids.join("01_sphere.obj")).unwrap(),
+        std::fs::read(cache.join("solids/01_sphere.obj")).unwrap()
+    );
+    // Without the sphere: its mesh and the poses go, in the cache and in the mesh folder.
+    common::write(dir.path(), "s.toml", SCENE);
+    assert!(common::simulate(&scene, &cache, &["--force"])
+        .status
+        .success());
+    assert_eq!(names(&cache.join("solids")), ["00_container.obj"]);
+    assert!(mesh().status.success());
+    assert_eq!(names(&solids), ["00_container.obj"]);
+    // A user's file of the same name is refused, not replaced.
+    std::fs::write(solids.join("00_container.obj"), "o mine\n").unwrap();
+    let o = mesh();
+    assert!(
+        !o.status.success()
+            && String::from_utf8_lossy(&o.stderr).contains("was not written by rankine"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(solids.join("00_container.obj")).unwrap(),
+        "o mine\n"
+    );
+    // And in the cache, --force refuses rather than delete it.
+    std::fs::write(cache.join("solids/01_mine.obj"), "o mine\n").unwrap();
+    let o = common::simulate(&scene, &cache, &["--force"]);
+    assert!(!o.status.success());
+    assert!(cache.join("solids/01_mine.obj").exists());
 }

@@ -286,3 +286,51 @@ fn mesh_writers_round_trip_through_independent_readers() {
         }
     }
 }
+
+/// Vertex attributes: a rigidly translating block gives its own velocity at every vertex (the
+/// weights are normalised, so a uniform field is reproduced to rounding: 1e-5 m/s on 2 m/s,
+/// f32), speed is its length, and a vorticity that grows with height reaches the top surface
+/// larger than the bottom; the attributes survive the PLY writer and reader.
+#[test]
+fn vertex_attributes_carry_the_particle_velocity_and_vorticity() {
+    use rankine::surface::attributes::ParticleFields;
+    let pts = lattice([0.0; 3], [0.2, 0.2, 0.2], 0.02, 0.2, |_| true);
+    let u = [1.5f32, -1.0, 0.5];
+    let fields = ParticleFields {
+        velocity: vec![u; pts.len()],
+        vorticity: pts.iter().map(|p| 10.0 * p[2]).collect(),
+    };
+    let p = SurfaceParams::default();
+    let (mesh, _) = rankine::surface::reconstruct_within(&pts, Some(&fields), &p, None).unwrap();
+    let a = mesh.attributes.as_ref().expect("attributes were asked for");
+    assert_eq!(a.velocity.len(), mesh.vertices.len());
+    let speed = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+    for (k, v) in a.velocity.iter().enumerate() {
+        for c in 0..3 {
+            assert!((v[c] - u[c]).abs() < 1e-5, "vertex {k}: {v:?}");
+        }
+        assert!((a.speed[k] - speed).abs() < 1e-5);
+    }
+    let mean = |top: bool| {
+        let sel: Vec<f32> = (0..mesh.vertices.len())
+            .filter(|&k| (mesh.vertices[k][2] > 0.15) == top && (mesh.vertices[k][2] < 0.05) != top)
+            .map(|k| a.vorticity[k])
+            .collect();
+        sel.iter().sum::<f32>() / sel.len() as f32
+    };
+    let (top, bottom) = (mean(true), mean(false));
+    assert!(top > 1.5 && bottom < 0.5, "top {top}, bottom {bottom}");
+    // Without the switch, or without fields, no attributes.
+    let off = SurfaceParams {
+        attributes: false,
+        ..SurfaceParams::default()
+    };
+    let (plain, _) = rankine::surface::reconstruct_within(&pts, Some(&fields), &off, None).unwrap();
+    assert!(plain.attributes.is_none());
+    assert_eq!(plain.vertices, mesh.vertices);
+    // PLY round trip.
+    let mut bytes = Vec::new();
+    rankine::io::ply::write_mesh(&mut bytes, &[], &mesh).unwrap();
+    let back = rankine::io::ply::read_mesh(std::io::Cursor::new(bytes)).unwrap();
+    assert_eq!(back.attributes.as_ref(), Some(a));
+}

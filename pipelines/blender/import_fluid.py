@@ -14,6 +14,25 @@ into a single animated object:
   empty, with constant ``hide_viewport``/``hide_render`` keyframes so that
   exactly one of them is visible on each frame.
 
+Vertex attributes: rankine's PLY meshes carry ``velocity_x``, ``velocity_y``,
+``velocity_z`` and ``speed`` (m/s) and ``vorticity`` (1/s) per vertex, which
+Blender's PLY import keeps as float point attributes.  When they are present
+the three components are combined into one vector point attribute named
+``velocity`` (m/s: one Blender unit is one metre, and Cycles reads the
+attribute per second, so no scaling), scene motion blur is switched on
+(``--no-motion-blur`` leaves it off), and the water material turns whiter
+where the vorticity is high (an Attribute node reading ``vorticity`` through
+a Map Range whose "From Max", 40 1/s by default, sets where it is fully white).
+
+Solids: ``rankine mesh`` copies the cache's solid meshes into ``MESH_DIR/solids/``
+(``NN_NAME.obj`` in their rest placement, NN the scene's ``[[boundary]]`` index)
+with ``poses.csv`` (the cache's ``solids.csv``: per frame and moving solid the
+translation t and unit quaternion q with x_world = R(q) x_rest + t).  Each
+becomes an object in a "solids" collection with a neutral material; moving
+ones get location and quaternion keyframes at every frame (linear
+interpolation, quaternion signs kept continuous so nothing flips).  The fluid
+goes into a "fluid" collection.
+
 The world of rankine is Z-up like Blender, so no axis conversion is applied.
 A frame missing inside the range shows the previous file; frames before the
 first or after the last file show the first or last file.
@@ -22,6 +41,7 @@ Headless use::
 
     blender -b --python pipelines/blender/import_fluid.py -- \\
         MESH_DIR OUT.blend [--fps F] [--material | --no-material] [--relative]
+        [--motion-blur | --no-motion-blur]
 
 As a module (``bpy`` wheel or inside Blender)::
 
@@ -43,6 +63,17 @@ OBJECT_NAME = "fluid"
 NODE_GROUP_NAME = "rankine_fluid_sequence"
 FOLDER_NODE_NAME = "Mesh folder"
 MATERIAL_NAME = "rankine_water"
+VELOCITY_COMPONENTS = ("velocity_x", "velocity_y", "velocity_z")
+VELOCITY_ATTRIBUTE = "velocity"
+VORTICITY_ATTRIBUTE = "vorticity"
+FOAM_NODE_NAME = "Vorticity to foam"
+FOAM_FULL_VORTICITY = 40.0
+SOLIDS_FOLDER = "solids"
+POSES_FILE = "poses.csv"
+SOLID_FILE_PATTERN = re.compile(r"^(\d+)_([A-Za-z0-9_-]+)\.obj$")
+SOLID_MATERIAL_NAME = "rankine_solid"
+FLUID_COLLECTION = "fluid"
+SOLIDS_COLLECTION = "solids"
 METHODS = ("auto", "geometry_nodes", "objects")
 
 _PLY_SCALAR_SIZES = {
@@ -67,7 +98,8 @@ class MeshSequence:
     ``digits`` is the zero-padded width of the frame number in the names
     (as Rust's ``{:0digits}`` would write it); ``extension`` is ``ply`` or
     ``obj``; ``vertex_counts`` holds the vertex count of each PLY header;
-    ``fps`` is the rate found in the ``rankine fps`` header comment, if any.
+    ``fps`` is the rate found in the ``rankine fps`` header comment, if any;
+    ``attributes`` holds the vertex property names of the first PLY file.
     """
 
     directory: str
@@ -76,6 +108,17 @@ class MeshSequence:
     frames: dict
     vertex_counts: dict = field(default_factory=dict)
     fps: float = None
+    attributes: tuple = ()
+
+    @property
+    def has_velocity(self):
+        """Whether the meshes carry the velocity components."""
+        return all(name in self.attributes for name in VELOCITY_COMPONENTS)
+
+    @property
+    def has_vorticity(self):
+        """Whether the meshes carry the vorticity magnitude."""
+        return VORTICITY_ATTRIBUTE in self.attributes
 
     @property
     def first(self):
@@ -101,7 +144,7 @@ def read_ply_header(path):
     """Parse the header of a PLY file and check that its body is large enough.
 
     Returns a dict with ``format``, ``comments`` (list of str), ``vertices``
-    and ``faces`` (element counts).  Raises :class:`FluidImportError` naming
+    and ``faces`` (element counts) and ``vertex_properties`` (names).  Raises :class:`FluidImportError` naming
     the file when it is not a readable PLY mesh.
     """
     try:
@@ -117,7 +160,7 @@ def read_ply_header(path):
     body_start = newline + 1 if newline >= 0 else len(head)
     lines = head[:end].decode("ascii", errors="replace").splitlines()
 
-    info = {"format": None, "comments": [], "vertices": None, "faces": 0}
+    info = {"format": None, "comments": [], "vertices": None, "faces": 0, "vertex_properties": ()}
     elements = []
     for line in lines[1:]:
         words = line.split()
@@ -138,6 +181,7 @@ def read_ply_header(path):
     for element in elements:
         if element["name"] == "vertex":
             info["vertices"] = element["count"]
+            info["vertex_properties"] = tuple(prop[-1] for prop in element["properties"])
         elif element["name"] == "face":
             info["faces"] = element["count"]
         record = 0
@@ -230,6 +274,8 @@ def scan_sequence(mesh_dir):
             header = read_ply_header(path)
             sequence.vertex_counts[frame] = header["vertices"]
             comments = header["comments"]
+            if frame == sequence.first:
+                sequence.attributes = header["vertex_properties"]
         else:
             comments = _obj_comments(path)
         if sequence.fps is None:
@@ -249,8 +295,13 @@ def set_scene_timing(scene, first, last, fps):
     scene.render.fps_base = whole / fps
 
 
-def make_water_material(name=MATERIAL_NAME):
-    """Create a clear, slightly blue water material (Principled BSDF)."""
+def make_water_material(name=MATERIAL_NAME, foam=False):
+    """Create a clear, slightly blue water material (Principled BSDF).
+
+    With ``foam`` the surface is mixed towards a white diffuse shader by the
+    mesh's ``vorticity`` attribute (0 at rest, fully white at
+    ``FOAM_FULL_VORTICITY`` 1/s; the Map Range node named ``FOAM_NODE_NAME``).
+    """
     material = bpy.data.materials.new(name)
     if material.node_tree is None:
         material.use_nodes = True
@@ -267,7 +318,133 @@ def make_water_material(name=MATERIAL_NAME):
         if socket is not None:
             socket.default_value = value
     material.diffuse_color = (0.6, 0.8, 1.0, 0.3)
+    if foam:
+        _add_foam(material, bsdf)
     return material
+
+
+def _add_foam(material, water):
+    """Mix ``water`` towards white where the ``vorticity`` attribute is high."""
+    nodes, links = material.node_tree.nodes, material.node_tree.links
+    output = next(node for node in nodes if node.type == "OUTPUT_MATERIAL")
+    attribute = nodes.new("ShaderNodeAttribute")
+    attribute.attribute_type = "GEOMETRY"
+    attribute.attribute_name = VORTICITY_ATTRIBUTE
+    to_foam = nodes.new("ShaderNodeMapRange")
+    to_foam.name = FOAM_NODE_NAME
+    to_foam.label = "Vorticity (1/s) to foam"
+    to_foam.inputs["From Min"].default_value = 0.0
+    to_foam.inputs["From Max"].default_value = FOAM_FULL_VORTICITY
+    to_foam.clamp = True
+    foam = nodes.new("ShaderNodeBsdfPrincipled")
+    foam.label = "Foam"
+    foam.inputs["Base Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    foam.inputs["Roughness"].default_value = 0.6
+    mix = nodes.new("ShaderNodeMixShader")
+    links.new(attribute.outputs["Fac"], to_foam.inputs["Value"])
+    links.new(to_foam.outputs["Result"], mix.inputs["Fac"])
+    links.new(water.outputs["BSDF"], mix.inputs[1])
+    links.new(foam.outputs["BSDF"], mix.inputs[2])
+    links.new(mix.outputs["Shader"], output.inputs["Surface"])
+
+
+def scene_collection(scene, name):
+    """The collection ``name`` under the scene's master collection, created when missing."""
+    collection = bpy.data.collections.get(name)
+    if collection is None:
+        collection = bpy.data.collections.new(name)
+    if collection.name not in scene.collection.children:
+        scene.collection.children.link(collection)
+    return collection
+
+
+def read_poses(path):
+    """Poses of ``poses.csv``: {solid index: [(frame, (tx, ty, tz), (qw, qx, qy, qz)), ...]}
+    in frame order, with each quaternion's sign chosen nearest to the one before (q and -q are
+    the same rotation; keyframes of opposite signs would spin the object the long way)."""
+    poses = {}
+    try:
+        with open(path, encoding="ascii") as handle:
+            lines = handle.read().splitlines()
+    except OSError as err:
+        raise FluidImportError(f"cannot read solid poses {path}: {err.strerror}") from err
+    if not lines or lines[0] != "frame,time,solid,tx,ty,tz,qx,qy,qz,qw":
+        raise FluidImportError(f"cannot read solid poses {path}: not a rankine solids.csv (header {lines[:1]})")
+    for number, line in enumerate(lines[1:], start=2):
+        fields = line.split(",")
+        try:
+            frame, solid = int(fields[0]), int(fields[2])
+            tx, ty, tz, qx, qy, qz, qw = (float(v) for v in fields[3:10])
+        except (ValueError, IndexError) as err:
+            raise FluidImportError(f"cannot read solid poses {path}: line {number}: {err}") from err
+        rows = poses.setdefault(solid, [])
+        q = (qw, qx, qy, qz)
+        if rows and sum(a * b for a, b in zip(rows[-1][2], q)) < 0.0:
+            q = tuple(-c for c in q)
+        rows.append((frame, (tx, ty, tz), q))
+    for rows in poses.values():
+        rows.sort(key=lambda row: row[0])
+    return poses
+
+
+def make_solid_material(name=SOLID_MATERIAL_NAME):
+    """A neutral grey, slightly rough material for the solids."""
+    material = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    if material.node_tree is None:
+        material.use_nodes = True
+    bsdf = next(node for node in material.node_tree.nodes if node.type == "BSDF_PRINCIPLED")
+    bsdf.inputs["Base Color"].default_value = (0.55, 0.55, 0.55, 1.0)
+    bsdf.inputs["Roughness"].default_value = 0.5
+    material.diffuse_color = (0.55, 0.55, 0.55, 1.0)
+    return material
+
+
+def import_solids(mesh_dir, scene, material=True):
+    """Import ``MESH_DIR/solids/NN_NAME.obj`` as objects in the "solids" collection, keyed from
+    ``poses.csv``; returns {solid index: object} (empty when the folder has no solids). The
+    object is named NAME (Blender numbers repeats, "box.001") and carries the index as the
+    custom property ``rankine_solid``."""
+    folder = os.path.join(mesh_dir, SOLIDS_FOLDER)
+    if not os.path.isdir(folder):
+        return {}
+    files = sorted(name for name in os.listdir(folder) if SOLID_FILE_PATTERN.match(name))
+    if not files:
+        return {}
+    poses_path = os.path.join(folder, POSES_FILE)
+    poses = read_poses(poses_path) if os.path.exists(poses_path) else {}
+    collection = scene_collection(scene, SOLIDS_COLLECTION)
+    grey = make_solid_material() if material else None
+    solids = {}
+    for name in files:
+        index, label = SOLID_FILE_PATTERN.match(name).groups()
+        index = int(index)
+        created = _import_file_as_objects(os.path.join(folder, name), "obj")
+        if len(created) != 1:
+            raise FluidImportError(f"solid mesh {os.path.join(folder, name)} gave {len(created)} objects, not one")
+        obj = created[0]
+        for other in list(obj.users_collection):
+            other.objects.unlink(obj)
+        collection.objects.link(obj)
+        obj.name = label
+        obj.data.name = label
+        obj["rankine_solid"] = index
+        if grey is not None:
+            obj.data.materials.clear()
+            obj.data.materials.append(grey)
+        obj.location = (0.0, 0.0, 0.0)
+        obj.rotation_mode = "QUATERNION"
+        obj.rotation_quaternion = (1.0, 0.0, 0.0, 0.0)
+        obj.scale = (1.0, 1.0, 1.0)
+        for frame, t, q in poses.get(index, []):
+            obj.location = t
+            obj.rotation_quaternion = q
+            obj.keyframe_insert("location", frame=frame)
+            obj.keyframe_insert("rotation_quaternion", frame=frame)
+        for curve in object_fcurves(obj):
+            for point in curve.keyframe_points:
+                point.interpolation = "LINEAR"
+        solids[index] = obj
+    return solids
 
 
 def geometry_nodes_supported(extension):
@@ -415,6 +592,27 @@ def _build_path_with_join_strings(builder, sequence, file_frame):
     return join.outputs["String"]
 
 
+def _build_velocity(builder, geometry):
+    """Store the ``velocity`` vector point attribute from the three PLY components."""
+    builder.next_column()
+    components = []
+    for row, name in enumerate(VELOCITY_COMPONENTS):
+        node = builder.add("GeometryNodeInputNamedAttribute", row=row, data_type="FLOAT", label=name)
+        node.inputs["Name"].default_value = name
+        components.append(node.outputs["Attribute"])
+    builder.next_column()
+    combine = builder.add("ShaderNodeCombineXYZ", label="Velocity (m/s)")
+    for socket, value in zip(("X", "Y", "Z"), components):
+        builder.link(value, combine.inputs[socket])
+    builder.next_column()
+    store = builder.add("GeometryNodeStoreNamedAttribute", data_type="FLOAT_VECTOR", domain="POINT",
+                        label="velocity for motion blur")
+    store.inputs["Name"].default_value = VELOCITY_ATTRIBUTE
+    builder.link(geometry, store.inputs["Geometry"])
+    builder.link(combine.outputs["Vector"], store.inputs["Value"])
+    return store.outputs["Geometry"]
+
+
 def build_node_group(sequence, material):
     """Build the Geometry Nodes group that loads the file of the current frame."""
     tree = bpy.data.node_groups.new(NODE_GROUP_NAME, "GeometryNodeTree")
@@ -438,6 +636,9 @@ def build_node_group(sequence, material):
         builder.link(geometry, realize.inputs["Geometry"])
         geometry = realize.outputs["Geometry"]
 
+    if sequence.has_velocity:
+        geometry = _build_velocity(builder, geometry)
+
     builder.next_column()
     smooth = builder.add("GeometryNodeSetShadeSmooth")
     builder.link(geometry, smooth.inputs[0])
@@ -459,7 +660,7 @@ def build_geometry_nodes_object(sequence, scene, material):
     """Create the object whose Geometry Nodes modifier plays the sequence."""
     mesh = bpy.data.meshes.new(OBJECT_NAME)
     obj = bpy.data.objects.new(OBJECT_NAME, mesh)
-    scene.collection.objects.link(obj)
+    scene_collection(scene, FLUID_COLLECTION).objects.link(obj)
     if material is not None:
         mesh.materials.append(material)
     modifier = obj.modifiers.new("rankine fluid", "NODES")
@@ -506,17 +707,32 @@ def _key_visibility(obj, frame, hidden):
     obj.keyframe_insert("hide_render", frame=frame)
 
 
+def _store_velocity(mesh):
+    """Fallback path: the ``velocity`` vector attribute from the three float attributes."""
+    if not all(name in mesh.attributes for name in VELOCITY_COMPONENTS):
+        return
+    count = len(mesh.vertices)
+    values = [0.0] * (3 * count)
+    for axis, name in enumerate(VELOCITY_COMPONENTS):
+        component = [0.0] * count
+        mesh.attributes[name].data.foreach_get("value", component)
+        values[axis::3] = component
+    velocity = mesh.attributes.new(VELOCITY_ATTRIBUTE, "FLOAT_VECTOR", "POINT")
+    velocity.data.foreach_set("vector", values)
+
+
 def build_object_per_frame(sequence, scene, material):
     """Fallback: one object per file under an empty, keyed to show one per frame."""
     root = bpy.data.objects.new(OBJECT_NAME, None)
-    scene.collection.objects.link(root)
+    fluid = scene_collection(scene, FLUID_COLLECTION)
+    fluid.objects.link(root)
     numbers = sorted(sequence.frames)
     for index, frame in enumerate(numbers):
         following = numbers[index + 1] if index + 1 < len(numbers) else None
         for obj in _import_file_as_objects(sequence.frames[frame], sequence.extension):
             for collection in list(obj.users_collection):
                 collection.objects.unlink(obj)
-            scene.collection.objects.link(obj)
+            fluid.objects.link(obj)
             obj.name = f"{OBJECT_NAME}_{frame:0{sequence.digits}d}"
             obj.parent = root
             mesh = obj.data
@@ -527,6 +743,7 @@ def build_object_per_frame(sequence, scene, material):
             if material is not None:
                 mesh.materials.clear()
                 mesh.materials.append(material)
+            _store_velocity(mesh)
             if frame > sequence.first:
                 _key_visibility(obj, frame - 1, True)
             _key_visibility(obj, frame, False)
@@ -562,7 +779,7 @@ def _check_first_frame(obj, sequence, scene):
 
 
 def import_sequence(mesh_dir, out_blend=None, fps=None, *, material=True, relative=False,
-                    method="auto", scene=None):
+                    method="auto", scene=None, motion_blur=True):
     """Import the mesh sequence in ``mesh_dir`` as one animated object.
 
     ``out_blend``: save the .blend there when given.  ``fps``: frame rate
@@ -572,7 +789,8 @@ def import_sequence(mesh_dir, out_blend=None, fps=None, *, material=True, relati
     as a ``//`` path relative to ``out_blend`` (needs ``out_blend``), so the
     .blend and the meshes can be moved together.  ``method``: ``auto``,
     ``geometry_nodes`` or ``objects`` (one object per frame).  ``scene``:
-    target scene, default the context scene.
+    target scene, default the context scene.  ``motion_blur``: switch on the
+    scene's motion blur when the meshes carry velocities.
 
     Returns the animated object: the Geometry Nodes object, or the empty that
     parents the per-frame objects.  Raises :class:`FluidImportError`.
@@ -593,11 +811,14 @@ def import_sequence(mesh_dir, out_blend=None, fps=None, *, material=True, relati
         )
 
     set_scene_timing(scene, sequence.first, sequence.last, fps or sequence.fps or DEFAULT_FPS)
-    water = make_water_material() if material else None
+    water = make_water_material(foam=sequence.has_vorticity) if material else None
+    if motion_blur and sequence.has_velocity:
+        scene.render.use_motion_blur = True
     if method == "geometry_nodes":
         obj = build_geometry_nodes_object(sequence, scene, water)
     else:
         obj = build_object_per_frame(sequence, scene, water)
+    import_solids(sequence.directory, scene, material=material)
 
     if method == "geometry_nodes":
         _check_first_frame(obj, sequence, scene)
@@ -631,6 +852,8 @@ def parse_args(argv):
                         help="store the mesh folder relative to the .blend file")
     parser.add_argument("--method", choices=METHODS, default="auto",
                         help="geometry_nodes (Blender 4.5+), objects (one object per frame), or auto")
+    parser.add_argument("--motion-blur", action=argparse.BooleanOptionalAction, default=True,
+                        help="switch on motion blur when the meshes carry velocities (default: yes)")
     return parser.parse_args(argv)
 
 
@@ -647,7 +870,7 @@ def main(argv=None):
         _remove_startup_meshes()
     try:
         import_sequence(args.mesh_dir, args.out_blend, args.fps, material=args.material,
-                        relative=args.relative, method=args.method)
+                        relative=args.relative, method=args.method, motion_blur=args.motion_blur)
     except FluidImportError as err:
         print(f"import_fluid: error: {err}", file=sys.stderr)
         return 1

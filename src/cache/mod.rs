@@ -88,6 +88,19 @@ pub enum CacheError {
     },
 }
 
+/// The first line of a solid render mesh in `solids/` (an OBJ comment).
+pub const SOLID_MESH_HEADER: &str =
+    "rankine solid mesh: rest placement in metres; solids.csv maps it to the world";
+
+/// Whether `path` starts with [`SOLID_MESH_HEADER`].
+pub fn is_solid_mesh(path: &Path) -> bool {
+    let mut head = [0u8; 128];
+    let n = fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .unwrap_or(0);
+    head[..n].starts_with(format!("# {SOLID_MESH_HEADER}").as_bytes())
+}
+
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> CacheError + '_ {
     move |source| CacheError::Io {
         path: path.to_path_buf(),
@@ -167,6 +180,12 @@ impl CacheDir {
 
     /// Deletes the files of a cache (and nothing else the folder may hold).
     pub fn clear(&self) -> Result<(), CacheError> {
+        for p in self.solid_meshes()? {
+            if is_solid_mesh(&p) {
+                fs::remove_file(&p).map_err(io_err(&p))?;
+            }
+        }
+        let _ = fs::remove_dir(self.solid_meshes_dir()); // only when empty
         for f in self.frames()? {
             let p = self.frame_path(f);
             fs::remove_file(&p).map_err(io_err(&p))?;
@@ -205,7 +224,9 @@ impl CacheDir {
                     let n = n.to_string_lossy();
                     n.starts_with("frame_") && n.ends_with(".ply")
                 });
-            if in_root || in_frames {
+            let in_solids = path.parent() == Some(root.join("solids").as_path())
+                && path.extension().is_some_and(|x| x == "obj");
+            if in_root || in_frames || in_solids {
                 return Err(CacheError::InputInCache {
                     path: input.clone(),
                     what: what.clone(),
@@ -258,6 +279,11 @@ impl CacheDir {
         if let Some(h) = starts(&ck, 7)? {
             if h != b"RNKCKPT" {
                 return foreign(ck, "it is not a rankine checkpoint");
+            }
+        }
+        for p in self.solid_meshes()? {
+            if !is_solid_mesh(&p) {
+                return foreign(p, "it is not a solid mesh written by rankine");
             }
         }
         for f in self.frames()? {
@@ -424,6 +450,62 @@ impl CacheDir {
     /// Rewrites `solids.csv` with `lines`.
     pub fn write_solids(&self, lines: &[String]) -> Result<(), CacheError> {
         write_table(&self.solids_path(), stats::SOLIDS_HEADER, lines)
+    }
+
+    /// `DIR/solids/`: the render mesh of every solid in its rest placement,
+    /// `NN_NAME.obj` with NN the index of its `[[boundary]]` entry (the `solid` column of
+    /// `solids.csv`); see [`SOLID_MESH_HEADER`].
+    pub fn solid_meshes_dir(&self) -> PathBuf {
+        self.root.join("solids")
+    }
+
+    /// The solid render meshes in `solids/`, sorted by file name.
+    pub fn solid_meshes(&self) -> Result<Vec<PathBuf>, CacheError> {
+        let dir = self.solid_meshes_dir();
+        if !dir.is_dir() {
+            return Ok(Vec::new());
+        }
+        let mut out = Vec::new();
+        for e in fs::read_dir(&dir).map_err(io_err(&dir))? {
+            let p = e.map_err(io_err(&dir))?.path();
+            if p.extension().is_some_and(|x| x == "obj") {
+                out.push(p);
+            }
+        }
+        out.sort();
+        Ok(out)
+    }
+
+    /// Writes the solids' render meshes `(file name, mesh)` into `solids/` (each atomically,
+    /// only when its bytes change) and deletes the ones of ours no longer in the list.
+    pub fn write_solid_meshes(
+        &self,
+        meshes: &[(String, crate::primitives::tri_mesh::TriMesh)],
+    ) -> Result<(), CacheError> {
+        let dir = self.solid_meshes_dir();
+        if meshes.is_empty() && !dir.exists() {
+            return Ok(());
+        }
+        fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+        for (name, mesh) in meshes {
+            let path = dir.join(name);
+            let mut bytes = Vec::new();
+            let comments = [SOLID_MESH_HEADER.to_string()];
+            crate::io::obj::write_tri_mesh(&mut bytes, &comments, mesh).map_err(io_err(&path))?;
+            if fs::read(&path).ok().as_deref() != Some(bytes.as_slice()) {
+                atomic::write(&path, |w| std::io::Write::write_all(w, &bytes))
+                    .map_err(io_err(&path))?;
+            }
+        }
+        for p in self.solid_meshes()? {
+            let listed = meshes
+                .iter()
+                .any(|(n, _)| p.file_name() == Some(n.as_ref()));
+            if !listed && is_solid_mesh(&p) {
+                fs::remove_file(&p).map_err(io_err(&p))?;
+            }
+        }
+        Ok(())
     }
 
     /// Data lines of `solids.csv` for frames `<= last`.

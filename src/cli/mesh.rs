@@ -80,6 +80,10 @@ pub struct Args {
     /// Remove connected components with fewer triangles than this.
     #[arg(long, default_value_t = 0)]
     min_component_triangles: usize,
+    /// Leave out the vertex attributes (velocity_x/y/z and speed in m/s, vorticity in 1/s,
+    /// interpolated from the particles) that PLY meshes carry by default.
+    #[arg(long)]
+    no_attributes: bool,
     /// Rewrite meshes that already exist.
     #[arg(long)]
     force: bool,
@@ -120,6 +124,7 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
             normals: args.normals,
             smoothing_iterations: args.smoothing_iterations,
             min_component_triangles: args.min_component_triangles,
+            attributes: !args.no_attributes,
         }
         .params(args.particle_radius.unwrap_or(0.0)),
         force: args.force,

@@ -354,6 +354,9 @@ fn mesh_flags(m: &MeshOptions) -> Vec<String> {
     if m.normals {
         flags.push("--normals".into());
     }
+    if !m.attributes {
+        flags.push("--no-attributes".into());
+    }
     flags
 }
 

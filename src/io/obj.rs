@@ -32,3 +32,22 @@ pub fn write_mesh<W: Write>(
     }
     Ok(())
 }
+
+/// Writes the solid surface `mesh` (m, f64) as OBJ (`v`, `f`, 1-based) with the given comment
+/// lines; the numbers round-trip exactly.
+pub fn write_tri_mesh<W: Write>(
+    out: &mut W,
+    comments: &[String],
+    mesh: &crate::primitives::tri_mesh::TriMesh,
+) -> std::io::Result<()> {
+    for c in comments {
+        writeln!(out, "# {c}")?;
+    }
+    for v in &mesh.vertices {
+        writeln!(out, "v {} {} {}", v.x, v.y, v.z)?;
+    }
+    for t in &mesh.triangles {
+        writeln!(out, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1)?;
+    }
+    Ok(())
+}

@@ -24,8 +24,23 @@ pub const PARTICLE_PROPERTIES: [&str; 11] = [
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ParticleVertex(pub [f32; 11]);
 
-/// Names of the mesh vertex properties, in file order.
-const MESH_PROPERTIES: [&str; 6] = ["x", "y", "z", "nx", "ny", "nz"];
+/// Names of the mesh vertex properties, in file order: position (m), normal, and the vertex
+/// attributes (`surface::attributes`): velocity (m/s), speed (m/s), vorticity magnitude (1/s).
+/// Blender's PLY importer keeps every property but position, normal, colour and texture
+/// coordinates as a float point attribute of the same name.
+pub const MESH_PROPERTIES: [&str; 11] = [
+    "x",
+    "y",
+    "z",
+    "nx",
+    "ny",
+    "nz",
+    "velocity_x",
+    "velocity_y",
+    "velocity_z",
+    "speed",
+    "vorticity",
+];
 
 /// Stores a scalar into the slot of `name` among `names` (ignored when not one of them).
 fn set_named(values: &mut [f32], names: &[&str], name: &str, value: f32) -> PropertyAccessResult {
@@ -156,9 +171,10 @@ pub fn read_particles<R: BufRead>(input: R) -> std::io::Result<PointCloud> {
     })
 }
 
-/// A mesh vertex as a PLY element: x y z and optional nx ny nz (float).
+/// A mesh vertex as a PLY element: the values of [`MESH_PROPERTIES`] (float); a file declares
+/// x y z and optionally the normal and the attributes.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct MeshVertex(pub [f32; 6]);
+pub struct MeshVertex(pub [f32; 11]);
 
 impl PropertyAccess for MeshVertex {
     fn new() -> Self {
@@ -207,16 +223,16 @@ pub fn write_mesh<W: Write>(
     mesh: &crate::surface::mesh::SurfaceMesh,
 ) -> std::io::Result<()> {
     let with_normals = !mesh.normals.is_empty();
+    let attributes = mesh.attributes.as_ref();
     let mut header = Header::new();
     header.encoding = Encoding::BinaryLittleEndian;
     header.comments = comments.to_vec();
     let mut vertex = ElementDef::new("vertex".to_string());
-    let names: &[&str] = if with_normals {
-        &MESH_PROPERTIES
-    } else {
-        &["x", "y", "z"]
-    };
-    for name in names {
+    let names = MESH_PROPERTIES
+        .iter()
+        .enumerate()
+        .filter(|&(k, _)| k < 3 || (k < 6 && with_normals) || (k >= 6 && attributes.is_some()));
+    for (_, name) in names {
         vertex.properties.add(PropertyDef::new(
             name.to_string(),
             PropertyType::Scalar(ScalarType::Float),
@@ -239,7 +255,12 @@ pub fn write_mesh<W: Write>(
             } else {
                 [0.0; 3]
             };
-            MeshVertex([p[0], p[1], p[2], n[0], n[1], n[2]])
+            let (u, speed, omega) = attributes.map_or(([0.0; 3], 0.0, 0.0), |a| {
+                (a.velocity[i], a.speed[i], a.vorticity[i])
+            });
+            MeshVertex([
+                p[0], p[1], p[2], n[0], n[1], n[2], u[0], u[1], u[2], speed, omega,
+            ])
         })
         .collect();
     let faces: Vec<MeshFace> = mesh
@@ -253,7 +274,8 @@ pub fn write_mesh<W: Write>(
     Ok(())
 }
 
-/// Reads a triangle mesh PLY (vertex x y z [nx ny nz], face vertex_indices).
+/// Reads a triangle mesh PLY (vertex x y z [nx ny nz] [velocity_x velocity_y velocity_z speed
+/// vorticity], face vertex_indices).
 pub fn read_mesh<R: BufRead>(input: R) -> std::io::Result<crate::surface::mesh::SurfaceMesh> {
     let mut reader = Reader::new(input);
     let vp = Parser::<MeshVertex>::new();
@@ -263,12 +285,22 @@ pub fn read_mesh<R: BufRead>(input: R) -> std::io::Result<crate::surface::mesh::
         match name.as_str() {
             "vertex" => {
                 let has_normals = def.properties.contains_key("nx");
+                let mut attributes = MESH_PROPERTIES[6..]
+                    .iter()
+                    .all(|n| def.properties.contains_key(*n))
+                    .then(crate::surface::attributes::VertexAttributes::default);
                 for v in vp.read_payload_for_element(&mut reader, def, &header)? {
                     mesh.vertices.push([v.0[0], v.0[1], v.0[2]]);
                     if has_normals {
                         mesh.normals.push([v.0[3], v.0[4], v.0[5]]);
                     }
+                    if let Some(a) = &mut attributes {
+                        a.velocity.push([v.0[6], v.0[7], v.0[8]]);
+                        a.speed.push(v.0[9]);
+                        a.vorticity.push(v.0[10]);
+                    }
                 }
+                mesh.attributes = attributes;
             }
             "face" => {
                 for f in

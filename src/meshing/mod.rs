@@ -10,6 +10,7 @@ use crate::cache::{self, CacheDir, CacheError};
 use crate::io::{obj, ply};
 use crate::lock::OutputLock;
 use crate::stop::StopToken;
+use crate::surface::attributes::ParticleFields;
 use crate::surface::{self, SurfaceParams, SurfaceStats};
 use provenance::MeshState;
 use std::path::{Path, PathBuf};
@@ -160,6 +161,8 @@ pub struct MeshSummary {
     pub iso: f64,
     /// Particle radius used (m).
     pub particle_radius: f64,
+    /// Solid render meshes in the output's `solids/` folder (copied from the cache).
+    pub solids: usize,
 }
 
 impl MeshSummary {
@@ -365,6 +368,7 @@ pub fn run(
         });
     }
     summary.deleted = delete_orphans(job, &plan, last_source)?;
+    summary.solids = copy_solids(job)?;
     summary.wall = start.elapsed();
     Ok(summary)
 }
@@ -411,14 +415,72 @@ fn plan_frames(
 
 /// Deletes the meshes rankine wrote in the job's folder (either format) whose frame has no
 /// source frame any more (a shorter re-simulation), and returns how many.
+/// Copies the cache's solid render meshes and `solids.csv` (as `poses.csv`) into
+/// `OUT/solids/`, so that the mesh folder alone holds the whole shot for Blender; each file is
+/// written atomically and only when its bytes change, so farm chunks may copy side by side.
+/// Solid meshes of ours that the cache no longer has are deleted. Returns the number of solid
+/// meshes; 0 for a PLY pattern (no cache).
+fn copy_solids(job: &MeshJob) -> Result<usize, MeshError> {
+    let Input::Cache(dir) = &job.input else {
+        return Ok(0);
+    };
+    let cache = CacheDir::new(dir);
+    let sources = cache.solid_meshes()?;
+    let out = job.output.join("solids");
+    if sources.is_empty() && !out.exists() {
+        return Ok(0);
+    }
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| MeshError::Io { path, source }
+    };
+    std::fs::create_dir_all(&out).map_err(io(&out))?;
+    let mut copies: Vec<(PathBuf, PathBuf)> = sources
+        .iter()
+        .map(|s| (s.clone(), out.join(s.file_name().unwrap_or_default())))
+        .collect();
+    if cache.solids_path().exists() {
+        copies.push((cache.solids_path(), out.join("poses.csv")));
+    } else {
+        let stale = out.join("poses.csv");
+        if stale.exists() {
+            std::fs::remove_file(&stale).map_err(io(&stale))?;
+        }
+    }
+    let ours = |p: &Path| {
+        cache::is_solid_mesh(p)
+            || (p.file_name() == Some("poses.csv".as_ref())
+                && std::fs::read(p).is_ok_and(|b| b.starts_with(b"frame,time,solid,")))
+    };
+    for (from, to) in &copies {
+        let bytes = std::fs::read(from).map_err(io(from))?;
+        let old = std::fs::read(to).ok();
+        if old.is_some() && old.as_deref() != Some(bytes.as_slice()) && !ours(to) && !job.force {
+            return Err(MeshError::Input {
+                what: to.display().to_string(),
+                message: "exists but was not written by rankine; the solids were not copied".into(),
+                fix: "move it away, write to another folder with -o, or pass --force to replace it"
+                    .into(),
+            });
+        }
+        if old.as_deref() != Some(bytes.as_slice()) {
+            cache::atomic::write(to, |w| std::io::Write::write_all(w, &bytes)).map_err(io(to))?;
+        }
+    }
+    for e in std::fs::read_dir(&out).map_err(io(&out))? {
+        let p = e.map_err(io(&out))?.path();
+        let kept = copies.iter().any(|(_, to)| *to == p);
+        if !kept && p.extension().is_some_and(|x| x == "obj") && cache::is_solid_mesh(&p) {
+            std::fs::remove_file(&p).map_err(io(&p))?;
+        }
+    }
+    Ok(sources.len())
+}
+
 /// A ranged job (`--frames A..B`, a farm chunk) looks only at its own range, plus every frame
 /// above it when B is at or past the last source frame (the chunk that ends the shot), so
 /// that chunks writing one folder side by side never delete each other's meshes.
-fn delete_orphans(
-    job: &MeshJob,
-    plan: &[FramePlan],
-    last_source: u64,
-) -> Result<usize, MeshError> {
+fn delete_orphans(job: &MeshJob, plan: &[FramePlan], last_source: u64) -> Result<usize, MeshError> {
     let sources: std::collections::HashSet<u64> = plan.iter().map(|f| f.frame).collect();
     let in_scope = |frame: u64| match job.frames {
         None => true,
@@ -433,8 +495,7 @@ fn delete_orphans(
         let path = e.map_err(io(&job.output))?.path();
         let name = path.file_name().unwrap_or_default().to_string_lossy();
         if let Some(frame) = provenance::mesh_frame(&name) {
-            if in_scope(frame) && !sources.contains(&frame) && provenance::is_rankine_mesh(&path)
-            {
+            if in_scope(frame) && !sources.contains(&frame) && provenance::is_rankine_mesh(&path) {
                 std::fs::remove_file(&path).map_err(io(&path))?;
                 deleted += 1;
             }
@@ -534,6 +595,34 @@ fn select_frames(job: &MeshJob) -> Result<(Vec<(u64, PathBuf)>, u64), MeshError>
     Ok((frames, last_source))
 }
 
+/// The velocity and vorticity magnitude of the particles of `cloud`, for the mesh's vertex
+/// attributes (PLY meshes only: OBJ has no per-vertex attributes); None when the frame has no
+/// velocities (a point cloud from another tool). Without vorticity the magnitude is 0.
+fn particle_fields(cloud: &ply::PointCloud) -> Option<ParticleFields> {
+    if !cloud.has[3..6].iter().all(|&h| h) {
+        return None;
+    }
+    let omega = cloud.has[8..11].iter().all(|&h| h);
+    Some(ParticleFields {
+        velocity: cloud
+            .particles
+            .iter()
+            .map(|p| [p.0[3], p.0[4], p.0[5]])
+            .collect(),
+        vorticity: cloud
+            .particles
+            .iter()
+            .map(|p| {
+                if omega {
+                    (p.0[8] * p.0[8] + p.0[9] * p.0[9] + p.0[10] * p.0[10]).sqrt()
+                } else {
+                    0.0
+                }
+            })
+            .collect(),
+    })
+}
+
 /// Meshes the particle frame `path` (number `frame`) into `out`, written atomically with the
 /// frame's time, frame rate `fps` (1/s) and particle radius in its comments. Returns the
 /// surface stage's statistics and the triangle count.
@@ -550,7 +639,11 @@ fn mesh_frame(
     let positions = cloud.positions();
     check_positions(&positions, path, params.cube())?;
     check_spacing(&positions, path, params.particle_radius)?;
-    let (mesh, stats) = surface::reconstruct_within(&positions, params, crate::memory::available())
+    let fields = (format == Format::Ply)
+        .then(|| particle_fields(&cloud))
+        .flatten();
+    let limit = crate::memory::available();
+    let (mesh, stats) = surface::reconstruct_within(&positions, fields.as_ref(), params, limit)
         .map_err(|e| MeshError::Input {
             what: path.display().to_string(),
             message: format!("{e}; nothing was written for this frame"),

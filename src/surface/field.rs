@@ -102,7 +102,12 @@ fn blocks_of((a, b): (IVec3, IVec3)) -> impl Iterator<Item = Key> {
 /// Samples the field of `kernels` on a grid of cube size `cube` (m) for contouring at `iso`.
 /// Refuses, with the number of blocks the narrow band needs, before allocating more than
 /// `max_blocks` sampled blocks.
-pub fn sample(k: &ParticleKernels, cube: Real, iso: Real, max_blocks: usize) -> Result<Field, usize> {
+pub fn sample(
+    k: &ParticleKernels,
+    cube: Real,
+    iso: Real,
+    max_blocks: usize,
+) -> Result<Field, usize> {
     let index = BlockIndex::new(k, cube);
     let (blocks, interior) = index.narrow_band(k);
     if blocks.len() > max_blocks {

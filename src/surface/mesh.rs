@@ -18,6 +18,9 @@ pub struct SurfaceMesh {
     pub normals: Vec<[f32; 3]>,
     /// Triangles as vertex indices.
     pub triangles: Vec<[u32; 3]>,
+    /// Velocity, speed and vorticity per vertex, when asked for; computed last, after any
+    /// smoothing and cleanup, for the final vertices.
+    pub attributes: Option<crate::surface::attributes::VertexAttributes>,
 }
 
 /// Numbers the vertex keys of all blocks, places the vertices on their grid edges and, with
@@ -76,6 +79,7 @@ pub fn assemble(field: &Field, iso: Real, blocks: Vec<BlockMesh>, normals: bool)
             .iter()
             .flat_map(|b| b.triangles.iter().map(|t| t.map(|k| index[&k])))
             .collect(),
+        attributes: None,
     };
     if normals {
         mesh.normals = placed

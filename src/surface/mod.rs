@@ -2,6 +2,7 @@
 //! grid -> marching cubes -> a closed, oriented triangle mesh.
 
 pub mod anisotropy;
+pub mod attributes;
 pub mod eigen;
 pub mod field;
 pub mod marching_cubes;
@@ -45,6 +46,9 @@ pub struct SurfaceParams {
     pub smoothing_iterations: usize,
     /// Remove connected components with fewer triangles than this. Default 0 (keep all).
     pub min_component_triangles: usize,
+    /// Carry the particles' velocity and vorticity to the mesh vertices ([`attributes`]) when
+    /// the particles have them. Default true.
+    pub attributes: bool,
 }
 
 impl Default for SurfaceParams {
@@ -63,6 +67,7 @@ impl Default for SurfaceParams {
             normals: true,
             smoothing_iterations: 0,
             min_component_triangles: 0,
+            attributes: true,
         }
     }
 }
@@ -246,17 +251,20 @@ pub struct TooLarge {
     pub available: f64,
 }
 
-/// Reconstructs the surface of the particles at `positions` (m), without a memory limit.
+/// Reconstructs the surface of the particles at `positions` (m), without a memory limit or
+/// vertex attributes.
 pub fn reconstruct(positions: &[[f32; 3]], p: &SurfaceParams) -> (SurfaceMesh, SurfaceStats) {
-    reconstruct_within(positions, p, None).expect("no memory limit was set")
+    reconstruct_within(positions, None, p, None).expect("no memory limit was set")
 }
 
-/// Reconstructs the surface of the particles at `positions` (m), refusing before the large
+/// Reconstructs the surface of the particles at `positions` (m), with the vertex attributes of
+/// `fields` (same particle order) when `p.attributes` asks for them, refusing before the large
 /// allocations when the estimated peak ([`BASE_BYTES`], [`PARTICLE_BYTES`] per particle,
 /// [`BLOCK_BYTES`] per sampled block, counted once the narrow band is known) exceeds `limit`
 /// bytes.
 pub fn reconstruct_within(
     positions: &[[f32; 3]],
+    fields: Option<&attributes::ParticleFields>,
     p: &SurfaceParams,
     limit: Option<f64>,
 ) -> Result<(SurfaceMesh, SurfaceStats), TooLarge> {
@@ -285,7 +293,14 @@ pub fn reconstruct_within(
         .map(|x| Vec3::new(x[0] as Real, x[1] as Real, x[2] as Real))
         .collect();
     let cell = p.anisotropy_radius().max(p.support_radius()) as Real;
-    let pts = neighbors::permute(&pts, &neighbors::z_order(&pts, cell));
+    let perm = neighbors::z_order(&pts, cell);
+    let pts = neighbors::permute(&pts, &perm);
+    let fields = fields
+        .filter(|_| p.attributes)
+        .map(|f| attributes::ParticleFields {
+            velocity: neighbors::permute(&f.velocity, &perm),
+            vorticity: neighbors::permute(&f.vorticity, &perm),
+        });
     let kernels = anisotropy::kernels(&pts, p);
     stats.kernels = t.elapsed();
 
@@ -300,7 +315,7 @@ pub fn reconstruct_within(
         field.blocks.len(),
         field.interior_blocks()
     );
-    drop(kernels);
+    let kernels = fields.as_ref().map(|_| kernels);
     stats.blocks = field.blocks.len();
     stats.field_bytes = field.memory();
     stats.field = t.elapsed();
@@ -313,6 +328,9 @@ pub fn reconstruct_within(
     let t = Instant::now();
     mesh.remove_small_components(p.min_component_triangles);
     mesh.taubin_smooth(p.smoothing_iterations);
+    if let (Some(k), Some(f)) = (&kernels, &fields) {
+        mesh.attributes = Some(attributes::interpolate(k, f, &mesh.vertices));
+    }
     stats.post = t.elapsed();
     Ok((mesh, stats))
 }

@@ -48,6 +48,13 @@ SCENE
     "$rankine" simulate "$work/scene.toml" -o "$work/cache" --quiet
     "$rankine" mesh "$work/cache" -o "$work/meshes" --normals --quiet
     export RANKINE_MESH_DIR="$work/meshes"
+    # Two shipped scenes with moving solids, 0.3 s each: a scripted propeller (OBJ) and free
+    # floating blocks.
+    for shot in propeller floating_blocks; do
+        "$rankine" simulate "$here/../../scenes/$shot.toml" -o "$work/$shot/cache" --end-time 0.3 --quiet
+        "$rankine" mesh "$work/$shot/cache" -o "$work/$shot/meshes" --quiet
+    done
+    export RANKINE_SOLID_SHOTS="$work"
 fi
 
 "$venv/bin/python" "$here/test_import.py" "$@"

@@ -219,6 +219,13 @@ class MeshData:
                                for loop, normal in zip(mesh.loops, mesh.corner_normals)]
         self.materials = [m.name for m in mesh.materials if m is not None]
         self.smooth = all(p.use_smooth for p in mesh.polygons)
+        # Vector point attributes by name: (domain, type, flat list of components).
+        self.vectors = {}
+        for attribute in mesh.attributes:
+            if attribute.data_type == "FLOAT_VECTOR":
+                values = [0.0] * (3 * len(attribute.data))
+                attribute.data.foreach_get("vector", values)
+                self.vectors[attribute.name] = (attribute.domain, attribute.data_type, values)
 
 
 def evaluated_mesh(obj, frame):
@@ -535,8 +542,9 @@ def test_command_line():
     assert missing in errors.getvalue(), f"stderr does not name the folder: {errors.getvalue()!r}"
 
 
-def _read_rankine_ply(path):
-    """Vertices (x, y, z) and triangles of a binary PLY written by `rankine mesh`."""
+def _read_rankine_ply(path, properties=None):
+    """Vertices (x, y, z) and triangles of a binary PLY written by `rankine mesh`; with
+    ``properties`` (a list of names) also those vertex properties, one tuple per vertex."""
     with open(path, "rb") as f:
         data = f.read()
     end = data.index(b"end_header\n") + len(b"end_header\n")
@@ -546,12 +554,19 @@ def _read_rankine_ply(path):
     props = [l.split()[2] for l in header if l.startswith("property float")]
     stride = 4 * len(props)
     vertices = [struct.unpack_from("<3f", data, end + i * stride) for i in range(nv)]
+    if properties is not None:
+        missing = [p for p in properties if p not in props]
+        assert not missing, f"{path}: no vertex properties {missing} (has {props})"
+        rows = [struct.unpack_from(f"<{len(props)}f", data, end + i * stride) for i in range(nv)]
+        picked = [tuple(row[props.index(p)] for p in properties) for row in rows]
     at = end + nv * stride
     faces = []
     for _ in range(nf):
         assert data[at] == 3, f"{path}: non-triangle face"
         faces.append(struct.unpack_from("<3I", data, at + 1))
         at += 13
+    if properties is not None:
+        return vertices, faces, picked
     return vertices, faces
 
 
@@ -581,6 +596,107 @@ def test_rankine_meshes():
         assert volume > 0, f"{name}: faces wound inward (volume {volume})"
 
 
+def test_velocity_attribute_and_motion_blur():
+    """rankine's meshes carry velocity_x/y/z, speed and vorticity: the evaluated mesh has a
+    vector point attribute ``velocity`` equal to the file's components on every frame, motion
+    blur is on, the material reads the vorticity, and a Cycles render with motion blur runs."""
+    folder = os.environ.get("RANKINE_MESH_DIR")
+    if not folder:
+        raise SkipTest("RANKINE_MESH_DIR not set (run.sh sets it when target/release/rankine exists)")
+    reset_blender()
+    scene = bpy.context.scene
+    obj = import_fluid.import_sequence(folder)
+    assert scene.render.use_motion_blur, "motion blur was not switched on"
+    files = sorted(f for f in os.listdir(folder) if f.startswith("fluid_") and f.endswith(".ply"))
+    moving = 0
+    for name in files:
+        number = int(name[len("fluid_"):-len(".ply")])
+        _, _, velocity = _read_rankine_ply(os.path.join(folder, name), list(import_fluid.VELOCITY_COMPONENTS))
+        data = evaluated_mesh(obj, number)
+        assert "velocity" in data.vectors, f"{name}: no velocity vector attribute on the evaluated mesh"
+        domain, _, got = data.vectors["velocity"]
+        assert domain == "POINT", f"{name}: velocity is on the {domain} domain"
+        assert len(got) == 3 * len(velocity), f"{name}: {len(got) // 3} velocities for {len(velocity)} vertices"
+        for k, want in enumerate(velocity):
+            assert max(abs(got[3 * k + c] - want[c]) for c in range(3)) <= TOLERANCE, \
+                f"{name}: vertex {k} velocity {got[3 * k:3 * k + 3]} in Blender, {want} in the file"
+        moving += any(abs(v) > 1e-3 for row in velocity for v in row)
+    assert moving, "every frame's velocities are zero: the test would not see a wrong mapping"
+    material = bpy.data.materials[import_fluid.MATERIAL_NAME]
+    attributes = [n.attribute_name for n in material.node_tree.nodes if n.type == "ATTRIBUTE"]
+    assert attributes == ["vorticity"], f"material reads {attributes}"
+    # A small Cycles render of the last frame with motion blur.
+    camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+    scene.collection.objects.link(camera)
+    camera.location = (0.25, -1.2, 0.35)
+    camera.rotation_euler = (math.radians(80.0), 0.0, 0.0)
+    scene.camera = camera
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples = 2
+    scene.cycles.device = "CPU"
+    scene.render.resolution_x, scene.render.resolution_y = 48, 32
+    scene.render.resolution_percentage = 100
+    scene.frame_set(int(files[-1][len("fluid_"):-len(".ply")]))
+    out = os.path.join(Workspace.root, "motion_blur.png")
+    scene.render.filepath = out
+    bpy.ops.render.render(write_still=True)
+    assert os.path.getsize(out) > 0, "the render wrote nothing"
+
+
+def _cache_poses(path):
+    """{solid: {frame: ((tx, ty, tz), (qw, qx, qy, qz))}} from a cache's solids.csv."""
+    poses = {}
+    with open(path, encoding="ascii") as handle:
+        for line in handle.read().splitlines()[1:]:
+            f = line.split(",")
+            t = tuple(float(v) for v in f[3:6])
+            qx, qy, qz, qw = (float(v) for v in f[6:10])
+            poses.setdefault(int(f[2]), {})[int(f[0])] = (t, (qw, qx, qy, qz))
+    return poses
+
+
+def test_solids_follow_their_poses():
+    """Shipped scenes with moving solids (RANKINE_SOLID_SHOTS, made by run.sh): every solid is an
+    object in the "solids" collection; at frames 0, k and last each moving solid's world
+    matrix equals the pose in the cache's solids.csv (1e-5); the container's bounding box is
+    the scene's; the fluid sits in the "fluid" collection."""
+    import tomllib
+    import mathutils
+
+    root = os.environ.get("RANKINE_SOLID_SHOTS")
+    if not root:
+        raise SkipTest("RANKINE_SOLID_SHOTS not set (run.sh sets it when target/release/rankine exists)")
+    for shot in ("propeller", "floating_blocks"):
+        reset_blender()
+        scene = bpy.context.scene
+        fluid = import_fluid.import_sequence(os.path.join(root, shot, "meshes"))
+        assert fluid.name in bpy.data.collections["fluid"].objects, f"{shot}: fluid not in the fluid collection"
+        with open(os.path.join(REPO, "scenes", f"{shot}.toml"), "rb") as handle:
+            boundaries = tomllib.load(handle)["boundary"]
+        solids = {o["rankine_solid"]: o for o in bpy.data.collections["solids"].objects}
+        assert sorted(solids) == list(range(len(boundaries))), f"{shot}: solids {sorted(solids)}"
+        poses = _cache_poses(os.path.join(root, shot, "cache", "solids.csv"))
+        assert poses, f"{shot}: no moving solid in solids.csv"
+        for index, rows in poses.items():
+            frames = sorted(rows)
+            moved = rows[frames[-1]] != rows[frames[0]]
+            assert moved, f"{shot}: solid {index} did not move, the check would see nothing"
+            for frame in (frames[0], frames[len(frames) // 2], frames[-1]):
+                scene.frame_set(frame)
+                t, q = rows[frame]
+                want = mathutils.Matrix.Translation(t) @ mathutils.Quaternion(q).to_matrix().to_4x4()
+                got = solids[index].matrix_world
+                error = max(abs(got[i][j] - want[i][j]) for i in range(4) for j in range(4))
+                assert error <= 1e-5, f"{shot}: solid {index} at frame {frame} is off by {error}"
+        for index, entry in enumerate(boundaries):
+            if entry["shape"] == "container":
+                corners = [solids[index].matrix_world @ v.co for v in solids[index].data.vertices]
+                low = [min(c[k] for c in corners) for k in range(3)]
+                high = [max(c[k] for c in corners) for k in range(3)]
+                for got, want in zip(low + high, entry["min"] + entry["max"]):
+                    assert abs(got - want) <= 1e-6, f"{shot}: container box {low}..{high}, scene {entry['min']}..{entry['max']}"
+
+
 class SkipTest(Exception):
     """A test that cannot run in this environment."""
 
@@ -602,6 +718,8 @@ TESTS = [
     test_error_unreadable_files,
     test_command_line,
     test_rankine_meshes,
+    test_velocity_attribute_and_motion_blur,
+    test_solids_follow_their_poses,
 ]
 
 

@@ -165,7 +165,10 @@ requeue() { # requeue ID: requeue a running job or task and wait until it is pen
     fail "requeued job $1 did not return to the queue"
 }
 release() { # release ID: a requeued job is held for its credential lifetime (BeginTime, about
-    # 2 min) unless told to start now
+    # 2 min) unless told to start now. Not within the second of the requeue: slurmd compares
+    # the new credential's creation time, in whole seconds, with the revocation time, and kills
+    # a restart in the same second ("Job credential revoked"; seen once on a loaded machine).
+    sleep 2
     scontrol update jobid="$1" starttime=now || fail "could not release job $1"
 }
 

@@ -8,5 +8,6 @@ pub mod boundary;
 mod coupling;
 pub mod geometry;
 pub mod motion;
+pub mod render_mesh;
 pub mod rigid;
 pub mod solid_mesh;
