@@ -23,6 +23,170 @@ pub struct Pipeline {
     /// Mesh settings.
     #[serde(default)]
     pub mesh: MeshOptions,
+    /// Blender assembly after meshing (`rankine run`, and the farm's assemble job); none when
+    /// the table is absent.
+    #[serde(default)]
+    pub blender: Option<BlenderOptions>,
+}
+
+/// The `[blender]` table: assemble the shot in Blender after meshing.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BlenderOptions {
+    /// A Blender binary, or a Python with the `bpy` module (its file name starts with
+    /// `python`): a path, or a name on PATH. Required.
+    pub program: PathBuf,
+    /// Also export `OUT/NAME.abc` (fluid and solids, with velocities). Default false.
+    #[serde(default)]
+    pub alembic: bool,
+    /// Render a Workbench flipbook `OUT/preview/frame_NNNN.png` and
+    /// `OUT/preview/contact_sheet.png` (6 frames). Default false.
+    #[serde(default)]
+    pub preview: bool,
+    /// Flipbook size in pixels [width, height]. Default [320, 180].
+    #[serde(default = "default_preview_size")]
+    pub preview_size: [u32; 2],
+    /// Render every N-th frame of the flipbook. Default 1.
+    #[serde(default = "default_preview_every")]
+    pub preview_every: u32,
+}
+
+fn default_preview_size() -> [u32; 2] {
+    [320, 180]
+}
+
+fn default_preview_every() -> u32 {
+    1
+}
+
+/// The Blender import script (`pipelines/blender/import_fluid.py`), built in so that `rankine
+/// run` and the farm's assemble job do not depend on a source checkout.
+pub const IMPORT_SCRIPT: &str = include_str!("../pipelines/blender/import_fluid.py");
+
+/// What [`assemble`] wrote.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Assembled {
+    /// The .blend file.
+    pub blend: PathBuf,
+    /// The Alembic archive, when asked for.
+    pub alembic: Option<PathBuf>,
+    /// The preview's contact sheet, when asked for.
+    pub contact_sheet: Option<PathBuf>,
+    /// Blender's output.
+    pub log: PathBuf,
+}
+
+/// Assembles the shot `name` of the mesh folder `meshes` in Blender with the `[blender]`
+/// options `b`: `OUTPUT/NAME.blend` (and `NAME.abc`, `preview/`), OUTPUT being the pipeline's
+/// output folder; the import script is written to `OUTPUT/blender/import_fluid.py` and
+/// Blender's output to `OUTPUT/blender/assemble.log`.
+pub fn assemble(
+    output: &Path,
+    name: &str,
+    meshes: &Path,
+    b: &BlenderOptions,
+) -> Result<Assembled, PipelineError> {
+    let dir = output.join("blender");
+    let io = |path: &Path, e: std::io::Error| PipelineError {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+        fix: "check the output folder".into(),
+    };
+    std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
+    let script = dir.join("import_fluid.py");
+    if std::fs::read_to_string(&script).ok().as_deref() != Some(IMPORT_SCRIPT) {
+        crate::cache::atomic::write(&script, |w| {
+            std::io::Write::write_all(w, IMPORT_SCRIPT.as_bytes())
+        })
+        .map_err(|e| io(&script, e))?;
+    }
+    let blend = output.join(format!("{name}.blend"));
+    let argv = blender_argv(&b.program, &script, meshes, &blend, Some(b));
+    let log = dir.join("assemble.log");
+    let result = std::process::Command::new(&argv[0])
+        .args(&argv[1..])
+        .output();
+    let out = result.map_err(|e| PipelineError {
+        path: b.program.clone(),
+        message: format!("cannot run the [blender] program: {e}"),
+        fix: "set blender.program to a Blender binary or a Python with bpy (a path, or a name on PATH)".into(),
+    })?;
+    let mut text = out.stdout.clone();
+    text.extend_from_slice(&out.stderr);
+    std::fs::write(&log, &text).map_err(|e| io(&log, e))?;
+    if !out.status.success() {
+        let tail: Vec<String> = String::from_utf8_lossy(&out.stderr)
+            .lines()
+            .rev()
+            .take(5)
+            .map(str::to_owned)
+            .collect::<Vec<_>>()
+            .into_iter()
+            .rev()
+            .collect();
+        return Err(PipelineError {
+            path: log,
+            message: format!("the Blender assembly failed ({}): {}", out.status, tail.join(" / ")),
+            fix: "read the log; the meshes are complete, so rerunning `rankine run` repeats only this step".into(),
+        });
+    }
+    Ok(Assembled {
+        alembic: b.alembic.then(|| blend.with_extension("abc")),
+        contact_sheet: b
+            .preview
+            .then(|| output.join("preview").join("contact_sheet.png")),
+        blend,
+        log,
+    })
+}
+
+/// The command line that assembles the shot of `meshes` into `blend` with `program` (a Blender
+/// binary, or a Python with `bpy` when its file name starts with `python`) running `script`
+/// (the import script), with the `[blender]` options `b` (Alembic `OUT/NAME.abc` and the
+/// preview in `OUT/preview/`, OUT being `blend`'s folder).
+pub fn blender_argv(
+    program: &Path,
+    script: &Path,
+    meshes: &Path,
+    blend: &Path,
+    b: Option<&BlenderOptions>,
+) -> Vec<String> {
+    let arg = |p: &Path| p.to_string_lossy().into_owned();
+    let is_python = program
+        .file_name()
+        .is_some_and(|n| n.to_string_lossy().starts_with("python"));
+    let mut argv = vec![arg(program)];
+    if is_python {
+        argv.push(arg(script));
+    } else {
+        // Blender exits 0 after a failing --python script unless told otherwise.
+        argv.extend([
+            "-b".into(),
+            "--python-exit-code".into(),
+            "1".into(),
+            "--python".into(),
+            arg(script),
+            "--".into(),
+        ]);
+    }
+    argv.extend([arg(meshes), arg(blend)]);
+    if let Some(b) = b {
+        let out = blend.parent().unwrap_or(Path::new("."));
+        if b.alembic {
+            argv.extend(["--alembic".into(), arg(&blend.with_extension("abc"))]);
+        }
+        if b.preview {
+            argv.extend([
+                "--preview".into(),
+                arg(&out.join("preview")),
+                "--preview-size".into(),
+                format!("{}x{}", b.preview_size[0], b.preview_size[1]),
+                "--preview-every".into(),
+                b.preview_every.to_string(),
+            ]);
+        }
+    }
+    argv
 }
 
 /// Surface-stage settings of a pipeline (lengths in particle radii).
@@ -128,6 +292,25 @@ impl Pipeline {
     /// Checks every stage's settings before any stage runs, naming the pipeline field (the
     /// `[mesh]` lengths are in particle radii, so they are checked at r = 1).
     fn check(&self, path: &Path) -> Result<(), PipelineError> {
+        if let Some(b) = &self.blender {
+            let bad = |field: &str, message: String| PipelineError {
+                path: path.to_path_buf(),
+                message: format!("field `blender.{field}`: {message}"),
+                fix: "see pipelines/default.toml for the [blender] fields and their ranges".into(),
+            };
+            if b.program.as_os_str().is_empty() {
+                return Err(bad("program", "is empty".into()));
+            }
+            if b.preview_size.iter().any(|&s| !(16..=4096).contains(&s)) {
+                return Err(bad(
+                    "preview_size",
+                    format!("{:?} must lie within 16..4096 pixels", b.preview_size),
+                ));
+            }
+            if b.preview_every == 0 {
+                return Err(bad("preview_every", "must be at least 1".into()));
+            }
+        }
         self.mesh
             .params(1.0)
             .validate()

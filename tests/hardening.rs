@@ -413,6 +413,35 @@ fn settings_are_checked_before_any_stage_runs() {
         );
         assert!(!out.exists(), "{args:?} started work");
     }
+    // And its [blender] settings.
+    for (table, field) in [
+        (
+            "program = \"blender\"\npreview_size = [8, 4]\n",
+            "blender.preview_size",
+        ),
+        (
+            "program = \"blender\"\npreview_every = 0\n",
+            "blender.preview_every",
+        ),
+        ("preview = true\n", "program"),
+    ] {
+        common::write(
+            dir.path(),
+            "p.toml",
+            &format!(
+                "scene = \"{}\"\noutput = \"{}\"\n[blender]\n{table}",
+                scene.display(),
+                out.display()
+            ),
+        );
+        let o = common::rankine(&["run", pipe.to_str().unwrap(), "--quiet"]);
+        let err = stderr(&o);
+        assert!(
+            !o.status.success() && err.contains("p.toml") && err.contains(field),
+            "{table}: {err}"
+        );
+        assert!(!out.exists(), "{table} started work");
+    }
 }
 
 /// `rankine run PIPE [--force]` in `dir`, asserting success; returns stdout.

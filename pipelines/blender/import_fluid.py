@@ -41,7 +41,21 @@ Headless use::
 
     blender -b --python pipelines/blender/import_fluid.py -- \\
         MESH_DIR OUT.blend [--fps F] [--material | --no-material] [--relative]
-        [--motion-blur | --no-motion-blur]
+        [--motion-blur | --no-motion-blur] [--alembic OUT.abc]
+        [--preview DIR [--preview-size WxH] [--preview-every N]]
+
+``--alembic OUT.abc`` also exports the fluid and the solids over the frame range
+as one Alembic archive (the evaluated fluid mesh of every frame with its
+``velocity`` as Alembic ``.velocities``, the solids with their animated
+transforms) for Houdini, Maya and render farms.
+
+``--preview DIR`` renders a flipbook with Workbench (no GPU needed; studio
+light, cavity and shadows, the frame number stamped), ``DIR/frame_NNNN.png``
+for every N-th frame of the range (``--preview-every``, default 1) at
+``--preview-size`` (default 320x180), through a camera placed automatically
+to frame the fluid and the solids over the shot, plus ``DIR/contact_sheet.png``:
+6 frames evenly spread over the range, 3 x 2.  Saved .blend files keep the
+import's own camera-free scene: the preview camera is removed again.
 
 As a module (``bpy`` wheel or inside Blender)::
 
@@ -50,12 +64,14 @@ As a module (``bpy`` wheel or inside Blender)::
 """
 
 import argparse
+import math
 import os
 import re
 import sys
 from dataclasses import dataclass, field
 
 import bpy
+import mathutils
 
 FILE_PATTERN = re.compile(r"^fluid_(\d+)\.(ply|obj)$")
 DEFAULT_FPS = 24.0
@@ -317,7 +333,7 @@ def make_water_material(name=MATERIAL_NAME, foam=False):
         socket = bsdf.inputs.get(socket_name)
         if socket is not None:
             socket.default_value = value
-    material.diffuse_color = (0.6, 0.8, 1.0, 0.3)
+    material.diffuse_color = (0.3, 0.55, 0.95, 1.0)
     if foam:
         _add_foam(material, bsdf)
     return material
@@ -778,8 +794,135 @@ def _check_first_frame(obj, sequence, scene):
         raise FluidImportError(f"Blender could not load mesh file {path}: {detail}")
 
 
+def export_alembic(path, scene=None):
+    """Export the scene's frame range (fluid and solids) as one Alembic archive at ``path``,
+    the render-evaluated meshes of every frame with their velocities."""
+    scene = scene or bpy.context.scene
+    path = os.path.abspath(os.path.expanduser(str(path)))
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    result = bpy.ops.wm.alembic_export(filepath=path, start=scene.frame_start, end=scene.frame_end,
+                                       evaluation_mode="RENDER", export_custom_properties=True)
+    if "FINISHED" not in result or not os.path.exists(path):
+        raise FluidImportError(f"Alembic export to {path} failed")
+    return path
+
+
+def _world_bounds(scene, frames):
+    """Bounding box (low, high) of every visible mesh object over ``frames``."""
+    low, high = [math.inf] * 3, [-math.inf] * 3
+    for frame in frames:
+        scene.frame_set(frame)
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        for obj in scene.objects:
+            if obj.type != "MESH" or obj.hide_render:
+                continue
+            evaluated = obj.evaluated_get(depsgraph)
+            for corner in evaluated.bound_box:
+                world = evaluated.matrix_world @ mathutils.Vector(corner)
+                for k in range(3):
+                    low[k], high[k] = min(low[k], world[k]), max(high[k], world[k])
+    if low[0] > high[0]:
+        raise FluidImportError("nothing to frame: the scene has no visible mesh")
+    return low, high
+
+
+def frame_camera(scene, frames, size):
+    """Add a camera that sees the box of every mesh over ``frames`` from the front and above
+    (direction (0.55, -1, 0.65)), distance fitted to the box's bounding sphere; returns it."""
+    low, high = _world_bounds(scene, frames)
+    center = mathutils.Vector([(a + b) / 2.0 for a, b in zip(low, high)])
+    radius = max(1e-3, (mathutils.Vector(high) - mathutils.Vector(low)).length / 2.0)
+    data = bpy.data.cameras.new("rankine_preview")
+    data.sensor_fit = "AUTO"
+    camera = bpy.data.objects.new("rankine_preview", data)
+    scene.collection.objects.link(camera)
+    # The sensor fits the longer side; the shorter side's half angle bounds the view.
+    half_angle = math.atan(math.tan(data.angle / 2.0) * min(size) / max(size))
+    direction = mathutils.Vector((0.55, -1.0, 0.65)).normalized()
+    camera.location = center + direction * (1.05 * radius / math.sin(half_angle))
+    camera.rotation_euler = (center - camera.location).to_track_quat("-Z", "Y").to_euler()
+    data.clip_end = 100.0 * radius
+    scene.camera = camera
+    return camera
+
+
+def _contact_sheet(paths, out, columns=3):
+    """Tile the images at ``paths`` (same size) into ``columns`` columns, top-left first."""
+    import numpy
+
+    images = [bpy.data.images.load(p) for p in paths]
+    width, height = images[0].size
+    rows = (len(images) + columns - 1) // columns
+    sheet = numpy.ones((rows * height, columns * width, 4), dtype=numpy.float32)
+    for k, image in enumerate(images):
+        pixels = numpy.empty(width * height * 4, dtype=numpy.float32)
+        image.pixels.foreach_get(pixels)
+        row, column = k // columns, k % columns
+        # Blender's pixel rows run bottom to top.
+        y0 = (rows - 1 - row) * height
+        sheet[y0:y0 + height, column * width:(column + 1) * width] = pixels.reshape(height, width, 4)
+        bpy.data.images.remove(image)
+    result = bpy.data.images.new("rankine_contact_sheet", columns * width, rows * height, alpha=True)
+    result.pixels.foreach_set(sheet.ravel())
+    result.filepath_raw = out
+    result.file_format = "PNG"
+    result.save()
+    bpy.data.images.remove(result)
+    return out
+
+
+def render_preview(out_dir, scene=None, size=(320, 180), every=1, sheet_frames=6):
+    """Render the flipbook and contact sheet described in the module help into ``out_dir``;
+    returns (flipbook paths, contact sheet path)."""
+    scene = scene or bpy.context.scene
+    if every < 1:
+        raise FluidImportError(f"--preview-every must be at least 1, got {every}")
+    out_dir = os.path.abspath(os.path.expanduser(str(out_dir)))
+    os.makedirs(out_dir, exist_ok=True)
+    first, last = scene.frame_start, scene.frame_end
+    frames = list(range(first, last + 1, every))
+    sheet = sorted({first + round(k * (last - first) / max(1, sheet_frames - 1)) for k in range(sheet_frames)})
+    saved = (scene.render.engine, scene.render.resolution_x, scene.render.resolution_y,
+             scene.render.resolution_percentage, scene.render.filepath, scene.camera,
+             scene.render.use_stamp, scene.frame_current)
+    camera = frame_camera(scene, sorted({first, (first + last) // 2, last}), size)
+    render = scene.render
+    render.engine = "BLENDER_WORKBENCH"
+    render.resolution_x, render.resolution_y = size
+    render.resolution_percentage = 100
+    shading = scene.display.shading
+    shading.light, shading.color_type = "STUDIO", "MATERIAL"
+    shading.show_cavity, shading.show_shadows = True, True
+    # The tank's walls face the fluid: seen from outside, the near walls are culled and the
+    # camera looks in.
+    shading.show_backface_culling = True
+    render.use_stamp = True
+    for flag in ("date", "time", "render_time", "frame_range", "memory", "hostname", "camera",
+                 "lens", "scene", "marker", "filename", "sequencer_strip", "note"):
+        setattr(render, f"use_stamp_{flag}", False)
+    render.use_stamp_frame = True
+    render.stamp_font_size = max(10, size[1] // 14)
+    paths = {}
+    try:
+        for frame in sorted(set(frames) | set(sheet)):
+            scene.frame_set(frame)
+            path = os.path.join(out_dir, f"frame_{frame:04d}.png")
+            render.filepath = path
+            bpy.ops.render.render(write_still=True)
+            paths[frame] = path
+        contact = _contact_sheet([paths[f] for f in sheet], os.path.join(out_dir, "contact_sheet.png"))
+    finally:
+        (render.engine, render.resolution_x, render.resolution_y, render.resolution_percentage,
+         render.filepath, scene.camera, render.use_stamp, current) = saved
+        bpy.data.objects.remove(camera)
+        scene.frame_set(current)
+    for frame in set(paths) - set(frames):
+        os.remove(paths.pop(frame))
+    return [paths[f] for f in frames], contact
+
+
 def import_sequence(mesh_dir, out_blend=None, fps=None, *, material=True, relative=False,
-                    method="auto", scene=None, motion_blur=True):
+                    method="auto", scene=None, motion_blur=True, alembic=None):
     """Import the mesh sequence in ``mesh_dir`` as one animated object.
 
     ``out_blend``: save the .blend there when given.  ``fps``: frame rate
@@ -790,7 +933,8 @@ def import_sequence(mesh_dir, out_blend=None, fps=None, *, material=True, relati
     .blend and the meshes can be moved together.  ``method``: ``auto``,
     ``geometry_nodes`` or ``objects`` (one object per frame).  ``scene``:
     target scene, default the context scene.  ``motion_blur``: switch on the
-    scene's motion blur when the meshes carry velocities.
+    scene's motion blur when the meshes carry velocities.  ``alembic``: also
+    export the frame range as an Alembic archive at that path.
 
     Returns the animated object: the Geometry Nodes object, or the empty that
     parents the per-frame objects.  Raises :class:`FluidImportError`.
@@ -827,6 +971,8 @@ def import_sequence(mesh_dir, out_blend=None, fps=None, *, material=True, relati
     if out_path is not None:
         os.makedirs(os.path.dirname(out_path), exist_ok=True)
         bpy.ops.wm.save_as_mainfile(filepath=out_path)
+    if alembic is not None:
+        export_alembic(alembic, scene)
     return obj
 
 
@@ -854,6 +1000,14 @@ def parse_args(argv):
                         help="geometry_nodes (Blender 4.5+), objects (one object per frame), or auto")
     parser.add_argument("--motion-blur", action=argparse.BooleanOptionalAction, default=True,
                         help="switch on motion blur when the meshes carry velocities (default: yes)")
+    parser.add_argument("--alembic", default=None, metavar="OUT.abc",
+                        help="also export fluid and solids over the frame range as one Alembic archive")
+    parser.add_argument("--preview", default=None, metavar="DIR",
+                        help="render a Workbench flipbook and DIR/contact_sheet.png")
+    parser.add_argument("--preview-size", default="320x180", metavar="WxH",
+                        help="flipbook size in pixels (default 320x180)")
+    parser.add_argument("--preview-every", type=int, default=1, metavar="N",
+                        help="render every N-th frame (default 1)")
     return parser.parse_args(argv)
 
 
@@ -870,7 +1024,16 @@ def main(argv=None):
         _remove_startup_meshes()
     try:
         import_sequence(args.mesh_dir, args.out_blend, args.fps, material=args.material,
-                        relative=args.relative, method=args.method, motion_blur=args.motion_blur)
+                        relative=args.relative, method=args.method, motion_blur=args.motion_blur,
+                        alembic=args.alembic)
+        if args.preview is not None:
+            try:
+                size = tuple(int(v) for v in args.preview_size.lower().split("x"))
+            except ValueError:
+                size = ()
+            if len(size) != 2 or min(size) < 16 or max(size) > 4096:
+                raise FluidImportError(f"--preview-size must be WxH between 16 and 4096, got {args.preview_size!r}")
+            render_preview(args.preview, size=size, every=args.preview_every)
     except FluidImportError as err:
         print(f"import_fluid: error: {err}", file=sys.stderr)
         return 1

@@ -75,6 +75,15 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
         force: args.force,
     };
     super::mesh::mesh_job(&job, args.common.quiet, stop)?;
-    println!("import into Blender: blender -b --python pipelines/blender/import_fluid.py -- {} shot.blend", job.output.display());
+    let Some(b) = &pipe.blender else {
+        println!("import into Blender: blender -b --python pipelines/blender/import_fluid.py -- {} shot.blend", job.output.display());
+        return Ok(());
+    };
+    println!("assembling in Blender ({})", b.program.display());
+    let done = pipeline::assemble(&pipe.output, &scene.name, &job.output, b)?;
+    println!("{}: written", done.blend.display());
+    for extra in [&done.alembic, &done.contact_sheet].into_iter().flatten() {
+        println!("{}: written", extra.display());
+    }
     Ok(())
 }

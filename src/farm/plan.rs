@@ -275,8 +275,15 @@ fn plan_pipeline(source: &Path, opts: &PlanOptions) -> Result<Plan, FarmError> {
     if let Some(blender) = &opts.blender {
         let script = output.join("farm").join("import_fluid.py");
         let blend = output.join(format!("{}.blend", scene.name));
-        jobs.push(assemble_job(opts, blender, &script, &meshes, &blend));
-        files.push((script, IMPORT_SCRIPT.to_string()));
+        jobs.push(assemble_job(
+            opts,
+            blender,
+            &script,
+            &meshes,
+            &blend,
+            pipe.blender.as_ref(),
+        ));
+        files.push((script, crate::pipeline::IMPORT_SCRIPT.to_string()));
     }
     Ok(Plan {
         kind: Kind::Pipeline,
@@ -415,25 +422,9 @@ fn assemble_job(
     script: &Path,
     meshes: &Path,
     blend: &Path,
+    settings: Option<&crate::pipeline::BlenderOptions>,
 ) -> Job {
-    let is_python = blender
-        .file_name()
-        .is_some_and(|n| n.to_string_lossy().starts_with("python"));
-    let mut argv = vec![path_arg(blender)];
-    if is_python {
-        argv.push(path_arg(script));
-    } else {
-        // Blender exits 0 after a failing --python script unless told otherwise.
-        argv.extend([
-            "-b".into(),
-            "--python-exit-code".into(),
-            "1".into(),
-            "--python".into(),
-            path_arg(script),
-            "--".into(),
-        ]);
-    }
-    argv.extend([path_arg(meshes), path_arg(blend)]);
+    let argv = crate::pipeline::blender_argv(blender, script, meshes, blend, settings);
     Job {
         name: "assemble".into(),
         resources: Resources {
@@ -449,10 +440,6 @@ fn assemble_job(
         after: vec![1],
     }
 }
-
-/// The Blender import script, copied beside the farm scripts so the assembly job does not
-/// depend on a source checkout.
-const IMPORT_SCRIPT: &str = include_str!("../../pipelines/blender/import_fluid.py");
 
 fn plan_study(source: &Path, opts: &PlanOptions) -> Result<Plan, FarmError> {
     let invalid = |e: study::StudyError| FarmError::Invalid {

@@ -55,6 +55,19 @@ SCENE
         "$rankine" mesh "$work/$shot/cache" -o "$work/$shot/meshes" --quiet
     done
     export RANKINE_SOLID_SHOTS="$work"
+    # `rankine run` with a [blender] table: the shot assembled by this venv's Python with bpy,
+    # with the Alembic archive and the preview.
+    cat > "$work/run.toml" <<PIPE
+scene = "$work/scene.toml"
+output = "$work/run"
+[blender]
+program = "$venv/bin/python"
+alembic = true
+preview = true
+preview_size = [96, 54]
+PIPE
+    "$rankine" run "$work/run.toml" --quiet
+    export RANKINE_RUN_SHOT="$work/run"
 fi
 
 "$venv/bin/python" "$here/test_import.py" "$@"

@@ -697,6 +697,97 @@ def test_solids_follow_their_poses():
                     assert abs(got - want) <= 1e-6, f"{shot}: container box {low}..{high}, scene {entry['min']}..{entry['max']}"
 
 
+def test_alembic_round_trip():
+    """``--alembic``: the archive re-imports with the fluid's vertex count on every frame, one
+    frame's positions and velocities equal to the PLY's, and the solids' poses."""
+    import mathutils
+
+    root = os.environ.get("RANKINE_SOLID_SHOTS")
+    if not root:
+        raise SkipTest("RANKINE_SOLID_SHOTS not set (run.sh sets it when target/release/rankine exists)")
+    meshes = os.path.join(root, "floating_blocks", "meshes")
+    archive = Workspace.path("shot.abc")
+    blend = Workspace.path("shot.blend")
+    reset_blender()
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = import_fluid.main([meshes, blend, "--alembic", archive])
+    assert code == 0 and os.path.getsize(archive) > 0, f"exit {code}"
+    reset_blender()
+    bpy.ops.wm.alembic_import(filepath=archive)
+    fluid = bpy.data.objects["fluid"]
+    files = sorted(f for f in os.listdir(meshes) if f.startswith("fluid_") and f.endswith(".ply"))
+    for name in files:
+        number = int(name[len("fluid_"):-len(".ply")])
+        vertices, _, velocity = _read_rankine_ply(os.path.join(meshes, name),
+                                                  list(import_fluid.VELOCITY_COMPONENTS))
+        data = evaluated_mesh(fluid, number)
+        assert len(data.vertices) == len(vertices), \
+            f"{name}: {len(data.vertices)} vertices in the archive, {len(vertices)} in the file"
+        if number == 3:
+            for got, want in zip(data.vertices, vertices):
+                assert max(abs(g - w) for g, w in zip(got, want)) <= 1e-6, f"{name}: {got} against {want}"
+            _, _, got = data.vectors["velocity"]
+            for k, want in enumerate(velocity):
+                assert max(abs(got[3 * k + c] - want[c]) for c in range(3)) <= 1e-5, \
+                    f"{name}: velocity {got[3 * k:3 * k + 3]} against {want}"
+    poses = _cache_poses(os.path.join(root, "floating_blocks", "cache", "solids.csv"))
+    last = max(poses[1])
+    bpy.context.scene.frame_set(last)
+    t, q = poses[1][last]
+    want = mathutils.Matrix.Translation(t) @ mathutils.Quaternion(q).to_matrix().to_4x4()
+    at_pose = [o.name for o in bpy.data.objects if o.name.startswith("box") and
+               max(abs(o.matrix_world[i][j] - want[i][j]) for i in range(4) for j in range(4)) <= 1e-5]
+    assert at_pose, f"no box of the archive at solid 1's pose of frame {last}"
+
+
+def test_preview_flipbook_and_contact_sheet():
+    """``--preview``: one Workbench frame per mesh frame at the asked size and a 3 x 2 contact
+    sheet; the automatic camera sees the shot (every tile has the fluid's blue in it)."""
+    import numpy
+
+    root = os.environ.get("RANKINE_SOLID_SHOTS")
+    if not root:
+        raise SkipTest("RANKINE_SOLID_SHOTS not set (run.sh sets it when target/release/rankine exists)")
+    meshes = os.path.join(root, "floating_blocks", "meshes")
+    out = Workspace.path("preview")
+    reset_blender()
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = import_fluid.main([meshes, Workspace.path("preview.blend"), "--preview", out,
+                                  "--preview-size", "96x54"])
+    assert code == 0, f"exit {code}"
+    frames = sorted(f for f in os.listdir(meshes) if f.startswith("fluid_") and f.endswith(".ply"))
+    renders = sorted(f for f in os.listdir(out) if f.startswith("frame_"))
+    assert len(renders) == len(frames), f"{len(renders)} renders for {len(frames)} frames"
+    sheet = bpy.data.images.load(os.path.join(out, "contact_sheet.png"))
+    assert tuple(sheet.size) == (3 * 96, 2 * 54), f"contact sheet is {tuple(sheet.size)}"
+    pixels = numpy.empty(sheet.size[0] * sheet.size[1] * 4, dtype=numpy.float32)
+    sheet.pixels.foreach_get(pixels)
+    pixels = pixels.reshape(2 * 54, 3 * 96, 4)
+    for row in range(2):
+        for column in range(3):
+            tile = pixels[row * 54:(row + 1) * 54, column * 96:(column + 1) * 96, :3]
+            blue = ((tile[..., 2] > tile[..., 0] + 0.1) & (tile[..., 2] > 0.3)).mean()
+            assert blue > 0.02, f"tile {row},{column}: {blue:.3f} of it is water-blue"
+    assert "rankine_preview" not in bpy.data.objects, "the preview camera stayed in the scene"
+
+
+def test_rankine_run_assembles_the_shot():
+    """`rankine run` with a [blender] table (RANKINE_RUN_SHOT, made by run.sh): the .blend opens
+    with the fluid and the solids, and the Alembic archive and the contact sheet are there."""
+    shot = os.environ.get("RANKINE_RUN_SHOT")
+    if not shot:
+        raise SkipTest("RANKINE_RUN_SHOT not set (run.sh sets it when target/release/rankine exists)")
+    blends = [f for f in os.listdir(shot) if f.endswith(".blend")]
+    assert len(blends) == 1, f"{shot}: {blends}"
+    name = blends[0][:-len(".blend")]
+    assert os.path.getsize(os.path.join(shot, f"{name}.abc")) > 0, "no Alembic archive"
+    sheet = bpy.data.images.load(os.path.join(shot, "preview", "contact_sheet.png"))
+    assert tuple(sheet.size) == (3 * 96, 2 * 54), f"contact sheet is {tuple(sheet.size)}"
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(shot, blends[0]))
+    assert "fluid" in bpy.data.collections["fluid"].objects
+    assert [o.name for o in bpy.data.collections["solids"].objects] == ["container"]
+
+
 class SkipTest(Exception):
     """A test that cannot run in this environment."""
 
@@ -720,6 +811,9 @@ TESTS = [
     test_rankine_meshes,
     test_velocity_attribute_and_motion_blur,
     test_solids_follow_their_poses,
+    test_alembic_round_trip,
+    test_preview_flipbook_and_contact_sheet,
+    test_rankine_run_assembles_the_shot,
 ]
 
 
