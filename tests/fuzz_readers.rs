@@ -201,6 +201,17 @@ fn readers_survive_damaged_files() {
             let _ = rankine::io::obj_load::load(p);
         }),
     );
+    // Other simulators' particles: SPlisHSPlasH's legacy VTK (through vtkio) and BGEO, plain
+    // and gzipped (by hand); the gzip case mostly exercises the decoder's refusals.
+    let foreign = |name: &str| std::fs::read(repo(&format!("tests/data/foreign/{name}"))).unwrap();
+    fuzz("VTK", &foreign("splishsplash_3.vtk"), 500, 15, 64, &|b| {
+        let _ = rankine::io::vtk::read_particles(std::io::Cursor::new(b));
+    });
+    for (seed, name) in [(16, "splishsplash_3.bgeo"), (17, "splishsplash_3.bgeo.gz")] {
+        fuzz(name, &foreign(name), 500, seed, 64, &|b| {
+            let _ = rankine::io::bgeo::read_particles(std::io::Cursor::new(b));
+        });
+    }
 }
 
 /// VDB files go through vdb-rs, which sizes buffers from counts in the file (4.2 GB for a

@@ -7,6 +7,7 @@ mod determinism;
 mod emitters;
 mod energy;
 mod farm_cli;
+mod foreign_caches;
 mod fuzz_readers;
 mod geometry_sources;
 mod hardening;

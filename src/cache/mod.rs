@@ -537,13 +537,38 @@ impl CacheDir {
     }
 }
 
-/// Reads any PLY point cloud, naming the file in errors.
+/// Reads a particle point cloud, by extension: legacy VTK (`.vtk`), Houdini BGEO (`.bgeo`,
+/// `.bgeo.gz`) or PLY (anything else), naming the file in errors.
 pub fn read_point_cloud(path: &Path) -> Result<PointCloud, CacheError> {
     let file = fs::File::open(path).map_err(io_err(path))?;
-    ply::read_particles(BufReader::new(file)).map_err(|e| CacheError::Corrupt {
+    let name = path
+        .file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .to_lowercase();
+    let (read, kind, fix) = if name.ends_with(".vtk") {
+        (
+            crate::io::vtk::read_particles(BufReader::new(file)),
+            "legacy VTK",
+            "re-export it from the program that wrote it",
+        )
+    } else if name.ends_with(".bgeo") || name.ends_with(".bgeo.gz") {
+        (
+            crate::io::bgeo::read_particles(BufReader::new(file)),
+            "BGEO (version 5)",
+            "re-export it from the program that wrote it",
+        )
+    } else {
+        (
+            ply::read_particles(BufReader::new(file)),
+            "PLY",
+            "re-create it (rankine simulate --resume rewrites missing frames after the checkpoint; otherwise --force)",
+        )
+    };
+    read.map_err(|e| CacheError::Corrupt {
         path: path.to_path_buf(),
-        message: format!("not a readable PLY point cloud ({e}); the file may be truncated"),
-        fix: "re-create it (rankine simulate --resume rewrites missing frames after the checkpoint; otherwise --force)".into(),
+        message: format!("not a readable {kind} point cloud ({e}); the file may be truncated"),
+        fix: fix.into(),
     })
 }
 

@@ -45,7 +45,8 @@ impl From<KernelArg> for KernelShape {
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A rankine cache folder, or a PLY point-cloud pattern with {} for the frame number.
+    /// A rankine cache folder, or a point-cloud file pattern with {} for the frame number (.ply,
+    /// .vtk, .bgeo or .bgeo.gz).
     input: String,
     /// Output folder for fluid_NNNN.ply|obj.
     #[arg(short, long)]

@@ -255,7 +255,10 @@ done
 for f in "$shot/local/meshes"/*.ply; do
     cmp -s "$f" "$meshes/$(basename "$f")" || fail "mesh $(basename "$f") differs"
 done
-[[ $(ls "$shot/local/meshes" | wc -l) == $((last + 1)) ]] || fail "the local run has $(ls "$shot/local/meshes" | wc -l) meshes"
+n_local=$(find "$shot/local/meshes" -maxdepth 1 -name 'fluid_*.ply' | wc -l)
+((n_local == last + 1)) || fail "the local run has $n_local meshes"
+# The solids (render meshes and poses) copied by the chunks equal the local run's.
+diff -r "$shot/local/meshes/solids" "$meshes/solids" >/dev/null || fail "the farm's solids differ from the local run's"
 "$rankine" farm status "$shot/farm" --check | tee "$shot/status.log"
 echo "farm test: shot OK (51 frames, 3 chunks, requeues survived, identical to rankine run)"
 
