@@ -27,6 +27,10 @@ pub struct Pipeline {
     /// the table is absent.
     #[serde(default)]
     pub blender: Option<BlenderOptions>,
+    /// A preview flipbook and contact sheet rendered by the Blender assembly (needs
+    /// `[blender]`); none when the table is absent.
+    #[serde(default)]
+    pub preview: Option<PreviewOptions>,
 }
 
 /// The `[blender]` table: assemble the shot in Blender after meshing.
@@ -39,16 +43,19 @@ pub struct BlenderOptions {
     /// Also export `OUT/NAME.abc` (fluid and solids, with velocities). Default false.
     #[serde(default)]
     pub alembic: bool,
-    /// Render a Workbench flipbook `OUT/preview/frame_NNNN.png` and
-    /// `OUT/preview/contact_sheet.png` (6 frames). Default false.
-    #[serde(default)]
-    pub preview: bool,
+}
+
+/// The `[preview]` table: a Workbench flipbook `OUT/preview/frame_NNNN.png` and
+/// `OUT/preview/contact_sheet.png` (6 frames at a glance), rendered by the Blender assembly.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PreviewOptions {
     /// Flipbook size in pixels [width, height]. Default [320, 180].
     #[serde(default = "default_preview_size")]
-    pub preview_size: [u32; 2],
+    pub size: [u32; 2],
     /// Render every N-th frame of the flipbook. Default 1.
     #[serde(default = "default_preview_every")]
-    pub preview_every: u32,
+    pub every: u32,
 }
 
 fn default_preview_size() -> [u32; 2] {
@@ -77,14 +84,15 @@ pub struct Assembled {
 }
 
 /// Assembles the shot `name` of the mesh folder `meshes` in Blender with the `[blender]`
-/// options `b`: `OUTPUT/NAME.blend` (and `NAME.abc`, `preview/`), OUTPUT being the pipeline's
-/// output folder; the import script is written to `OUTPUT/blender/import_fluid.py` and
+/// options `b` and the `[preview]` options: `OUTPUT/NAME.blend` (and `NAME.abc`, `preview/`),
+/// OUTPUT being the pipeline's output folder; the import script is written to `OUTPUT/blender/import_fluid.py` and
 /// Blender's output to `OUTPUT/blender/assemble.log`.
 pub fn assemble(
     output: &Path,
     name: &str,
     meshes: &Path,
     b: &BlenderOptions,
+    preview: Option<&PreviewOptions>,
 ) -> Result<Assembled, PipelineError> {
     let dir = output.join("blender");
     let io = |path: &Path, e: std::io::Error| PipelineError {
@@ -101,7 +109,7 @@ pub fn assemble(
         .map_err(|e| io(&script, e))?;
     }
     let blend = output.join(format!("{name}.blend"));
-    let argv = blender_argv(&b.program, &script, meshes, &blend, Some(b));
+    let argv = blender_argv(&b.program, &script, meshes, &blend, Some(b), preview);
     let log = dir.join("assemble.log");
     let result = std::process::Command::new(&argv[0])
         .args(&argv[1..])
@@ -132,9 +140,7 @@ pub fn assemble(
     }
     Ok(Assembled {
         alembic: b.alembic.then(|| blend.with_extension("abc")),
-        contact_sheet: b
-            .preview
-            .then(|| output.join("preview").join("contact_sheet.png")),
+        contact_sheet: preview.map(|_| output.join("preview").join("contact_sheet.png")),
         blend,
         log,
     })
@@ -142,14 +148,15 @@ pub fn assemble(
 
 /// The command line that assembles the shot of `meshes` into `blend` with `program` (a Blender
 /// binary, or a Python with `bpy` when its file name starts with `python`) running `script`
-/// (the import script), with the `[blender]` options `b` (Alembic `OUT/NAME.abc` and the
-/// preview in `OUT/preview/`, OUT being `blend`'s folder).
+/// (the import script), with the `[blender]` options `b` (Alembic `OUT/NAME.abc`) and the
+/// `[preview]` options (flipbook in `OUT/preview/`), OUT being `blend`'s folder.
 pub fn blender_argv(
     program: &Path,
     script: &Path,
     meshes: &Path,
     blend: &Path,
     b: Option<&BlenderOptions>,
+    preview: Option<&PreviewOptions>,
 ) -> Vec<String> {
     let arg = |p: &Path| p.to_string_lossy().into_owned();
     let is_python = program
@@ -170,21 +177,19 @@ pub fn blender_argv(
         ]);
     }
     argv.extend([arg(meshes), arg(blend)]);
-    if let Some(b) = b {
+    if b.is_some_and(|b| b.alembic) {
+        argv.extend(["--alembic".into(), arg(&blend.with_extension("abc"))]);
+    }
+    if let Some(p) = preview {
         let out = blend.parent().unwrap_or(Path::new("."));
-        if b.alembic {
-            argv.extend(["--alembic".into(), arg(&blend.with_extension("abc"))]);
-        }
-        if b.preview {
-            argv.extend([
-                "--preview".into(),
-                arg(&out.join("preview")),
-                "--preview-size".into(),
-                format!("{}x{}", b.preview_size[0], b.preview_size[1]),
-                "--preview-every".into(),
-                b.preview_every.to_string(),
-            ]);
-        }
+        argv.extend([
+            "--preview".into(),
+            arg(&out.join("preview")),
+            "--preview-size".into(),
+            format!("{}x{}", p.size[0], p.size[1]),
+            "--preview-every".into(),
+            p.every.to_string(),
+        ]);
     }
     argv
 }
@@ -292,23 +297,35 @@ impl Pipeline {
     /// Checks every stage's settings before any stage runs, naming the pipeline field (the
     /// `[mesh]` lengths are in particle radii, so they are checked at r = 1).
     fn check(&self, path: &Path) -> Result<(), PipelineError> {
-        if let Some(b) = &self.blender {
-            let bad = |field: &str, message: String| PipelineError {
-                path: path.to_path_buf(),
-                message: format!("field `blender.{field}`: {message}"),
-                fix: "see pipelines/default.toml for the [blender] fields and their ranges".into(),
-            };
-            if b.program.as_os_str().is_empty() {
-                return Err(bad("program", "is empty".into()));
-            }
-            if b.preview_size.iter().any(|&s| !(16..=4096).contains(&s)) {
+        let bad = |field: &str, message: String| PipelineError {
+            path: path.to_path_buf(),
+            message: format!("field `{field}`: {message}"),
+            fix:
+                "see pipelines/default.toml for the [blender] and [preview] fields and their ranges"
+                    .into(),
+        };
+        if self
+            .blender
+            .as_ref()
+            .is_some_and(|b| b.program.as_os_str().is_empty())
+        {
+            return Err(bad("blender.program", "is empty".into()));
+        }
+        if let Some(p) = &self.preview {
+            if self.blender.is_none() {
                 return Err(bad(
-                    "preview_size",
-                    format!("{:?} must lie within 16..4096 pixels", b.preview_size),
+                    "preview",
+                    "needs a [blender] table with the program that renders it".into(),
                 ));
             }
-            if b.preview_every == 0 {
-                return Err(bad("preview_every", "must be at least 1".into()));
+            if p.size.iter().any(|&s| !(16..=4096).contains(&s)) {
+                return Err(bad(
+                    "preview.size",
+                    format!("{:?} must lie within 16..4096 pixels", p.size),
+                ));
+            }
+            if p.every == 0 {
+                return Err(bad("preview.every", "must be at least 1".into()));
             }
         }
         self.mesh

@@ -1,8 +1,10 @@
 //! Other simulators' particle caches into `rankine mesh`: one frame that SPlisHSPlasH 2.19
 //! itself exported as legacy VTK and as partio BGEO (`tests/data/foreign/`, made by
-//! `make_splishsplash.py` there), read by extension: the same particles and velocities from
-//! every format, and meshes whose volume matches the PLY path within 2 % (the bound;
-//! the formats carry the same f32 values, so they agree exactly here).
+//! `make_splishsplash.py` there; `tests/foreign/run.sh` makes fresh ones with the real program
+//! and runs these tests on them through `RANKINE_FOREIGN_DIR`), read by extension: the same
+//! particles and velocities from every format, and meshes whose volume matches the PLY path
+//! within 2 % (the bound; the formats carry the same f32 values, so they agree exactly
+//! here).
 
 use crate::common;
 use rankine::surface::attributes::ParticleFields;
@@ -18,9 +20,12 @@ const FILES: [&str; 3] = [
 const RADIUS: f64 = 0.0125;
 
 fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data/foreign")
-        .join(name)
+    match std::env::var_os("RANKINE_FOREIGN_DIR") {
+        Some(dir) => PathBuf::from(dir).join(name),
+        None => Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/foreign")
+            .join(name),
+    }
 }
 
 #[test]

@@ -413,23 +413,24 @@ fn settings_are_checked_before_any_stage_runs() {
         );
         assert!(!out.exists(), "{args:?} started work");
     }
-    // And its [blender] settings.
+    // And its [blender] and [preview] settings.
     for (table, field) in [
         (
-            "program = \"blender\"\npreview_size = [8, 4]\n",
-            "blender.preview_size",
+            "[blender]\nprogram = \"blender\"\n[preview]\nsize = [8, 4]\n",
+            "preview.size",
         ),
         (
-            "program = \"blender\"\npreview_every = 0\n",
-            "blender.preview_every",
+            "[blender]\nprogram = \"blender\"\n[preview]\nevery = 0\n",
+            "preview.every",
         ),
-        ("preview = true\n", "program"),
+        ("[blender]\nalembic = true\n", "program"),
+        ("[preview]\nevery = 2\n", "needs a [blender] table"),
     ] {
         common::write(
             dir.path(),
             "p.toml",
             &format!(
-                "scene = \"{}\"\noutput = \"{}\"\n[blender]\n{table}",
+                "scene = \"{}\"\noutput = \"{}\"\n{table}",
                 scene.display(),
                 out.display()
             ),

@@ -80,7 +80,13 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
         return Ok(());
     };
     println!("assembling in Blender ({})", b.program.display());
-    let done = pipeline::assemble(&pipe.output, &scene.name, &job.output, b)?;
+    let done = pipeline::assemble(
+        &pipe.output,
+        &scene.name,
+        &job.output,
+        b,
+        pipe.preview.as_ref(),
+    )?;
     println!("{}: written", done.blend.display());
     for extra in [&done.alembic, &done.contact_sheet].into_iter().flatten() {
         println!("{}: written", extra.display());

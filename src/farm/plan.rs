@@ -275,14 +275,7 @@ fn plan_pipeline(source: &Path, opts: &PlanOptions) -> Result<Plan, FarmError> {
     if let Some(blender) = &opts.blender {
         let script = output.join("farm").join("import_fluid.py");
         let blend = output.join(format!("{}.blend", scene.name));
-        jobs.push(assemble_job(
-            opts,
-            blender,
-            &script,
-            &meshes,
-            &blend,
-            pipe.blender.as_ref(),
-        ));
+        jobs.push(assemble_job(opts, blender, &script, &meshes, &blend, &pipe));
         files.push((script, crate::pipeline::IMPORT_SCRIPT.to_string()));
     }
     Ok(Plan {
@@ -422,9 +415,16 @@ fn assemble_job(
     script: &Path,
     meshes: &Path,
     blend: &Path,
-    settings: Option<&crate::pipeline::BlenderOptions>,
+    pipe: &Pipeline,
 ) -> Job {
-    let argv = crate::pipeline::blender_argv(blender, script, meshes, blend, settings);
+    let argv = crate::pipeline::blender_argv(
+        blender,
+        script,
+        meshes,
+        blend,
+        pipe.blender.as_ref(),
+        pipe.preview.as_ref(),
+    );
     Job {
         name: "assemble".into(),
         resources: Resources {

@@ -143,9 +143,11 @@ fn parse(bytes: &[u8]) -> io::Result<PointCloud> {
                     c.text()?;
                 }
             }
-            other => return Err(invalid(format!(
+            other => {
+                return Err(invalid(format!(
                 "point attribute `{name}` has type {other}, which BGEO version 5 does not define"
-            ))),
+            )))
+            }
         }
         defs.push(AttributeDef {
             name,

@@ -63,8 +63,8 @@ output = "$work/run"
 [blender]
 program = "$venv/bin/python"
 alembic = true
-preview = true
-preview_size = [96, 54]
+[preview]
+size = [96, 54]
 PIPE
     "$rankine" run "$work/run.toml" --quiet
     export RANKINE_RUN_SHOT="$work/run"

@@ -772,7 +772,7 @@ def test_preview_flipbook_and_contact_sheet():
 
 
 def test_rankine_run_assembles_the_shot():
-    """`rankine run` with a [blender] table (RANKINE_RUN_SHOT, made by run.sh): the .blend opens
+    """`rankine run` with [blender] and [preview] tables (RANKINE_RUN_SHOT, made by run.sh): the .blend opens
     with the fluid and the solids, and the Alembic archive and the contact sheet are there."""
     shot = os.environ.get("RANKINE_RUN_SHOT")
     if not shot:

@@ -4,10 +4,11 @@ A 0.3 x 0.25 x 0.2 m block of water (r = 12.5 mm) falls in a closed 0.6 x 0.4 x 
 (SPlisHSPlasH is Y-up) for 0.12 s, exported by SPlisHSPlasH itself as partio BGEO and legacy
 VTK at 25 fps with the velocity attribute; this script keeps frame 3 (t = 0.12 s) of each:
 splishsplash_3.bgeo.gz (partio's file as written: partio gzips its .bgeo), splishsplash_3.bgeo
-(the same, uncompressed, as Houdini writes it) and splishsplash_3.vtk. Run with the peers' venv (pysplishsplash 2.19.0 from PyPI):
+(the same, uncompressed, as Houdini writes it) and splishsplash_3.vtk. Run with the peers' venv (pysplishsplash 2.19.0 from PyPI), optionally into another folder
+(tests/foreign/run.sh does that in CI and runs the tests on the fresh files):
 
   LD_PRELOAD=$(ldconfig -p | awk '/libGLdispatch.so.0 /{print $NF; exit}') OMP_NUM_THREADS=2 \
-      target/peers/venv/bin/python tests/data/foreign/make_splishsplash.py
+      target/peers/venv/bin/python tests/data/foreign/make_splishsplash.py [OUT_DIR]
 """
 
 import glob
@@ -66,10 +67,12 @@ def main():
         return 1
     # partio writes .bgeo gzip-compressed: keep it as .bgeo.gz, and its content as the plain
     # (uncompressed) .bgeo that Houdini also writes.
-    shutil.copy(bgeo[0], os.path.join(HERE, "splishsplash_3.bgeo.gz"))
-    with gzip.open(bgeo[0], "rb") as src, open(os.path.join(HERE, "splishsplash_3.bgeo"), "wb") as dst:
+    out = os.path.abspath(sys.argv[1]) if len(sys.argv) > 1 else HERE
+    os.makedirs(out, exist_ok=True)
+    shutil.copy(bgeo[0], os.path.join(out, "splishsplash_3.bgeo.gz"))
+    with gzip.open(bgeo[0], "rb") as src, open(os.path.join(out, "splishsplash_3.bgeo"), "wb") as dst:
         shutil.copyfileobj(src, dst)
-    shutil.copy(vtk[0], os.path.join(HERE, "splishsplash_3.vtk"))
+    shutil.copy(vtk[0], os.path.join(out, "splishsplash_3.vtk"))
     shutil.rmtree(work)
     return 0
 
