@@ -15,9 +15,11 @@
 //! * [`sim`]: IISPH (Ihmsen et al. 2014) with Akinci et al. 2012 boundaries and the Rankine vortex
 //!   turbulence refinement of Wang et al. 2020; [`World::step`] is the paper's Algorithm 1.
 //! * [`cache`]: the on-disk frame cache, atomic writes, the resume checkpoint and `stats.csv`.
-//! * [`io`]: file formats: PLY point clouds and meshes, OBJ meshes out, OBJ and VDB solids in.
-//! * [`surface`]: the surface of a particle cloud: anisotropic kernels (Yu & Turk 2013) and
-//!   marching cubes ([`reconstruct`]).
+//! * [`io`]: file formats: PLY point clouds and meshes, OBJ meshes out, OBJ and VDB solids in,
+//!   legacy VTK and Houdini BGEO particles in (other simulators' caches).
+//! * [`memory`]: the memory this process may use, for the stages' estimates before they allocate.
+//! * [`surface`]: the surface of a particle cloud: anisotropic kernels (Yu & Turk 2013),
+//!   marching cubes ([`reconstruct`]) and per-vertex velocity and vorticity.
 //! * [`simulate`] and [`meshing`]: the two stages end to end (scene -> cache, cache -> meshes),
 //!   stoppable through a [`StopToken`]; [`pipeline`]: both in one command.
 //! * `study` (feature `study`): variants of a scene run side by side, measured and charted.
