@@ -109,6 +109,20 @@ pub fn assemble(
         .map_err(|e| io(&script, e))?;
     }
     let blend = output.join(format!("{name}.blend"));
+    // A .blend an artist saved over (lights, cameras, shading) is never replaced: only the file
+    // of the last assembly, recognised by its recorded fingerprint.
+    let record = dir.join("assembled.txt");
+    let fingerprint = |p: &Path| crate::meshing::provenance::source_fingerprint(p).ok();
+    if blend.exists() {
+        let recorded = std::fs::read_to_string(&record).ok();
+        if recorded.as_deref().map(str::trim) != fingerprint(&blend).as_deref() {
+            return Err(PipelineError {
+                path: blend,
+                message: "was changed after rankine assembled it, or rankine did not write it; nothing was overwritten".into(),
+                fix: "save your work under another name or move the file away, then rerun to assemble a fresh one".into(),
+            });
+        }
+    }
     let argv = blender_argv(&b.program, &script, meshes, &blend, Some(b), preview);
     let log = dir.join("assemble.log");
     let result = std::process::Command::new(&argv[0])
@@ -137,6 +151,9 @@ pub fn assemble(
             message: format!("the Blender assembly failed ({}): {}", out.status, tail.join(" / ")),
             fix: "read the log; the meshes are complete, so rerunning `rankine run` repeats only this step".into(),
         });
+    }
+    if let Some(f) = fingerprint(&blend) {
+        std::fs::write(&record, f).map_err(|e| io(&record, e))?;
     }
     Ok(Assembled {
         alembic: b.alembic.then(|| blend.with_extension("abc")),

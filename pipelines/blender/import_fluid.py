@@ -393,13 +393,13 @@ def read_poses(path):
             tx, ty, tz, qx, qy, qz, qw = (float(v) for v in fields[3:10])
         except (ValueError, IndexError) as err:
             raise FluidImportError(f"cannot read solid poses {path}: line {number}: {err}") from err
-        rows = poses.setdefault(solid, [])
-        q = (qw, qx, qy, qz)
-        if rows and sum(a * b for a, b in zip(rows[-1][2], q)) < 0.0:
-            q = tuple(-c for c in q)
-        rows.append((frame, (tx, ty, tz), q))
-    for rows in poses.values():
+        poses.setdefault(solid, []).append((frame, (tx, ty, tz), (qw, qx, qy, qz)))
+    for solid, rows in poses.items():
         rows.sort(key=lambda row: row[0])
+        for k in range(1, len(rows)):
+            frame, t, q = rows[k]
+            if sum(a * b for a, b in zip(rows[k - 1][2], q)) < 0.0:
+                rows[k] = (frame, t, tuple(-c for c in q))
     return poses
 
 
@@ -882,10 +882,36 @@ def render_preview(out_dir, scene=None, size=(320, 180), every=1, sheet_frames=6
     first, last = scene.frame_start, scene.frame_end
     frames = list(range(first, last + 1, every))
     sheet = sorted({first + round(k * (last - first) / max(1, sheet_frames - 1)) for k in range(sheet_frames)})
-    saved = (scene.render.engine, scene.render.resolution_x, scene.render.resolution_y,
-             scene.render.resolution_percentage, scene.render.filepath, scene.camera,
-             scene.render.use_stamp, scene.frame_current)
-    camera = frame_camera(scene, sorted({first, (first + last) // 2, last}), size)
+    render, shading = scene.render, scene.display.shading
+    # Everything the preview changes, restored afterwards for a caller that keeps the scene.
+    kept = {
+        render: ["engine", "resolution_x", "resolution_y", "resolution_percentage", "filepath",
+                 "use_stamp", "stamp_font_size"] + [f"use_stamp_{flag}" for flag in (
+                     "date", "time", "render_time", "frame", "frame_range", "memory", "hostname",
+                     "camera", "lens", "scene", "marker", "filename", "sequencer_strip", "note")],
+        render.image_settings: ["file_format"],
+        shading: ["light", "color_type", "show_cavity", "show_shadows", "show_backface_culling"],
+        scene: ["camera"],
+    }
+    saved = {(owner, name): getattr(owner, name) for owner, names in kept.items() for name in names}
+    current = scene.frame_current
+    camera = None
+    try:
+        camera = frame_camera(scene, sorted({first, (first + last) // 2, last}), size)
+        return _render_frames(scene, out_dir, size, frames, sheet)
+    finally:
+        for (owner, name), value in saved.items():
+            setattr(owner, name, value)
+        if camera is not None:
+            data = camera.data
+            bpy.data.objects.remove(camera)
+            bpy.data.cameras.remove(data)
+        scene.frame_set(current)
+
+
+def _render_frames(scene, out_dir, size, frames, sheet):
+    """Render ``frames`` (and the contact sheet's ``sheet`` frames) through the scene camera into
+    ``out_dir``; returns (flipbook paths, contact sheet path)."""
     render = scene.render
     render.engine = "BLENDER_WORKBENCH"
     render.resolution_x, render.resolution_y = size
@@ -902,20 +928,15 @@ def render_preview(out_dir, scene=None, size=(320, 180), every=1, sheet_frames=6
         setattr(render, f"use_stamp_{flag}", False)
     render.use_stamp_frame = True
     render.stamp_font_size = max(10, size[1] // 14)
+    render.image_settings.file_format = "PNG"
     paths = {}
-    try:
-        for frame in sorted(set(frames) | set(sheet)):
-            scene.frame_set(frame)
-            path = os.path.join(out_dir, f"frame_{frame:04d}.png")
-            render.filepath = path
-            bpy.ops.render.render(write_still=True)
-            paths[frame] = path
-        contact = _contact_sheet([paths[f] for f in sheet], os.path.join(out_dir, "contact_sheet.png"))
-    finally:
-        (render.engine, render.resolution_x, render.resolution_y, render.resolution_percentage,
-         render.filepath, scene.camera, render.use_stamp, current) = saved
-        bpy.data.objects.remove(camera)
-        scene.frame_set(current)
+    for frame in sorted(set(frames) | set(sheet)):
+        scene.frame_set(frame)
+        path = os.path.join(out_dir, f"frame_{frame:04d}.png")
+        render.filepath = path
+        bpy.ops.render.render(write_still=True)
+        paths[frame] = path
+    contact = _contact_sheet([paths[f] for f in sheet], os.path.join(out_dir, "contact_sheet.png"))
     for frame in set(paths) - set(frames):
         os.remove(paths.pop(frame))
     return [paths[f] for f in frames], contact

@@ -18,8 +18,13 @@ where
     let name = path
         .file_name()
         .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "no file name"))?;
+    // Unique across processes and hosts writing one shared folder (farm chunks may copy the same
+    // file side by side, and two nodes can share a pid): pid and the clock's nanoseconds.
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
     let tmp = dir.join(format!(
-        ".{}.tmp-{}",
+        ".{}.tmp-{}-{nanos:09}",
         name.to_string_lossy(),
         std::process::id()
     ));

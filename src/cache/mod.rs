@@ -492,7 +492,14 @@ impl CacheDir {
             let mut bytes = Vec::new();
             let comments = [SOLID_MESH_HEADER.to_string()];
             crate::io::obj::write_tri_mesh(&mut bytes, &comments, mesh).map_err(io_err(&path))?;
-            if fs::read(&path).ok().as_deref() != Some(bytes.as_slice()) {
+            let old = fs::read(&path).ok();
+            if old.is_some() && old.as_deref() != Some(bytes.as_slice()) && !is_solid_mesh(&path) {
+                return Err(CacheError::Foreign {
+                    path,
+                    message: "it is not a solid mesh written by rankine".into(),
+                });
+            }
+            if old.as_deref() != Some(bytes.as_slice()) {
                 atomic::write(&path, |w| std::io::Write::write_all(w, &bytes))
                     .map_err(io_err(&path))?;
             }
@@ -562,12 +569,12 @@ pub fn read_point_cloud(path: &Path) -> Result<PointCloud, CacheError> {
         (
             ply::read_particles(BufReader::new(file)),
             "PLY",
-            "re-create it (rankine simulate --resume rewrites missing frames after the checkpoint; otherwise --force)",
+            "the file may be truncated: re-create it (rankine simulate --resume rewrites missing frames after the checkpoint; otherwise --force)",
         )
     };
     read.map_err(|e| CacheError::Corrupt {
         path: path.to_path_buf(),
-        message: format!("not a readable {kind} point cloud ({e}); the file may be truncated"),
+        message: format!("not a readable {kind} point cloud ({e})"),
         fix: fix.into(),
     })
 }

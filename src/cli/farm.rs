@@ -209,7 +209,7 @@ fn print_submitted(plan: &plan::Plan, what: &str, record: &slurm::Record) {
 
 /// The absolute, canonical path of an executable: a bare name is looked up on PATH, a path is
 /// taken as it is. Farm nodes run exactly this file.
-fn program(name: &std::path::Path) -> anyhow::Result<PathBuf> {
+pub(super) fn program(name: &std::path::Path) -> anyhow::Result<PathBuf> {
     use std::os::unix::fs::PermissionsExt;
     let executable = |p: &std::path::Path| {
         std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
@@ -228,5 +228,7 @@ fn program(name: &std::path::Path) -> anyhow::Result<PathBuf> {
             "not an executable file (a bare name is looked up on PATH); give its full path"
         )
     })?;
-    Ok(std::fs::canonicalize(&found)?)
+    // Absolute, but symbolic links kept: a venv's `python` links to the base interpreter, and
+    // only through the link does it find the venv's packages (bpy).
+    Ok(std::path::absolute(&found)?)
 }

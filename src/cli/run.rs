@@ -40,6 +40,16 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
         }
     };
     super::vdb_probe::check(&scene, &scene_path)?;
+    // The Blender program is found before any stage runs, not after hours of simulation.
+    let mut pipe = pipe;
+    if let Some(b) = &mut pipe.blender {
+        b.program = super::farm::program(&b.program).with_context(|| {
+            format!(
+                "field `blender.program` = {} of the pipeline",
+                b.program.display()
+            )
+        })?;
+    }
     let cache = pipe.output.join("cache");
     let meshes = pipe.output.join("meshes");
     let mode = if args.force {

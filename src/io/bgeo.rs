@@ -84,18 +84,20 @@ pub fn read_particles<R: Read>(mut input: R) -> io::Result<PointCloud> {
     let mut raw = Vec::new();
     input.read_to_end(&mut raw)?;
     let bytes = if raw.starts_with(&[0x1f, 0x8b]) {
-        // A damaged or hostile archive may inflate without bound: stop at half the memory
-        // this process may use.
-        let limit = crate::memory::available().map_or(u64::MAX, |m| (m / 2.0) as u64);
+        // A damaged or hostile archive may inflate without bound: stop at a quarter of the
+        // memory this process may use (the particles need about as much again), or 4 GB where
+        // that cannot be read.
+        let limit = crate::memory::available().map_or(4 << 30, |m| (m / 4.0) as u64);
         let mut out = Vec::new();
         flate2::read::GzDecoder::new(raw.as_slice())
             .take(limit.saturating_add(1))
             .read_to_end(&mut out)?;
         if out.len() as u64 > limit {
             return Err(invalid(format!(
-                "decompresses to more than {limit} bytes, half the memory available"
+                "decompresses to more than {limit} bytes, a quarter of the memory available (RANKINE_MAX_MEMORY_MB=N sets it)"
             )));
         }
+        drop(raw);
         out
     } else {
         raw
@@ -105,6 +107,11 @@ pub fn read_particles<R: Read>(mut input: R) -> io::Result<PointCloud> {
 
 fn parse(bytes: &[u8]) -> io::Result<PointCloud> {
     let mut c = Cursor { bytes, at: 0 };
+    if bytes.starts_with(b"\x7fNSJb") || bytes.starts_with(b"{") {
+        return Err(invalid(
+            "this is Houdini's newer JSON geometry (Houdini 12+), which rankine does not read; export the particles from Houdini as classic .bgeo (geometry version 5), .ply or .vtk".into(),
+        ));
+    }
     if c.take(5)? != b"BgeoV" {
         return Err(invalid(
             "not a Houdini BGEO file (no \"BgeoV\" magic); only the classic binary format (version 5) is read".into(),

@@ -435,6 +435,11 @@ fn copy_solids(job: &MeshJob) -> Result<usize, MeshError> {
         move |source| MeshError::Io { path, source }
     };
     std::fs::create_dir_all(&out).map_err(io(&out))?;
+    let ours = |p: &Path| {
+        cache::is_solid_mesh(p)
+            || (p.file_name() == Some("poses.csv".as_ref())
+                && std::fs::read(p).is_ok_and(|b| b.starts_with(b"frame,time,solid,")))
+    };
     let mut copies: Vec<(PathBuf, PathBuf)> = sources
         .iter()
         .map(|s| (s.clone(), out.join(s.file_name().unwrap_or_default())))
@@ -443,15 +448,10 @@ fn copy_solids(job: &MeshJob) -> Result<usize, MeshError> {
         copies.push((cache.solids_path(), out.join("poses.csv")));
     } else {
         let stale = out.join("poses.csv");
-        if stale.exists() {
+        if stale.exists() && ours(&stale) {
             std::fs::remove_file(&stale).map_err(io(&stale))?;
         }
     }
-    let ours = |p: &Path| {
-        cache::is_solid_mesh(p)
-            || (p.file_name() == Some("poses.csv".as_ref())
-                && std::fs::read(p).is_ok_and(|b| b.starts_with(b"frame,time,solid,")))
-    };
     for (from, to) in &copies {
         let bytes = std::fs::read(from).map_err(io(from))?;
         let old = std::fs::read(to).ok();

@@ -53,12 +53,13 @@ pub fn interpolate(
             vorticity: vec![0.0; vertices.len()],
         };
     }
-    // One grid cell holds the widest kernel, so the 27 cells around a vertex hold every kernel
-    // that reaches it.
+    // One grid cell spans the half-diagonal of the largest kernel box, which bounds a tilted
+    // ellipsoid's longest semi-axis, so the cells around a vertex hold every kernel that
+    // reaches it.
     let reach = k
         .extent
         .iter()
-        .map(|e| e.max_element())
+        .map(|e| e.length())
         .fold(Real::EPSILON, Real::max);
     let order = neighbors::z_order(&k.center, reach);
     let centers = neighbors::permute(&k.center, &order);

@@ -67,6 +67,25 @@ alembic = true
 size = [96, 54]
 PIPE
     "$rankine" run "$work/run.toml" --quiet
+    # A rerun assembles again over its own .blend, but never over one an artist saved.
+    "$rankine" run "$work/run.toml" --quiet
+    blend="$(ls "$work"/run/*.blend)"
+    printf 'edited' >>"$blend"
+    cp "$blend" "$work/edited.blend"
+    if "$rankine" run "$work/run.toml" --quiet 2>"$work/refusal.txt"; then
+        echo "run.sh: rankine run replaced an edited .blend" >&2; exit 1
+    fi
+    grep -q "was changed after rankine assembled it" "$work/refusal.txt" ||
+        { cat "$work/refusal.txt" >&2; exit 1; }
+    cmp -s "$blend" "$work/edited.blend" || { echo "run.sh: the edited .blend was touched" >&2; exit 1; }
+    rm "$blend"
+    "$rankine" run "$work/run.toml" --quiet
+    # A [blender] program that does not exist is refused before the simulation starts.
+    sed "s|^program = .*|program = \"no-such-blender\"|" "$work/run.toml" >"$work/bad.toml"
+    if "$rankine" run "$work/bad.toml" --quiet 2>"$work/refusal.txt"; then
+        echo "run.sh: a missing [blender] program was accepted" >&2; exit 1
+    fi
+    grep -q "blender.program" "$work/refusal.txt" || { cat "$work/refusal.txt" >&2; exit 1; }
     export RANKINE_RUN_SHOT="$work/run"
 fi
 
