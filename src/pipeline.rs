@@ -102,12 +102,8 @@ pub fn assemble(
     };
     std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
     let script = dir.join("import_fluid.py");
-    if std::fs::read_to_string(&script).ok().as_deref() != Some(IMPORT_SCRIPT) {
-        crate::cache::atomic::write(&script, |w| {
-            std::io::Write::write_all(w, IMPORT_SCRIPT.as_bytes())
-        })
+    crate::cache::atomic::write_if_changed(&script, IMPORT_SCRIPT.as_bytes(), |_| true)
         .map_err(|e| io(&script, e))?;
-    }
     let blend = output.join(format!("{name}.blend"));
     // A .blend an artist saved over (lights, cameras, shading) is never replaced: only the file
     // of the last assembly, recognised by its recorded fingerprint.

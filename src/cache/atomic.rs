@@ -50,3 +50,31 @@ where
 pub fn write_bytes(path: &Path, bytes: &[u8]) -> io::Result<()> {
     write(path, |w| w.write_all(bytes))
 }
+
+/// What [`write_if_changed`] did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Replaced {
+    /// The file already held these bytes; nothing was written.
+    Same,
+    /// The file was missing or ours and different, and now holds the bytes.
+    Written,
+    /// The file holds other bytes and `ours` does not recognise it: left untouched.
+    Foreign,
+}
+
+/// Writes `bytes` to `path` atomically unless the file already holds them, and never over a
+/// different file that `ours` does not recognise (for files several processes may copy side
+/// by side, such as farm chunks writing the solids of one shot).
+pub fn write_if_changed(
+    path: &Path,
+    bytes: &[u8],
+    ours: impl Fn(&Path) -> bool,
+) -> io::Result<Replaced> {
+    match fs::read(path) {
+        Ok(old) if old == bytes => return Ok(Replaced::Same),
+        Ok(_) if !ours(path) => return Ok(Replaced::Foreign),
+        _ => {}
+    }
+    write(path, |w| w.write_all(bytes))?;
+    Ok(Replaced::Written)
+}

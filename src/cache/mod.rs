@@ -92,6 +92,16 @@ pub enum CacheError {
 pub const SOLID_MESH_HEADER: &str =
     "rankine solid mesh: rest placement in metres; solids.csv maps it to the world";
 
+/// Whether `path` is a `solids.csv` (or a copy of one): it starts with
+/// [`stats::SOLIDS_HEADER`].
+pub fn is_solids_table(path: &Path) -> bool {
+    let mut head = [0u8; 64];
+    let n = fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .unwrap_or(0);
+    head[..n].starts_with(stats::SOLIDS_HEADER.as_bytes())
+}
+
 /// Whether `path` starts with [`SOLID_MESH_HEADER`].
 pub fn is_solid_mesh(path: &Path) -> bool {
     let mut head = [0u8; 128];
@@ -492,16 +502,12 @@ impl CacheDir {
             let mut bytes = Vec::new();
             let comments = [SOLID_MESH_HEADER.to_string()];
             crate::io::obj::write_tri_mesh(&mut bytes, &comments, mesh).map_err(io_err(&path))?;
-            let old = fs::read(&path).ok();
-            if old.is_some() && old.as_deref() != Some(bytes.as_slice()) && !is_solid_mesh(&path) {
+            let done = atomic::write_if_changed(&path, &bytes, is_solid_mesh);
+            if done.map_err(io_err(&path))? == atomic::Replaced::Foreign {
                 return Err(CacheError::Foreign {
                     path,
                     message: "it is not a solid mesh written by rankine".into(),
                 });
-            }
-            if old.as_deref() != Some(bytes.as_slice()) {
-                atomic::write(&path, |w| std::io::Write::write_all(w, &bytes))
-                    .map_err(io_err(&path))?;
             }
         }
         for p in self.solid_meshes()? {

@@ -435,11 +435,7 @@ fn copy_solids(job: &MeshJob) -> Result<usize, MeshError> {
         move |source| MeshError::Io { path, source }
     };
     std::fs::create_dir_all(&out).map_err(io(&out))?;
-    let ours = |p: &Path| {
-        cache::is_solid_mesh(p)
-            || (p.file_name() == Some("poses.csv".as_ref())
-                && std::fs::read(p).is_ok_and(|b| b.starts_with(b"frame,time,solid,")))
-    };
+    let ours = |p: &Path| cache::is_solid_mesh(p) || cache::is_solids_table(p);
     let mut copies: Vec<(PathBuf, PathBuf)> = sources
         .iter()
         .map(|s| (s.clone(), out.join(s.file_name().unwrap_or_default())))
@@ -454,17 +450,14 @@ fn copy_solids(job: &MeshJob) -> Result<usize, MeshError> {
     }
     for (from, to) in &copies {
         let bytes = std::fs::read(from).map_err(io(from))?;
-        let old = std::fs::read(to).ok();
-        if old.is_some() && old.as_deref() != Some(bytes.as_slice()) && !ours(to) && !job.force {
+        let done = cache::atomic::write_if_changed(to, &bytes, |p| job.force || ours(p));
+        if done.map_err(io(to))? == cache::atomic::Replaced::Foreign {
             return Err(MeshError::Input {
                 what: to.display().to_string(),
                 message: "exists but was not written by rankine; the solids were not copied".into(),
                 fix: "move it away, write to another folder with -o, or pass --force to replace it"
                     .into(),
             });
-        }
-        if old.as_deref() != Some(bytes.as_slice()) {
-            cache::atomic::write(to, |w| std::io::Write::write_all(w, &bytes)).map_err(io(to))?;
         }
     }
     for e in std::fs::read_dir(&out).map_err(io(&out))? {
