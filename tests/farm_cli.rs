@@ -49,43 +49,46 @@ fn frame_ranges(out: &str) -> Vec<(u64, u64)> {
     r
 }
 
-#[test]
-fn dry_run_of_a_shot_plans_simulate_then_mesh_chunks_covering_every_frame_once() {
+/// `farm slurm --dry-run` of the default shot into `DIR/shot_out`, with `tail` appended to the
+/// pipeline and `args` added, with a stand-in Blender (the farm only needs an executable file to
+/// name): (DIR, pipeline, Blender, what it printed).
+fn dry_run_shot(
+    tail: &str,
+    args: &[&str],
+) -> (
+    tempfile::TempDir,
+    std::path::PathBuf,
+    std::path::PathBuf,
+    String,
+) {
+    use std::os::unix::fs::PermissionsExt;
     let dir = common::tempdir();
     let pipe = common::write(
         dir.path(),
         "shot.toml",
         &format!(
-            "scene = \"{}\"\noutput = \"shot_out\"\n[mesh]\nformat = \"obj\"\nnormals = false\n",
+            "scene = \"{}\"\noutput = \"shot_out\"\n{tail}",
             repo("scenes/default_shot.toml")
         ),
     );
-    // A stand-in Blender: the farm only needs an executable file to name.
     let blender = common::write(dir.path(), "blender", "#!/bin/sh\n");
-    {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&blender, std::fs::Permissions::from_mode(0o755)).unwrap();
-    }
+    std::fs::set_permissions(&blender, std::fs::Permissions::from_mode(0o755)).unwrap();
     let blender = std::fs::canonicalize(&blender).unwrap();
-    let o = rankine_in(
-        dir.path(),
-        &[
-            "farm",
-            "slurm",
-            pipe.to_str().unwrap(),
-            "--dry-run",
-            "--chunk",
-            "7",
-            "--cpus",
-            "3",
-            "--blender",
-            blender.to_str().unwrap(),
-            "--partition",
-            "render",
-        ],
-    );
-    let text = String::from_utf8_lossy(&o.stdout);
+    let mut argv = vec!["farm", "slurm", pipe.to_str().unwrap(), "--dry-run"];
+    argv.extend(["--blender", blender.to_str().unwrap()]);
+    argv.extend(args);
+    let o = rankine_in(dir.path(), &argv);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    (dir, pipe, blender, text)
+}
+
+#[test]
+fn dry_run_of_a_shot_plans_simulate_then_mesh_chunks_covering_every_frame_once() {
+    let (dir, _, blender, text) = dry_run_shot(
+        "[mesh]\nformat = \"obj\"\nnormals = false\n",
+        &["--chunk", "7", "--cpus", "3", "--partition", "render"],
+    );
     let subs = submissions(&text);
     let names: Vec<&str> = subs.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(names, ["simulate", "mesh", "assemble"], "{text}");
@@ -162,6 +165,71 @@ fn dry_run_of_a_shot_plans_simulate_then_mesh_chunks_covering_every_frame_once()
     );
     assert!(text.contains("#SBATCH --mem="), "{text}");
     assert!(!out_dir.exists(), "--dry-run must not write anything");
+}
+
+/// A shot with a `[whitewater]` table: one whitewater task after the simulation, beside the
+/// meshing, the assembly after both, and the settings handed over in a file of their own.
+#[test]
+fn dry_run_of_a_shot_with_whitewater_schedules_it_after_the_simulation() {
+    let (dir, pipe, _, text) = dry_run_shot("[whitewater]\nrate_scale = 50.0\nseed = 7\n", &[]);
+    let subs = submissions(&text);
+    let names: Vec<&str> = subs.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        ["simulate", "mesh", "whitewater", "assemble"],
+        "{text}"
+    );
+    assert!(
+        subs[2].1.contains("--dependency=afterok:$simulate "),
+        "{}",
+        subs[2].1
+    );
+    assert!(
+        subs[3]
+            .1
+            .contains("--dependency=afterok:$mesh:$whitewater "),
+        "{}",
+        subs[3].1
+    );
+    let out_dir = dir.path().join("shot_out");
+    let config = out_dir.join("farm").join("whitewater.toml");
+    assert!(
+        text.contains(&format!(
+            "whitewater {} -o {} --config {} --quiet",
+            out_dir.join("cache").display(),
+            out_dir.display(),
+            config.display()
+        )),
+        "{text}"
+    );
+    // One task, not an array: its log is `whitewater.log`, not `whitewater_%a.log`.
+    assert!(text.contains("/whitewater.log"), "{text}");
+    assert!(!text.contains("whitewater_%a"), "{text}");
+    assert!(!out_dir.exists(), "--dry-run must not write anything");
+
+    // The file the job reads holds the pipeline's settings, and only them.
+    let opts = rankine::farm::plan::PlanOptions {
+        binary: env!("CARGO_BIN_EXE_rankine").into(),
+        ..Default::default()
+    };
+    let plan = rankine::farm::plan::plan(&pipe, &opts).unwrap();
+    let (_, body) = plan
+        .files
+        .iter()
+        .find(|(p, _)| p.ends_with("whitewater.toml"))
+        .expect("the plan writes the whitewater settings");
+    #[derive(serde::Deserialize)]
+    struct File {
+        whitewater: rankine::whitewater::WhitewaterParams,
+    }
+    let file: File = toml::from_str(body).unwrap();
+    let expected = rankine::whitewater::WhitewaterParams {
+        rate_scale: 50.0,
+        seed: 7,
+        ..Default::default()
+    };
+    assert_eq!(file.whitewater, expected);
+    assert_eq!(plan.whitewater, Some(expected));
 }
 
 #[test]
@@ -314,6 +382,11 @@ fn sigterm_stops_a_simulation_on_a_complete_frame_and_it_resumes_identically() {
 
 /// A five-frame shot run locally with `rankine run` into `DIR/shot`: (DIR, pipeline, shot).
 fn run_short_shot() -> (tempfile::TempDir, std::path::PathBuf, std::path::PathBuf) {
+    run_short_shot_with("")
+}
+
+/// The same with `extra` appended to the pipeline (e.g. a `[whitewater]` table).
+fn run_short_shot_with(extra: &str) -> (tempfile::TempDir, std::path::PathBuf, std::path::PathBuf) {
     let dir = common::tempdir();
     let scene = common::write(
         dir.path(),
@@ -323,7 +396,10 @@ fn run_short_shot() -> (tempfile::TempDir, std::path::PathBuf, std::path::PathBu
     let pipe = common::write(
         dir.path(),
         "p.toml",
-        &format!("scene = \"{}\"\noutput = \"shot\"\n", scene.display()),
+        &format!(
+            "scene = \"{}\"\noutput = \"shot\"\n{extra}",
+            scene.display()
+        ),
     );
     let o = rankine_in(dir.path(), &["run", pipe.to_str().unwrap(), "--quiet"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -331,23 +407,28 @@ fn run_short_shot() -> (tempfile::TempDir, std::path::PathBuf, std::path::PathBu
     (dir, pipe, shot)
 }
 
+/// `rankine farm status shot --check` in `dir`: (complete, what it printed).
+fn status_check(dir: &Path) -> (bool, String) {
+    let o = rankine_in(dir, &["farm", "status", "shot", "--check"]);
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (o.status.success(), text)
+}
+
 #[test]
 fn status_reports_what_a_shot_has_finished() {
     let (dir, _, shot) = run_short_shot();
-    let o = rankine_in(dir.path(), &["farm", "status", "shot", "--check"]);
-    let text = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let (complete, text) = status_check(dir.path());
+    assert!(complete, "{text}");
     assert!(text.contains("simulation: 5/5 frames, complete"), "{text}");
     assert!(text.contains("meshes:     5/5 frames, complete"), "{text}");
 
     std::fs::remove_file(shot.join("meshes").join("fluid_0002.ply")).unwrap();
-    let o = rankine_in(dir.path(), &["farm", "status", "shot", "--check"]);
-    let text = String::from_utf8_lossy(&o.stdout);
-    assert!(!o.status.success(), "a missing mesh is incomplete: {text}");
+    let (complete, text) = status_check(dir.path());
+    assert!(!complete, "a missing mesh is incomplete: {text}");
     assert!(text.contains("meshes:     4/5 frames, missing 2"), "{text}");
 }
 
@@ -367,6 +448,7 @@ fn status_counts_meshes_made_with_other_settings_as_missing() {
             last_frames: vec![("s".into(), 4)],
             jobs: Vec::new(),
             mesh: Some(mesh),
+            whitewater: None,
         };
         std::fs::create_dir_all(shot.join("farm")).unwrap();
         std::fs::write(
@@ -392,4 +474,26 @@ fn status_counts_meshes_made_with_other_settings_as_missing() {
     };
     let (ok, text) = status_with(finer);
     assert!(!ok && text.contains("meshes:     0/5 frames"), "{text}");
+}
+
+/// `farm status` reports the whitewater frames of a shot that has them; a frame whose
+/// predecessor is gone makes every later frame stale (each is advected from the one before).
+#[test]
+fn status_reports_the_whitewater_frames() {
+    let (dir, _, shot) = run_short_shot_with("[whitewater]\nrate_scale = 20.0\n");
+    let (complete, text) = status_check(dir.path());
+    assert!(complete, "{text}");
+    assert!(text.contains("whitewater: 5/5 frames, complete"), "{text}");
+
+    std::fs::remove_file(shot.join("whitewater").join("ww_0002.ply")).unwrap();
+    let (complete, text) = status_check(dir.path());
+    assert!(
+        !complete,
+        "a missing whitewater frame is incomplete: {text}"
+    );
+    assert!(
+        text.contains("whitewater: 2/5 frames, missing 2..4"),
+        "{text}"
+    );
+    assert!(text.contains("meshes:     5/5 frames, complete"), "{text}");
 }

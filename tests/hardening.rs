@@ -266,7 +266,7 @@ fn dry_run_scripts(stdout: &str) -> Vec<String> {
     for line in stdout.lines() {
         if line.starts_with("# ==> ") || line.starts_with("# submission") {
             scripts.extend(current.take());
-            if line.starts_with("# ==> ") && !line.ends_with("(copied from the binary)") {
+            if line.starts_with("# ==> ") && !line.ends_with("written at submission)") {
                 current = Some(String::new());
             }
         } else if let Some(s) = current.as_mut() {

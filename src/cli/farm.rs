@@ -16,7 +16,8 @@ pub struct Args {
 #[derive(clap::Subcommand, Debug)]
 enum FarmCommand {
     /// Write sbatch scripts into OUT/farm/ and submit them: a shot as simulate -> mesh chunks
-    /// (-> Blender assembly), a study as one array task per variant -> charts.
+    /// (and whitewater, when the pipeline has a [whitewater] table) (-> Blender assembly), a
+    /// study as one array task per variant -> charts.
     Slurm(SlurmArgs),
     /// Report which frames, meshes and variants of an output folder are done (no scheduler
     /// needed).
@@ -40,11 +41,11 @@ struct SlurmArgs {
     /// particle count, 4 kB per particle + 512 MB).
     #[arg(long)]
     mem: Option<u64>,
-    /// Memory of each mesh (or chart) task, MB (default: estimated, 4 kB per fluid particle +
-    /// 512 MB).
+    /// Memory of each mesh, whitewater or chart task, MB (default: estimated, 4 kB per fluid
+    /// particle + 512 MB).
     #[arg(long)]
     mesh_mem: Option<u64>,
-    /// Time limit of the simulation (or of each variant task).
+    /// Time limit of the simulation and of the whitewater job (or of each variant task).
     #[arg(long, default_value = "1-00:00:00")]
     time: String,
     /// Time limit of each mesh, assembly or chart task.
@@ -166,8 +167,12 @@ fn print_dry_run(plan: &plan::Plan, what: &str, slurm_opts: &SlurmOptions) {
         println!("# ==> {}", slurm::script_path(plan, job).display());
         print!("{}", slurm::script(plan, k, slurm_opts));
     }
-    for (path, _) in &plan.files {
-        println!("# ==> {} (copied from the binary)", path.display());
+    for (path, text) in &plan.files {
+        println!(
+            "# ==> {} ({} lines, written at submission)",
+            path.display(),
+            text.lines().count()
+        );
     }
     println!("# submission, in order ($NAME is the id sbatch printed for job NAME):");
     for (k, job) in plan.jobs.iter().enumerate() {

@@ -5,8 +5,14 @@
 //! 1. `simulate`: `rankine simulate SCENE -o OUT/cache --resume`, one task;
 //! 2. `mesh`: an array, one task per frame chunk, `rankine mesh OUT/cache -o OUT/meshes
 //!    --frames A..B` with the pipeline's mesh settings, after `simulate` succeeded;
-//! 3. `assemble` (when a Blender program is given): the import script builds `OUT/NAME.blend`
-//!    from the meshes, after every mesh task succeeded.
+//! 3. `whitewater` (when the pipeline has a `[whitewater]` table): `rankine whitewater
+//!    OUT/cache -o OUT --config OUT/farm/whitewater.toml`, one task after `simulate`, beside the
+//!    meshing. One task, not chunks: each whitewater frame is advected from the one before it,
+//!    so chunks could only run one after the other, and the stage already resumes from its
+//!    last current file when the task is requeued.
+//! 4. `assemble` (when a Blender program is given): the import script builds `OUT/NAME.blend`
+//!    from the meshes (and the whitewater, when there is some), after every mesh task and the
+//!    whitewater job succeeded.
 //!
 //! A study becomes `variants`, an array with one `rankine study STUDY -o OUT --variant NAME`
 //! task per variant, and `charts`, `rankine study STUDY -o OUT --charts-only` after all of them.
@@ -15,6 +21,7 @@ use super::{absolute, FarmError};
 use crate::pipeline::{KernelShape, MeshOptions, Pipeline};
 use crate::scene::Scene;
 use crate::study::{self, Study};
+use crate::whitewater::WhitewaterParams;
 use std::path::{Path, PathBuf};
 
 /// Resident memory per particle (fluid and boundary) of a simulation, with a safety factor:
@@ -24,6 +31,10 @@ const SIM_BYTES_PER_PARTICLE: f64 = 4096.0;
 /// Resident memory per fluid particle of a meshing task: measured 1.0 kB (28 MB and 62 MB
 /// meshing the same two caches, anisotropic kernels), requested as 4 kB.
 const MESH_BYTES_PER_PARTICLE: f64 = 4096.0;
+/// Resident memory per fluid particle of the whitewater task, with a safety factor: the stage
+/// holds two fluid frames with their grids (measured 10.8 MB peak RSS on the 22,500-particle
+/// reference dam break with a few hundred diffuse particles, BENCHMARKS.md), requested as 4 kB.
+const WHITEWATER_BYTES_PER_PARTICLE: f64 = 4096.0;
 /// Memory every task gets on top (MB): the binary, thread stacks, file buffers.
 const BASE_MEMORY_MB: u64 = 512;
 
@@ -103,6 +114,8 @@ pub struct Plan {
     /// A shot's `[mesh]` settings (None for a study), recorded so that `farm status` can tell
     /// meshes made with other settings.
     pub mesh: Option<MeshOptions>,
+    /// A shot's `[whitewater]` settings, when it has some (recorded like `mesh`).
+    pub whitewater: Option<WhitewaterParams>,
 }
 
 impl Plan {
@@ -272,10 +285,18 @@ fn plan_pipeline(source: &Path, opts: &PlanOptions) -> Result<Plan, FarmError> {
         mesh_job(opts, &pipe.mesh, &cache, &meshes, last, fluid),
     ];
     let mut files = Vec::new();
+    if let Some(ww) = &pipe.whitewater {
+        let config = output.join("farm").join("whitewater.toml");
+        jobs.push(whitewater_job(opts, &cache, &output, &config, fluid));
+        files.push((config, whitewater_config(ww)));
+    }
     if let Some(blender) = &opts.blender {
         let script = output.join("farm").join("import_fluid.py");
         let blend = output.join(format!("{}.blend", scene.name));
-        jobs.push(assemble_job(opts, blender, &script, &meshes, &blend, &pipe));
+        let after = (1..jobs.len()).collect();
+        jobs.push(assemble_job(
+            opts, blender, &script, &meshes, &blend, &pipe, after,
+        ));
         files.push((script, crate::pipeline::IMPORT_SCRIPT.to_string()));
     }
     Ok(Plan {
@@ -289,6 +310,7 @@ fn plan_pipeline(source: &Path, opts: &PlanOptions) -> Result<Plan, FarmError> {
         jobs,
         files,
         mesh: Some(pipe.mesh.clone()),
+        whitewater: pipe.whitewater.clone(),
     })
 }
 
@@ -407,8 +429,62 @@ fn mesh_job(
     }
 }
 
-/// The assembly job, after the meshing: `blender` (Blender itself, or a Python with the `bpy`
-/// module) runs the import `script` on `meshes` and saves `blend`.
+/// The whitewater job, after the simulation: one task, `rankine whitewater` over every frame of
+/// `cache` into `output/whitewater` with the settings of `config`; memory from the `fluid`
+/// particle count.
+fn whitewater_job(
+    opts: &PlanOptions,
+    cache: &Path,
+    output: &Path,
+    config: &Path,
+    fluid: u64,
+) -> Job {
+    Job {
+        name: "whitewater".into(),
+        resources: Resources {
+            cpus: opts.cpus,
+            mem_mb: opts
+                .mesh_mem_mb
+                .unwrap_or_else(|| memory_mb(fluid, WHITEWATER_BYTES_PER_PARTICLE)),
+            // Sequential over the whole shot, like the simulation: its time limit.
+            time: opts.time.clone(),
+        },
+        tasks: vec![Task {
+            label: "every frame".into(),
+            argv: vec![
+                path_arg(&opts.binary),
+                "whitewater".into(),
+                path_arg(cache),
+                "-o".into(),
+                path_arg(output),
+                "--config".into(),
+                path_arg(config),
+                "--quiet".into(),
+                "--threads".into(),
+                opts.cpus.to_string(),
+            ],
+            frames: None,
+        }],
+        after: vec![0],
+    }
+}
+
+/// `OUT/farm/whitewater.toml`: the pipeline's `[whitewater]` table as submitted, so that the
+/// job runs the settings of the submission even if the pipeline file is edited meanwhile.
+fn whitewater_config(ww: &WhitewaterParams) -> String {
+    #[derive(serde::Serialize)]
+    struct File<'a> {
+        whitewater: &'a WhitewaterParams,
+    }
+    let body = toml::to_string(&File { whitewater: ww }).expect("whitewater settings serialise");
+    format!(
+        "# Written by `rankine farm`: the [whitewater] settings of the submitted pipeline.\n{body}"
+    )
+}
+
+/// The assembly job, after the jobs `after` (meshing and whitewater): `blender` (Blender
+/// itself, or a Python with the `bpy` module) runs the import `script` on `meshes` and saves
+/// `blend`.
 fn assemble_job(
     opts: &PlanOptions,
     blender: &Path,
@@ -416,6 +492,7 @@ fn assemble_job(
     meshes: &Path,
     blend: &Path,
     pipe: &Pipeline,
+    after: Vec<usize>,
 ) -> Job {
     let argv = crate::pipeline::blender_argv(
         blender,
@@ -437,7 +514,7 @@ fn assemble_job(
             argv,
             frames: None,
         }],
-        after: vec![1],
+        after,
     }
 }
 
@@ -527,6 +604,7 @@ fn plan_study(source: &Path, opts: &PlanOptions) -> Result<Plan, FarmError> {
         jobs,
         files: Vec::new(),
         mesh: None,
+        whitewater: None,
     })
 }
 

@@ -208,6 +208,10 @@ pub struct Record {
     /// records written before it was kept, and for studies).
     #[serde(default)]
     pub mesh: Option<crate::pipeline::MeshOptions>,
+    /// A shot's `[whitewater]` settings, against which `farm status` checks the whitewater
+    /// frames (absent without a whitewater job).
+    #[serde(default)]
+    pub whitewater: Option<crate::whitewater::WhitewaterParams>,
 }
 
 /// `OUT/farm/jobs.json`.
@@ -342,6 +346,7 @@ pub fn submit(plan: &Plan, opts: &SlurmOptions) -> Result<Record, FarmError> {
         last_frames: plan.last_frames.clone(),
         jobs,
         mesh: plan.mesh.clone(),
+        whitewater: plan.whitewater.clone(),
     };
     let json = serde_json::to_string_pretty(&record).expect("a record serialises");
     if let Err(e) = write(&record_path(&plan.output), &json) {

@@ -49,6 +49,9 @@ pub enum Report {
         simulated: Vec<u64>,
         /// Frames whose mesh in `OUT/meshes` is current (made from the cached frame now on disk).
         meshed: Vec<u64>,
+        /// Frames whose whitewater in `OUT/whitewater` is current, when the shot has a
+        /// whitewater job (or, without a farm record, a whitewater folder).
+        whitewater: Option<Vec<u64>>,
         /// Assembled Blender files in `OUT`.
         blends: Vec<PathBuf>,
         /// The farm record, when the run was submitted by `rankine farm`.
@@ -77,6 +80,7 @@ impl Report {
                 last_frame,
                 simulated,
                 meshed,
+                whitewater,
                 blends,
                 record,
                 ..
@@ -96,7 +100,7 @@ impl Report {
                         .is_some_and(|b| blends.iter().any(|p| p == Path::new(b))),
                     None => true,
                 };
-                all(simulated) && all(meshed) && blend_done
+                all(simulated) && all(meshed) && whitewater.as_deref().is_none_or(all) && blend_done
             }
             Report::Study {
                 variants,
@@ -273,11 +277,31 @@ pub fn read(out: &Path) -> Result<Report, FarmError> {
                 Some(r) => r.last_frames.first().map(|(_, l)| *l),
                 None => recorded_last_frame(&cache)?,
             };
+            let ww_dir = out.join("whitewater");
+            let wants_whitewater = match &record {
+                Some(r) => r.jobs.iter().any(|j| j.name == "whitewater"),
+                None => ww_dir.is_dir(),
+            };
+            let whitewater = if wants_whitewater {
+                let params = record.as_ref().and_then(|r| r.whitewater.as_ref());
+                Some(
+                    crate::whitewater::current_frames(cache.root(), &ww_dir, params).map_err(
+                        |e| FarmError::Invalid {
+                            path: ww_dir.clone(),
+                            message: e.to_string(),
+                            fix: "check the cache and the whitewater folder".into(),
+                        },
+                    )?,
+                )
+            } else {
+                None
+            };
             Ok(Report::Pipeline {
                 output: out.to_path_buf(),
                 last_frame,
                 simulated,
                 meshed: current_meshes(&cache, &out.join("meshes"), settings.as_deref())?,
+                whitewater,
                 blends: files_with(out, &["blend"])?,
                 record,
             })
@@ -369,6 +393,7 @@ impl fmt::Display for Report {
                 last_frame,
                 simulated,
                 meshed,
+                whitewater,
                 blends,
                 record,
             } => {
@@ -386,6 +411,9 @@ impl fmt::Display for Report {
                 };
                 writeln!(f, "simulation: {}", line(simulated))?;
                 writeln!(f, "meshes:     {}", line(meshed))?;
+                if let Some(ww) = whitewater {
+                    writeln!(f, "whitewater: {}", line(ww))?;
+                }
                 for b in blends {
                     writeln!(f, "blender:    {}", b.display())?;
                 }

@@ -305,6 +305,44 @@ fn recorded(path: &Path) -> Option<Vec<String>> {
     Some(header.comments.clone())
 }
 
+/// The frames of the whitewater folder `dir` that are current for the frame cache `cache`: each
+/// written by this stage from the fluid frame now in the cache, continuing the whitewater file
+/// before it, and with `params` when given (what `rankine farm status` reports). The chain
+/// stops at the first frame that is missing or stale, since every later one was advected from
+/// it.
+pub fn current_frames(
+    cache: &Path,
+    dir: &Path,
+    params: Option<&WhitewaterParams>,
+) -> Result<Vec<u64>, WhitewaterError> {
+    let cache = CacheDir::new(cache);
+    let settings = params.map(|p| format!("rankine settings {}", p.fingerprint()));
+    let mut previous = "none".to_string();
+    let mut out = Vec::new();
+    for frame in cache.frames()? {
+        let path = frame_path(dir, frame);
+        let Some(comments) = recorded(&path).filter(|_| is_ours(&path)) else {
+            break;
+        };
+        let Ok(source) = source_fingerprint(&cache.frame_path(frame)) else {
+            break;
+        };
+        let has = |line: &str| comments.iter().any(|c| c == line);
+        let current = has(&format!("rankine source {source}"))
+            && has(&format!("rankine previous {previous}"))
+            && settings.as_deref().is_none_or(has);
+        if !current {
+            break;
+        }
+        previous = match source_fingerprint(&path) {
+            Ok(fp) => fp,
+            Err(_) => break,
+        };
+        out.push(frame);
+    }
+    Ok(out)
+}
+
 /// Builds the solids of the cached scene for the leak test.
 fn colliders(
     cache: &CacheDir,

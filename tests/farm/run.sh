@@ -3,10 +3,11 @@
 #
 # Installs slurm-wlm when it is missing (needs root), starts slurmctld and slurmd with a config
 # in a scratch folder, and checks, against the real scheduler:
-#   1. the default shot as a simulation job plus 3 mesh chunks: the simulation job is requeued
-#      mid-run and resumes; a mesh chunk is requeued mid-way and completes without redoing its
-#      finished frames; every frame is meshed exactly once; the cache and the meshes are
-#      byte-identical to a local `rankine run` of the same pipeline;
+#   1. the default shot (with whitewater) as a simulation job plus 3 mesh chunks and a
+#      whitewater job: the simulation job is requeued mid-run and resumes; a mesh chunk is
+#      requeued mid-way and completes without redoing its finished frames; every frame is meshed
+#      exactly once; the cache, the meshes and the whitewater frames are byte-identical to a
+#      local `rankine run` of the same pipeline;
 #   2. a 3-variant study as a job array plus the chart job: study.csv and the charts are written;
 #   3. a shot whose simulation fails: its mesh jobs are cancelled and no mesh is made.
 # The daemons it started are stopped by pid on exit, also on failure.
@@ -179,11 +180,13 @@ for name in farm local; do
     sed -e "s|^scene = .*|scene = \"$repo/scenes/default_shot.toml\"|" \
         -e "s|^output = .*|output = \"$shot/$name\"|" \
         "$repo/pipelines/default.toml" >"$shot/$name.toml"
+    printf '\n[whitewater]\nrate_scale = 50.0\n' >>"$shot/$name.toml"
 done
 (cd "$shot" && "$rankine" farm slurm farm.toml --cpus 1 --chunk 17) | tee "$shot/submit.log"
 sim="$(job_id "$shot/farm" simulate)"
 mesh="$(job_id "$shot/farm" mesh)"
-grep -q "squeue -j $sim,$mesh" "$shot/submit.log" || fail "submission did not print the watch line"
+ww="$(job_id "$shot/farm" whitewater)"
+grep -q "squeue -j $sim,$mesh,$ww" "$shot/submit.log" || fail "submission did not print the watch line"
 last=50
 chunk_tasks=3
 
@@ -229,10 +232,11 @@ done)"
 release "${mesh}_1"
 echo "farm test: mesh chunk 1 requeued after $(echo "$before" | wc -l) of its 17 frames"
 
-wait_done 600 "$sim" "$mesh"
+wait_done 600 "$sim" "$mesh" "$ww"
 wait "$local_pid" || { cat "$shot/local.log" >&2; fail "local rankine run failed"; }
 [[ "$(states "$sim")" == "1 COMPLETED" ]] || fail "simulate job: $(states "$sim")"
 [[ "$(states "$mesh")" == "$chunk_tasks COMPLETED" ]] || fail "mesh jobs: $(states "$mesh")"
+[[ "$(states "$ww")" == "1 COMPLETED" ]] || fail "whitewater job: $(states "$ww")"
 grep -q "stopped on request after frame" "$shot/farm/farm/logs/simulate.log" ||
     fail "the requeued simulation did not stop on a complete frame"
 grep -q "restart 1" "$shot/farm/farm/logs/simulate.log" || fail "the simulation did not restart"
@@ -257,10 +261,18 @@ for f in "$shot/local/meshes"/*.ply; do
 done
 n_local=$(find "$shot/local/meshes" -maxdepth 1 -name 'fluid_*.ply' | wc -l)
 ((n_local == last + 1)) || fail "the local run has $n_local meshes"
+n_ww=0
+for f in "$shot/local/whitewater"/ww_*.ply; do
+    cmp -s "$f" "$shot/farm/whitewater/$(basename "$f")" || fail "whitewater frame $(basename "$f") differs"
+    n_ww=$((n_ww + 1))
+done
+((n_ww == last + 1)) || fail "the local run has $n_ww whitewater frames"
+cmp -s "$shot/local/whitewater/stats.csv" "$shot/farm/whitewater/stats.csv" || fail "whitewater stats.csv differs"
 # The solids (render meshes and poses) copied by the chunks equal the local run's.
 diff -r "$shot/local/meshes/solids" "$meshes/solids" >/dev/null || fail "the farm's solids differ from the local run's"
 "$rankine" farm status "$shot/farm" --check | tee "$shot/status.log"
-echo "farm test: shot OK (51 frames, 3 chunks, requeues survived, identical to rankine run)"
+grep -q "whitewater: 51/51 frames, complete" "$shot/status.log" || fail "farm status does not report the whitewater"
+echo "farm test: shot OK (51 frames, 3 chunks, whitewater, requeues survived, identical to rankine run)"
 
 # --- 2. A 3-variant study --------------------------------------------------------------------
 study="$work/study"
