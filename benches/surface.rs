@@ -10,44 +10,13 @@
 //! its calibrated default. Both tools run as child processes; wall time, CPU time and peak RSS
 //! come from wait4. splashsurf is `pysplashsurf` from PyPI (installed into target/peers/venv).
 
+#[path = "common/child.rs"]
+mod child;
+
+use child::{median, run, Measure, Setup};
 use rankine::io::ply::{write_particles, ParticleVertex};
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::Instant;
-
-struct Measure {
-    wall: f64,
-    cpu: f64,
-    rss_mb: f64,
-    triangles: u64,
-}
-
-// The child is reaped by `wait4` below, which also reports its CPU time and peak memory.
-#[allow(clippy::zombie_processes)]
-fn run(cmd: &mut Command) -> Measure {
-    let t = Instant::now();
-    let child = cmd
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("spawn");
-    let pid = child.id() as libc::pid_t;
-    let mut status = 0;
-    // SAFETY: rusage is plain data filled by the kernel; pid is our child.
-    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut ru) };
-    assert!(
-        r == pid && libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0,
-        "{cmd:?} failed"
-    );
-    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    Measure {
-        wall: t.elapsed().as_secs_f64(),
-        cpu: tv(ru.ru_utime) + tv(ru.ru_stime),
-        rss_mb: ru.ru_maxrss as f64 / 1024.0,
-        triangles: 0,
-    }
-}
 
 /// A tool of the comparison: its label and how to run it once.
 type Tool<'a> = (&'a str, Box<dyn Fn() -> Measure>);
@@ -95,23 +64,9 @@ fn block(path: &Path, lo: [f32; 3], hi: [f32; 3], h: f32) {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let arg = |name: &str, default: usize| {
-        args.iter()
-            .position(|a| a == name)
-            .and_then(|i| args.get(i + 1))
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(default)
-    };
-    let (rounds, threads) = (arg("--rounds", 2), arg("--threads", 2));
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let dir = root.join("target/bench/surface");
-    std::fs::create_dir_all(&dir).unwrap();
-    let bin = root.join("target/release/rankine");
-    assert!(
-        bin.exists(),
-        "build the binary first: cargo build --release"
-    );
+    let s = Setup::new("surface");
+    let (args, rounds, threads, root, dir, bin) =
+        (s.args, s.rounds, s.threads, s.root, s.dir, s.bin);
     let splash = std::env::var_os("RANKINE_PEER_VENV")
         .map(PathBuf::from)
         .unwrap_or_else(|| root.join("target/peers/venv"))
@@ -219,7 +174,7 @@ fn main() {
                         .unwrap()
                         .parse::<u64>()
                         .unwrap();
-                    m.triangles = faces(&out.join(format!("fluid_{stem:04}.ply")));
+                    m.count = faces(&out.join(format!("fluid_{stem:04}.ply")));
                     m
                 }),
             ));
@@ -249,7 +204,7 @@ fn main() {
                         "-q",
                     ]);
                     let mut m = run(&mut c);
-                    m.triangles = faces(&out);
+                    m.count = faces(&out);
                     m
                 }),
             ));
@@ -265,18 +220,14 @@ fn main() {
             for m in &ms {
                 csv.push_str(&format!(
                     "{name},{label},{threads},{:.3},{:.3},{:.1},{}\n",
-                    m.wall, m.cpu, m.rss_mb, m.triangles
+                    m.wall, m.cpu, m.rss_mb, m.count
                 ));
             }
             table.push((name.to_string(), label.to_string(), ms));
         }
     }
     std::fs::write(root.join("target/bench/surface.csv"), csv).unwrap();
-    let med = |v: Vec<f64>| {
-        let mut v = v;
-        v.sort_by(|a, b| a.partial_cmp(b).unwrap());
-        v[v.len() / 2]
-    };
+    let med = median;
     println!("\nsurface reconstruction, {threads} threads, median of {rounds} rounds (r = spacing/2, l 2, c 0.5)");
     println!(
         "{:<26} {:<22} {:>8} {:>8} {:>9} {:>11}",
@@ -290,7 +241,7 @@ fn main() {
             med(ms.iter().map(|m| m.wall).collect()),
             med(ms.iter().map(|m| m.cpu).collect()),
             med(ms.iter().map(|m| m.rss_mb).collect()),
-            ms[0].triangles
+            ms[0].count
         );
     }
     println!("runs written to target/bench/surface.csv");

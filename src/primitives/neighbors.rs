@@ -140,6 +140,18 @@ impl Grid {
         }
     }
 
+    /// The occupied cells: (cell coordinate, first particle, one past the last), in z-order.
+    pub fn occupied(&self) -> impl Iterator<Item = (IVec3, usize, usize)> + '_ {
+        self.cells
+            .iter()
+            .map(|c| (c.coord, c.start as usize, c.end as usize))
+    }
+
+    /// The cell size (m).
+    pub fn cell_size(&self) -> Real {
+        1.0 / self.inv_cell
+    }
+
     /// Calls `f(start, end)` for the particle range of every occupied cell that intersects the
     /// axis-aligned box `lo..hi` (m), in z-order of the cells.
     pub fn visit_box(&self, lo: Vec3, hi: Vec3, mut f: impl FnMut(usize, usize)) {

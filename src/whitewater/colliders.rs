@@ -104,6 +104,36 @@ impl Colliders {
         })
     }
 
+    /// The leak test of a particle that moved from `from` to `x` over a substep ending at time
+    /// `t` (s): when `x` is inside a solid and `from` was not, the particle goes back along its
+    /// path to just past the surface it crossed (bisection, 20 halvings) before [`push_out`]
+    /// moves it in front of that surface. Pushing out along the nearest surface alone is wrong
+    /// where solids meet: a spray particle skimming the floor into the side of a box standing
+    /// on it is nearest to the box's bottom face, and would be pushed through it into the
+    /// floor. Where `from` is itself inside (a moving solid swept over the particle), the
+    /// nearest surface is the way out. Returns whether the particle moved.
+    ///
+    /// [`push_out`]: Self::push_out
+    pub fn leak_test(&self, from: Vec3, x: &mut Vec3, v: &mut Vec3, t: f64, r: f64) -> bool {
+        if self.is_free(*x, t) {
+            return false;
+        }
+        if self.is_free(from, t) {
+            let (mut free, mut inside) = (0.0 as Real, 1.0 as Real);
+            let end = *x;
+            for _ in 0..20 {
+                let mid = 0.5 * (free + inside);
+                if self.is_free(from.lerp(end, mid), t) {
+                    free = mid;
+                } else {
+                    inside = mid;
+                }
+            }
+            *x = from.lerp(end, inside);
+        }
+        self.push_out(x, v, t, r)
+    }
+
     /// The leak test at time `t` (s) for particle radius `r` (m): a point less than `depth`
     /// behind a surface goes to PUSH_OUT r in front of it and loses its velocity into the
     /// solid (relative to the solid's surface velocity). Where solids meet (a box on a floor),

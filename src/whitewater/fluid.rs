@@ -4,8 +4,10 @@
 
 use crate::io::ply::{PointCloud, NO_ID};
 use crate::primitives::kernel::CubicSpline;
-use crate::primitives::neighbors::{permute, z_order, Grid};
+use crate::primitives::neighbors::{cell_of, morton, permute, z_order, Grid};
 use crate::{Real, Vec3};
+use glam::IVec3;
+use rustc_hash::FxHashMap;
 
 /// A fluid frame, sorted for neighbour queries.
 pub struct FluidFrame {
@@ -19,6 +21,8 @@ pub struct FluidFrame {
     pub grid: Grid,
     /// The kernel (support h = the simulation's).
     pub kernel: CubicSpline,
+    /// Per grid cell (Morton key), the largest fluid speed within two cells of it (m/s).
+    speed_bound: FxHashMap<u64, Real>,
 }
 
 impl FluidFrame {
@@ -44,13 +48,24 @@ impl FluidFrame {
         let perm = z_order(&x, h);
         let (x, v, id) = (permute(&x, &perm), permute(&v, &perm), permute(&id, &perm));
         let grid = Grid::build(&x, h);
+        let speed_bound = speed_bounds(&grid, &v);
         Ok(Self {
             x,
             v,
             id,
             grid,
             kernel: CubicSpline::new(h),
+            speed_bound,
         })
+    }
+
+    /// An upper bound of the interpolated fluid speed (m/s) at every point within one cell
+    /// size h of `x`: the largest speed of the fluid particles within two cells of `x`'s cell,
+    /// which holds every particle within 2h of `x` (the support of every such point); 0 where
+    /// there is no fluid near.
+    pub fn speed_bound(&self, x: Vec3) -> Real {
+        let c = cell_of(x, 1.0 / self.grid.cell_size());
+        self.speed_bound.get(&morton(c)).copied().unwrap_or(0.0)
     }
 
     /// Number of particles.
@@ -80,4 +95,26 @@ impl FluidFrame {
             (Vec3::ZERO, n)
         }
     }
+}
+
+/// Per cell within two cells of an occupied one, the largest fluid speed of the occupied cells
+/// within two cells of it (m/s). Written by hand: a max-dilation over a sparse grid, which is
+/// 125 hash updates per occupied cell.
+fn speed_bounds(grid: &Grid, v: &[Vec3]) -> FxHashMap<u64, Real> {
+    let mut out: FxHashMap<u64, Real> = FxHashMap::default();
+    for (c, start, end) in grid.occupied() {
+        let top = v[start..end]
+            .iter()
+            .map(|v| v.length())
+            .fold(0.0 as Real, Real::max);
+        for dz in -2..=2 {
+            for dy in -2..=2 {
+                for dx in -2..=2 {
+                    let e = out.entry(morton(c + IVec3::new(dx, dy, dz))).or_insert(0.0);
+                    *e = e.max(top);
+                }
+            }
+        }
+    }
+    out
 }

@@ -40,9 +40,10 @@ use std::time::Instant;
 
 /// Header of `OUT/whitewater/stats.csv`: per frame the counts of each type, the births of the
 /// frame, the foam whose lifetime ended and the particles that left the domain over the
-/// interval before it, the leak-test corrections and the substeps.
+/// interval before it, the leak-test corrections, the most substeps any particle took and the
+/// substeps of all particles together (the stage's work).
 pub const STATS_HEADER: &str =
-    "frame,time,spray,foam,bubbles,born,expired,escaped,pushed_out,substeps";
+    "frame,time,spray,foam,bubbles,born,expired,escaped,pushed_out,substeps,particle_substeps";
 
 /// First header comment of a whitewater frame.
 const MAGIC: &str = "rankine whitewater 1";
@@ -510,7 +511,7 @@ pub fn run(
         write_frame(&out, frame, src.time, fps, r, &rec, &state)?;
         let c = state.counts();
         stats.push(format!(
-            "{frame},{:.9},{},{},{},{n_born},{},{},{},{}",
+            "{frame},{:.9},{},{},{},{n_born},{},{},{},{},{}",
             src.time,
             c[0],
             c[1],
@@ -518,7 +519,8 @@ pub fn run(
             report.expired,
             report.escaped,
             report.pushed_out,
-            report.substeps
+            report.substeps,
+            report.particle_substeps
         ));
         write_stats(&stats_path, &stats)?;
         summary.written += 1;

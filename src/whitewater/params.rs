@@ -47,6 +47,10 @@ pub struct WhitewaterParams {
     pub seed: u64,
 }
 
+/// The stage's numerical method, part of the settings fingerprint: 2 = substeps per particle
+/// (1 was one substep length for every particle, set by the fastest fluid particle).
+const METHOD: &str = "rankine whitewater method 2";
+
 impl Default for WhitewaterParams {
     fn default() -> Self {
         Self {
@@ -118,9 +122,14 @@ impl WhitewaterParams {
         Ok(())
     }
 
-    /// A fingerprint of the settings (CRC-32 of their TOML), recorded in every output frame.
+    /// A fingerprint of the settings and of the stage's numerical method (CRC-32 of their
+    /// TOML after [`METHOD`]), recorded in every output frame: frames made by an earlier method
+    /// count as stale and are recomputed.
     pub fn fingerprint(&self) -> String {
         let text = toml::to_string(self).expect("whitewater settings serialise");
-        format!("{:08x}", crc32fast::hash(text.as_bytes()))
+        format!(
+            "{:08x}",
+            crc32fast::hash(format!("{METHOD}\n{text}").as_bytes())
+        )
     }
 }
