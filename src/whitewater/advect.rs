@@ -99,8 +99,8 @@ fn speed_bound(
 /// Advances every diffuse particle over the interval, deleting foam whose life ended and
 /// particles that left the domain, and classifies the survivors at its end.
 ///
-/// Each particle takes its own substeps: as long as its speed bound ([`speed_bound`], with the
-/// fluid's from [`FluidFrame::speed_bound`] of both frames) allows [`MAX_TRAVEL`] particle radii
+/// Each particle takes its own substeps: as long as its speed bound (`speed_bound`, with the
+/// fluid's from [`FluidFrame::speed_bound`] of both frames) allows `MAX_TRAVEL` (2) particle radii
 /// of travel, and at least dt / 256. A slow foam particle on a calm surface takes one or two,
 /// spray in a jet as many as its speed needs. After every substep the leak test
 /// ([`Colliders::leak_test`]) puts a particle that crossed into a solid back where it crossed.

@@ -123,7 +123,7 @@ impl WhitewaterParams {
     }
 
     /// A fingerprint of the settings and of the stage's numerical method (CRC-32 of their
-    /// TOML after [`METHOD`]), recorded in every output frame: frames made by an earlier method
+    /// TOML after the `METHOD` line), recorded in every output frame: frames made by an earlier method
     /// count as stale and are recomputed.
     pub fn fingerprint(&self) -> String {
         let text = toml::to_string(self).expect("whitewater settings serialise");
