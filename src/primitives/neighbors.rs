@@ -334,27 +334,8 @@ pub fn build(
         }
         sums.extend_from_slice(&p.sums);
     }
-    let mut index = vec![0u32; total];
-    let mut grad = vec![Vec3::ZERO; total];
-    let mut index_slices = Vec::with_capacity(parts.len());
-    let mut grad_slices = Vec::with_capacity(parts.len());
-    let (mut ri, mut rg) = (index.as_mut_slice(), grad.as_mut_slice());
-    for p in &parts {
-        let (a, b) = ri.split_at_mut(p.index.len());
-        index_slices.push(a);
-        ri = b;
-        let (a, b) = rg.split_at_mut(p.grad.len());
-        grad_slices.push(a);
-        rg = b;
-    }
-    parts
-        .par_iter()
-        .zip(index_slices)
-        .zip(grad_slices)
-        .for_each(|((p, di), dg)| {
-            di.copy_from_slice(&p.index);
-            dg.copy_from_slice(&p.grad);
-        });
+    let index = concat(&parts, total, |p| &p.index);
+    let grad = concat(&parts, total, |p| &p.grad);
     debug_assert_eq!(offsets.len(), queries.len() + 1);
     (
         NeighborList {
@@ -365,6 +346,34 @@ pub fn build(
         sums,
         curls,
     )
+}
+
+/// The `field` slices of `parts` one after the other (`total` elements in all), copied in
+/// parallel into disjoint ranges of an uninitialised buffer. Written by hand because neither
+/// std nor rayon concatenates in parallel without first zero-filling the destination, which
+/// for the pair arrays (about 1.1 million pairs on the reference scene) cost as much memory
+/// traffic as the copy itself.
+fn concat<P: Sync, T: Copy + Send + Sync>(
+    parts: &[P],
+    total: usize,
+    field: impl Fn(&P) -> &Vec<T> + Sync,
+) -> Vec<T> {
+    let mut out: Vec<T> = Vec::with_capacity(total);
+    let mut slices = Vec::with_capacity(parts.len());
+    let mut rest = &mut out.spare_capacity_mut()[..total];
+    for p in parts {
+        let (a, b) = rest.split_at_mut(field(p).len());
+        slices.push(a);
+        rest = b;
+    }
+    assert!(rest.is_empty(), "the parts hold {total} elements");
+    parts.par_iter().zip(slices).for_each(|(p, dst)| {
+        dst.write_copy_of_slice(field(p));
+    });
+    // SAFETY: the slices partition the first `total` elements of the spare capacity (the
+    // assertion above), and every element of each slice was written just now.
+    unsafe { out.set_len(total) };
+    out
 }
 
 /// Grid and list for a point set against itself, for callers that do not keep a grid (setup,
