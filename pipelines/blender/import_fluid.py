@@ -663,18 +663,21 @@ def build_node_group(sequence, material):
     builder.next_column()
     smooth = builder.add("GeometryNodeSetShadeSmooth")
     builder.link(geometry, smooth.inputs[0])
-    geometry = smooth.outputs[0]
+    _finish_tree(builder, smooth.outputs[0], material)
+    return tree
+
+
+def _finish_tree(builder, geometry, material):
+    """Ends a node group: `material` (when given) on `geometry`, then the group output."""
     if material is not None:
         builder.next_column()
         set_material = builder.add("GeometryNodeSetMaterial")
         set_material.inputs["Material"].default_value = material
         builder.link(geometry, set_material.inputs["Geometry"])
         geometry = set_material.outputs["Geometry"]
-
     builder.next_column()
     output = builder.add("NodeGroupOutput")
     builder.link(geometry, output.inputs[0])
-    return tree
 
 
 def build_geometry_nodes_object(sequence, scene, material):
@@ -1018,15 +1021,7 @@ def build_whitewater_group(sequence, kind, code, radius, material):
     points.inputs["Radius"].default_value = radius
     builder.link(separate.outputs["Selection"], points.inputs["Mesh"])
     geometry = _build_velocity(builder, points.outputs["Points"], WHITEWATER_VELOCITY)
-    if material is not None:
-        builder.next_column()
-        set_material = builder.add("GeometryNodeSetMaterial")
-        set_material.inputs["Material"].default_value = material
-        builder.link(geometry, set_material.inputs["Geometry"])
-        geometry = set_material.outputs["Geometry"]
-    builder.next_column()
-    output = builder.add("NodeGroupOutput")
-    builder.link(geometry, output.inputs[0])
+    _finish_tree(builder, geometry, material)
     return tree
 
 

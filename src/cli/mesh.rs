@@ -1,6 +1,5 @@
 //! `rankine mesh CACHE_DIR|"PATTERN_{}.ply" -o OUT [...]`
 
-use indicatif::{ProgressBar, ProgressStyle};
 use rankine::meshing::{self, Format, Input, MeshJob};
 use rankine::pipeline::{KernelShape, MeshOptions};
 use rankine::stop::StopToken;
@@ -135,16 +134,10 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
 
 /// Runs a meshing job with a progress bar and a summary line (shared with `rankine run`).
 pub fn mesh_job(job: &MeshJob, quiet: bool, stop: &StopToken) -> anyhow::Result<()> {
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(0)
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:30.green/blue} mesh {pos}/{len}  {msg}  [{elapsed_precise} < {eta_precise}]",
-        )
-        .expect("template"),
+    let bar = super::progress_bar(
+        quiet,
+        0,
+        "{bar:30.green/blue} mesh {pos}/{len}  {msg}  [{elapsed_precise} < {eta_precise}]",
     );
     let s = meshing::run(job, stop, &mut |p| {
         bar.set_length(p.total as u64);

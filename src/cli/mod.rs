@@ -100,6 +100,17 @@ pub struct Common {
 }
 
 /// Sets the global thread count (0 = all cores).
+/// A progress bar of `len` steps drawn with the indicatif `template`, hidden under `--quiet`.
+fn progress_bar(quiet: bool, len: u64, template: &str) -> indicatif::ProgressBar {
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(len)
+    };
+    bar.set_style(indicatif::ProgressStyle::with_template(template).expect("valid template"));
+    bar
+}
+
 fn init_threads(threads: usize) -> anyhow::Result<()> {
     anyhow::ensure!(
         threads <= 1024,

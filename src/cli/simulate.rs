@@ -2,7 +2,6 @@
 //! [--force]`
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use rankine::simulate::{self, Mode};
 use rankine::stop::StopToken;
 use std::path::PathBuf;
@@ -51,16 +50,10 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
         rayon::current_num_threads()
     );
     let frames = scene.last_frame();
-    let bar = if args.common.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(frames)
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:30.cyan/blue} frame {pos}/{len}  t={msg}  [{elapsed_precise} < {eta_precise}]",
-        )
-        .expect("valid template"),
+    let bar = super::progress_bar(
+        args.common.quiet,
+        frames,
+        "{bar:30.cyan/blue} frame {pos}/{len}  t={msg}  [{elapsed_precise} < {eta_precise}]",
     );
     let started = Instant::now();
     let mut steps_total = 0u64;

@@ -1,7 +1,6 @@
 //! `rankine study STUDY.toml [-o DIR] [--variant NAME] [--charts-only] [--force] [--threads N]`
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use rankine::stop::StopToken;
 use rankine::study::{self, Event, StudyOptions};
 use std::path::PathBuf;
@@ -38,14 +37,10 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
             }
         }
     }
-    let bar = if args.common.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(0)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{prefix:>16} {bar:30.cyan/blue} frame {pos}/{len}  {msg}")
-            .expect("valid template"),
+    let bar = super::progress_bar(
+        args.common.quiet,
+        0,
+        "{prefix:>16} {bar:30.cyan/blue} frame {pos}/{len}  {msg}",
     );
     let opts = StudyOptions {
         only: args.variant.clone(),

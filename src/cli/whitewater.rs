@@ -1,7 +1,6 @@
 //! `rankine whitewater CACHE -o OUT [--frames A..B] [--config FILE] [--force]`
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use rankine::stop::StopToken;
 use rankine::whitewater::{self, WhitewaterJob, WhitewaterParams};
 use std::path::{Path, PathBuf};
@@ -67,16 +66,10 @@ pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
 
 /// Runs the stage with a progress bar and a summary line (shared with `rankine run`).
 pub fn whitewater_job(job: &WhitewaterJob, quiet: bool, stop: &StopToken) -> anyhow::Result<()> {
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(0)
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:30.cyan/blue} whitewater {pos}/{len}  {msg}  [{elapsed_precise} < {eta_precise}]",
-        )
-        .expect("template"),
+    let bar = super::progress_bar(
+        quiet,
+        0,
+        "{bar:30.cyan/blue} whitewater {pos}/{len}  {msg}  [{elapsed_precise} < {eta_precise}]",
     );
     let s = whitewater::run(job, stop, &mut |p| {
         bar.set_length(p.total as u64);

@@ -147,9 +147,9 @@ impl Grid {
             .map(|c| (c.coord, c.start as usize, c.end as usize))
     }
 
-    /// The cell size (m).
-    pub fn cell_size(&self) -> Real {
-        1.0 / self.inv_cell
+    /// The coordinate of the cell that holds `x` (the same as the grid's own).
+    pub fn cell(&self, x: Vec3) -> IVec3 {
+        cell_of(x, self.inv_cell)
     }
 
     /// Calls `f(start, end)` for the particle range of every occupied cell that intersects the

@@ -4,7 +4,7 @@
 
 use crate::io::ply::{PointCloud, NO_ID};
 use crate::primitives::kernel::CubicSpline;
-use crate::primitives::neighbors::{cell_of, morton, permute, z_order, Grid};
+use crate::primitives::neighbors::{morton, permute, z_order, Grid};
 use crate::{Real, Vec3};
 use glam::IVec3;
 use rustc_hash::FxHashMap;
@@ -64,8 +64,8 @@ impl FluidFrame {
     /// which holds every particle within 2h of `x` (the support of every such point); 0 where
     /// there is no fluid near.
     pub fn speed_bound(&self, x: Vec3) -> Real {
-        let c = cell_of(x, 1.0 / self.grid.cell_size());
-        self.speed_bound.get(&morton(c)).copied().unwrap_or(0.0)
+        let key = morton(self.grid.cell(x));
+        self.speed_bound.get(&key).copied().unwrap_or(0.0)
     }
 
     /// Number of particles.
