@@ -235,6 +235,61 @@ impl NeighborList {
     }
 }
 
+/// The target points of the (up to 27) cells around one query cell, gathered into one contiguous
+/// structure-of-arrays buffer so that the distance filter of every query point in the cell is one
+/// loop the compiler vectorises. Written by hand: the filter is the neighbour search's inner
+/// loop, and with the points scanned in place, range by range, with a branch per candidate, it
+/// was most of the search's cost (about one candidate in six is a neighbour, too irregular for the
+/// branch predictor).
+#[derive(Default)]
+struct Candidates {
+    x: Vec<Real>,
+    y: Vec<Real>,
+    z: Vec<Real>,
+    index: Vec<u32>,
+    r2: Vec<Real>,
+    /// The filter's output; one slot longer than the candidates, see [`Candidates::within`].
+    hits: Vec<u32>,
+}
+
+impl Candidates {
+    /// Fills the buffer with the points of `ranges`, in order.
+    fn gather(&mut self, targets: &[Vec3], ranges: &[(u32, u32)]) {
+        self.x.clear();
+        self.y.clear();
+        self.z.clear();
+        self.index.clear();
+        for &(s, e) in ranges {
+            let points = &targets[s as usize..e as usize];
+            self.x.extend(points.iter().map(|t| t.x));
+            self.y.extend(points.iter().map(|t| t.y));
+            self.z.extend(points.iter().map(|t| t.z));
+            self.index.extend(s..e);
+        }
+        let m = self.index.len();
+        self.r2.resize(m, 0.0);
+        self.hits.resize(m + 1, 0);
+    }
+
+    /// The indices of the candidates closer to `p` than `sqrt(radius2)`, in gathered order.
+    #[inline]
+    fn within(&mut self, p: Vec3, radius2: Real) -> &[u32] {
+        let m = self.index.len();
+        let (x, y, z, r2) = (&self.x[..m], &self.y[..m], &self.z[..m], &mut self.r2[..m]);
+        for k in 0..m {
+            let (dx, dy, dz) = (p.x - x[k], p.y - y[k], p.z - z[k]);
+            r2[k] = dx * dx + dy * dy + dz * dz;
+        }
+        // Every candidate is written, and the cursor advances only on a hit: no branch.
+        let mut found = 0;
+        for (&j, &d2) in self.index.iter().zip(r2.iter()) {
+            self.hits[found] = j;
+            found += (d2 < radius2) as usize;
+        }
+        &self.hits[..found]
+    }
+}
+
 /// Query cells handled by one parallel task.
 const CELLS_PER_TASK: usize = 16;
 
@@ -259,6 +314,9 @@ pub fn build(
     velocities: Option<&[Vec3]>,
 ) -> (NeighborList, Vec<Real>, Vec<Vec3>) {
     let h2 = kernel.support() * kernel.support();
+    // The filter's own rounding (components summed in another order) must not drop a pair that
+    // the exact test keeps: it lets through a sliver more, and the exact test decides.
+    let h2_filter = h2 * (1.0 + 1.0e-4);
     struct Part {
         counts: Vec<u32>,
         sums: Vec<Real>,
@@ -283,25 +341,26 @@ pub fn build(
                 grad: Vec::with_capacity(queries_here * 40),
             };
             let mut ranges = [(0u32, 0u32); 27];
+            let mut near = Candidates::default();
             for cell in cells {
                 let n = tgrid.around(cell.coord, &mut ranges);
+                near.gather(targets, &ranges[..n]);
                 for i in cell.start as usize..cell.end as usize {
                     let xi = queries[i];
                     let before = part.index.len();
                     let mut sum = 0.0;
                     let mut curl = Vec3::ZERO;
-                    for &(s, e) in &ranges[..n] {
-                        for j in s as usize..e as usize {
-                            let d = xi - targets[j];
-                            let r2 = d.length_squared();
-                            if r2 < h2 && !(same_set && j == i) {
-                                let (w, g) = kernel.w_and_grad(d, r2.sqrt());
-                                part.index.push(j as u32);
-                                part.grad.push(g);
-                                sum += w * weights.map_or(1.0, |w| w[j]);
-                                if let Some(v) = velocities {
-                                    curl += (v[i] - v[j]).cross(g);
-                                }
+                    for &j in near.within(xi, h2_filter) {
+                        let j = j as usize;
+                        let d = xi - targets[j];
+                        let r2 = d.length_squared();
+                        if r2 < h2 && !(same_set && j == i) {
+                            let (w, g) = kernel.w_and_grad(d, r2.sqrt());
+                            part.index.push(j as u32);
+                            part.grad.push(g);
+                            sum += w * weights.map_or(1.0, |w| w[j]);
+                            if let Some(v) = velocities {
+                                curl += (v[i] - v[j]).cross(g);
                             }
                         }
                     }
