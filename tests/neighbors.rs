@@ -61,7 +61,7 @@ fn ours(k: &CubicSpline, points: &[Vec3], targets: &[Vec3], same: bool) -> Vec<B
         for (slot, &j) in list.range(i).zip(list.of(i)) {
             let d = ps[i] - ts[j as usize];
             assert_eq!(
-                list.grad[slot],
+                list.gradient(slot),
                 k.w_and_grad(d, d.length()).1,
                 "stored gradient of pair ({i}, {j})"
             );

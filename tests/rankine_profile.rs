@@ -161,7 +161,9 @@ fn rigid_rotation_gets_no_correction() {
                 .fluid
                 .range(i)
                 .zip(nb1.fluid.of(i))
-                .map(|(slot, &j)| (mass / rho) * nb1.fluid.grad[slot].dot(x1[i] - x1[j as usize]))
+                .map(|(slot, &j)| {
+                    (mass / rho) * nb1.fluid.gradient(slot).dot(x1[i] - x1[j as usize])
+                })
                 .sum::<Real>()
                 / 3.0;
             assert!(c > 0.95 && c < 1.05, "consistency factor {c}");

@@ -59,6 +59,9 @@ pub struct Measure {
     pub rss_mb: f64,
     /// What the run produced, counted by the caller (triangles, particles).
     pub count: u64,
+    /// The child's standard output and error (read after it exits: for short reports only).
+    pub stdout: String,
+    pub stderr: String,
 }
 
 /// Runs `cmd` to completion (panicking if it fails) and measures it. Wall time is taken here;
@@ -68,8 +71,8 @@ pub struct Measure {
 #[allow(clippy::zombie_processes)]
 pub fn run(cmd: &mut Command) -> Measure {
     let t = Instant::now();
-    let child = cmd
-        .stdout(std::process::Stdio::null())
+    let mut child = cmd
+        .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("spawn");
@@ -78,9 +81,18 @@ pub fn run(cmd: &mut Command) -> Measure {
     // SAFETY: rusage is plain data filled by the kernel; pid is our child.
     let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
     let r = unsafe { libc::wait4(pid, &mut status, 0, &mut ru) };
+    let read = |pipe: Option<&mut dyn std::io::Read>| {
+        let mut text = String::new();
+        if let Some(p) = pipe {
+            p.read_to_string(&mut text).expect("the child's output");
+        }
+        text
+    };
+    let stdout = read(child.stdout.as_mut().map(|p| p as &mut dyn std::io::Read));
+    let stderr = read(child.stderr.as_mut().map(|p| p as &mut dyn std::io::Read));
     assert!(
         r == pid && libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0,
-        "{cmd:?} failed"
+        "{cmd:?} failed: {stderr}"
     );
     let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
     Measure {
@@ -88,6 +100,8 @@ pub fn run(cmd: &mut Command) -> Measure {
         cpu: tv(ru.ru_utime) + tv(ru.ru_stime),
         rss_mb: ru.ru_maxrss as f64 / 1024.0,
         count: 0,
+        stdout,
+        stderr,
     }
 }
 

@@ -239,6 +239,9 @@ impl World {
             return Ok(());
         }
         let t = Instant::now();
+        // The stale lists go first: kept until the new ones were built, they were a third of the
+        // peak memory.
+        self.nb = Neighborhood::default();
         let h = self.params.kernel.support();
         self.remove_escaped();
         let fluid = &mut self.state.fluid;

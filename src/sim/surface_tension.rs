@@ -48,7 +48,7 @@ pub fn akinci(
             let mut n = Vec3::ZERO;
             for k in nb.fluid.range(i) {
                 let j = nb.fluid.index[k] as usize;
-                n += nb.fluid.grad[k] * (mass / rho[j]);
+                n += nb.fluid.gradient(k) * (mass / rho[j]);
             }
             n * h
         })

@@ -46,11 +46,11 @@ pub fn artificial(
                 let j = nb.fluid.index[k] as usize;
                 let vij = v[i] - v[j];
                 if want_curl {
-                    rot += vij.cross(nb.fluid.grad[k]);
+                    rot += vij.cross(nb.fluid.gradient(k));
                 }
                 if c != 0.0 {
                     let xij = x[i] - x[j];
-                    sum += nb.fluid.grad[k]
+                    sum += nb.fluid.gradient(k)
                         * (c * (mass / rho[j]) * vij.dot(xij) / (xij.length_squared() + eps));
                 }
             }
@@ -60,7 +60,7 @@ pub fn artificial(
                 let b = nb.boundary.index[k] as usize;
                 let xib = x[i] - bnd.x[b];
                 let vib = v[i] - bnd.v[b];
-                sum += nb.boundary.grad[k]
+                sum += nb.boundary.gradient(k)
                     * (cb * (bnd.psi[b] / rho[i]) * vib.dot(xib) / (xib.length_squared() + eps));
             }
         }

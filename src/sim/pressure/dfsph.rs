@@ -90,12 +90,13 @@ impl Dfsph {
                 let mut sum = Vec3::ZERO;
                 let mut sq = 0.0;
                 for k in nb.fluid.range(i) {
-                    let g = nb.fluid.grad[k] * v_fluid;
+                    let g = nb.fluid.gradient(k) * v_fluid;
                     sum += g;
                     sq += g.length_squared();
                 }
                 for k in nb.boundary.range(i) {
-                    sum += nb.boundary.grad[k] * (bnd.psi[nb.boundary.index[k] as usize] / rho0);
+                    sum +=
+                        nb.boundary.gradient(k) * (bnd.psi[nb.boundary.index[k] as usize] / rho0);
                 }
                 let d = sum.length_squared() + sq;
                 *alpha = if d > 1e-30 { 1.0 / d } else { 0.0 };
@@ -241,12 +242,12 @@ impl Dfsph {
             let mut div = 0.0;
             for k in fr {
                 let j = nb.fluid.index[k] as usize;
-                div += (vi - v0[j] - a[j] * dt).dot(nb.fluid.grad[k]);
+                div += (vi - v0[j] - a[j] * dt).dot(nb.fluid.gradient(k));
             }
             div *= v_fluid;
             for k in br {
                 let b = nb.boundary.index[k] as usize;
-                div += (vi - bnd.v[b]).dot(nb.boundary.grad[k]) * (bnd.psi[b] / rho0);
+                div += (vi - bnd.v[b]).dot(nb.boundary.gradient(k)) * (bnd.psi[b] / rho0);
             }
             let e = (base[i] + dt * div).max(0.0);
             *kappa = e * alpha[i] * inv_dt2;
@@ -267,11 +268,12 @@ impl Dfsph {
                 let ki = kappa[i];
                 let mut acc = Vec3::ZERO;
                 for k in nb.fluid.range(i) {
-                    acc -= nb.fluid.grad[k] * (v_fluid * (ki + kappa[nb.fluid.index[k] as usize]));
+                    acc -=
+                        nb.fluid.gradient(k) * (v_fluid * (ki + kappa[nb.fluid.index[k] as usize]));
                 }
                 if ki != 0.0 {
                     for k in nb.boundary.range(i) {
-                        acc -= nb.boundary.grad[k]
+                        acc -= nb.boundary.gradient(k)
                             * (ki * bnd.psi[nb.boundary.index[k] as usize] / rho0);
                     }
                 }

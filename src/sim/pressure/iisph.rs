@@ -131,12 +131,12 @@ impl Iisph {
                 let mut d_ii = Vec3::ZERO;
                 let mut div = 0.0;
                 for k in fr.clone() {
-                    let g = nb.fluid.grad[k];
+                    let g = nb.fluid.gradient(k);
                     d_ii -= g * (m * inv_rho2);
                     div += m * (v_adv[i] - v_adv[nb.fluid.index[k] as usize]).dot(g);
                 }
                 for k in br.clone() {
-                    let g = nb.boundary.grad[k];
+                    let g = nb.boundary.gradient(k);
                     let b = nb.boundary.index[k] as usize;
                     d_ii -= g * (bnd.psi[b] * inv_rho2);
                     div += bnd.psi[b] * (v_adv[i] - bnd.v[b]).dot(g);
@@ -144,12 +144,12 @@ impl Iisph {
                 d_ii *= dt2;
                 let mut a = 0.0;
                 for k in fr {
-                    let g = nb.fluid.grad[k];
+                    let g = nb.fluid.gradient(k);
                     let d_ji = g * (dt2 * m * inv_rho2);
                     a += m * (d_ii - d_ji).dot(g);
                 }
                 for k in br {
-                    a += bnd.psi[nb.boundary.index[k] as usize] * d_ii.dot(nb.boundary.grad[k]);
+                    a += bnd.psi[nb.boundary.index[k] as usize] * d_ii.dot(nb.boundary.gradient(k));
                 }
                 *a_ii = a;
                 *rho_adv = rho[i] + dt * div;
@@ -180,10 +180,11 @@ impl Iisph {
             .for_each(|(i, a)| {
                 let mut acc = Vec3::ZERO;
                 for k in nb.fluid.range(i) {
-                    acc -= nb.fluid.grad[k] * (m * (pr[i] + pr[nb.fluid.index[k] as usize]));
+                    acc -= nb.fluid.gradient(k) * (m * (pr[i] + pr[nb.fluid.index[k] as usize]));
                 }
                 for k in nb.boundary.range(i) {
-                    acc -= nb.boundary.grad[k] * (bnd.psi[nb.boundary.index[k] as usize] * pr[i]);
+                    acc -=
+                        nb.boundary.gradient(k) * (bnd.psi[nb.boundary.index[k] as usize] * pr[i]);
                 }
                 *a = acc;
             });
@@ -207,10 +208,10 @@ impl Iisph {
             let ai = a_p[i];
             let mut ap = 0.0;
             for k in nb.fluid.range(i) {
-                ap += m * (ai - a_p[nb.fluid.index[k] as usize]).dot(nb.fluid.grad[k]);
+                ap += m * (ai - a_p[nb.fluid.index[k] as usize]).dot(nb.fluid.gradient(k));
             }
             for k in nb.boundary.range(i) {
-                ap += bnd.psi[nb.boundary.index[k] as usize] * ai.dot(nb.boundary.grad[k]);
+                ap += bnd.psi[nb.boundary.index[k] as usize] * ai.dot(nb.boundary.gradient(k));
             }
             let rho_star = rho_adv[i] + dt2 * ap;
             *out = if a_ii[i].abs() > 1.0e-30 {

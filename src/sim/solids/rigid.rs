@@ -12,6 +12,7 @@
 //! impulses (no restitution, Coulomb friction), equal and opposite between two free solids, and
 //! a position correction.
 
+use crate::primitives::neighbors::PackedVec3;
 use crate::sim::reduce::CHUNK;
 use crate::sim::solids::geometry::Shape;
 use crate::Vec3;
@@ -200,7 +201,7 @@ pub fn fluid_forces(
     rho: &[crate::Real],
     offsets: &[u32],
     index: &[u32],
-    grad: &[Vec3],
+    grad: &[PackedVec3],
     bx: &[Vec3],
     psi: &[crate::Real],
     body: &[u32],
@@ -221,7 +222,7 @@ pub fn fluid_forces(
                     let Some(slot) = free[body[b] as usize] else {
                         continue;
                     };
-                    let g = grad[k];
+                    let g = Vec3::from(grad[k]);
                     let f = DVec3::new(g.x as f64, g.y as f64, g.z as f64)
                         * (mass * psi[b] as f64 * pi);
                     let xb = DVec3::new(bx[b].x as f64, bx[b].y as f64, bx[b].z as f64);

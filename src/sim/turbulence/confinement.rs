@@ -30,7 +30,7 @@ pub fn accelerate(
             let mut eta = Vec3::ZERO;
             for k in nb.fluid.range(i) {
                 let j = nb.fluid.index[k] as usize;
-                eta += nb.fluid.grad[k] * ((mass / rho[j]) * omega[j].length());
+                eta += nb.fluid.gradient(k) * ((mass / rho[j]) * omega[j].length());
             }
             let len = eta.length();
             if len > 1e-12 {

@@ -62,7 +62,7 @@ impl Micropolar {
                 let mut smooth = Vec3::ZERO;
                 for k in nb.fluid.range(i) {
                     let j = nb.fluid.index[k] as usize;
-                    let g = nb.fluid.grad[k];
+                    let g = nb.fluid.gradient(k);
                     let dw = w_i - old[j];
                     spin_curl += dw.cross(g) * mass;
                     curl += (v[i] - v[j]).cross(g) * mass;
@@ -70,7 +70,7 @@ impl Micropolar {
                 }
                 for k in nb.boundary.range(i) {
                     let b = nb.boundary.index[k] as usize;
-                    let g = nb.boundary.grad[k];
+                    let g = nb.boundary.gradient(k);
                     spin_curl += w_i.cross(g) * bnd.psi[b];
                     curl += (v[i] - bnd.v[b]).cross(g) * bnd.psi[b];
                 }

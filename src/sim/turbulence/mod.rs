@@ -21,7 +21,7 @@ pub fn vorticity(mass: Real, v: &[Vec3], rho: &[Real], nb: &Neighborhood, out: &
         .for_each(|(i, w)| {
             let mut sum = Vec3::ZERO;
             for k in nb.fluid.range(i) {
-                sum += (v[i] - v[nb.fluid.index[k] as usize]).cross(nb.fluid.grad[k]);
+                sum += (v[i] - v[nb.fluid.index[k] as usize]).cross(nb.fluid.gradient(k));
             }
             *w = sum * (mass / rho[i]);
         });
