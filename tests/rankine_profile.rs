@@ -132,6 +132,12 @@ fn uniform_vorticity_change_induces_nothing_in_the_interior() {
 /// exact gradient; 1.02 for the cubic spline with support 4r on a lattice of spacing 2r, the SPH
 /// discretisation error of Eq. 6 itself). It is the same after the body has turned for one step,
 /// and so the refinement adds nothing there.
+/// `p` turned by `angle` (rad) about the z axis (in the build's precision).
+fn rotate_z(p: Vec3, angle: Real) -> Vec3 {
+    let (sin, cos) = angle.sin_cos();
+    Vec3::new(cos * p.x - sin * p.y, sin * p.x + cos * p.y, p.z)
+}
+
 #[test]
 fn rigid_rotation_gets_no_correction() {
     let s: Real = 0.02;
@@ -140,8 +146,7 @@ fn rigid_rotation_gets_no_correction() {
     let mass = 1000.0 / rankine::sim::solids::boundary::lattice_sum(&k, s as f64) as Real;
     let spin = Vec3::new(0.0, 0.0, 3.0);
     let state = |angle: Real| {
-        let rot = glam::Mat3A::from_rotation_z(angle);
-        let x: Vec<Vec3> = pts.iter().map(|&p| rot * p).collect();
+        let x: Vec<Vec3> = pts.iter().map(|&p| rotate_z(p, angle)).collect();
         let x = neighbors::permute(&x, &neighbors::z_order(&x, 2.0 * s));
         let v: Vec<Vec3> = x.iter().map(|&p| spin.cross(p)).collect();
         let nb = neighborhood(&x, 2.0 * s);
@@ -152,7 +157,6 @@ fn rigid_rotation_gets_no_correction() {
     };
     let dt = 1e-3;
     let (x0, _, _, w0, _) = state(0.0);
-    let turned = glam::Mat3A::from_rotation_z(spin.z * dt);
     let (x1, mut v1, nb1, w1, rho1) = state(spin.z * dt);
     for (i, p) in x1.iter().enumerate() {
         if p.abs().max_element() <= 2.0 * s + 1e-6 {
@@ -180,7 +184,7 @@ fn rigid_rotation_gets_no_correction() {
         .map(|&p| {
             let j = x0
                 .iter()
-                .position(|&q| (turned * q - p).length() < 1e-5)
+                .position(|&q| (rotate_z(q, spin.z * dt) - p).length() < 1e-5)
                 .expect("same particle before the turn");
             w0[j]
         })

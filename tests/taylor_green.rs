@@ -10,7 +10,7 @@
 
 use crate::common;
 use rankine::sim::World;
-use rankine::Vec3;
+use rankine::{Real, Vec3};
 
 const NU: f64 = 0.002;
 const U: f64 = 0.1;
@@ -36,7 +36,7 @@ fn taylor_green(cell: f64, n: usize, model: &str, beta: f64, times: &[f64]) -> V
     for (x, v) in state.fluid.x.iter().zip(state.fluid.v.iter_mut()) {
         let (sx, cx) = (k * x.x as f64).sin_cos();
         let (sy, cy) = (k * x.y as f64).sin_cos();
-        *v = Vec3::new((U * sx * cy) as f32, (-U * cx * sy) as f32, 0.0);
+        *v = Vec3::new((U * sx * cy) as Real, (-U * cx * sy) as Real, 0.0);
     }
     w.restore(state).unwrap();
     let e0 = w.kinetic_energy();

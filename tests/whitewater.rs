@@ -11,7 +11,7 @@ use rankine::whitewater::colliders::Colliders;
 use rankine::whitewater::diffuse::{Diffuse, Kind};
 use rankine::whitewater::fluid::FluidFrame;
 use rankine::whitewater::{self, WhitewaterParams};
-use rankine::{CacheDir, Vec3};
+use rankine::{CacheDir, Real, Vec3};
 use std::path::Path;
 
 /// A block of 1,000 particles thrown at `speed` m/s against the far wall of a tank, past a
@@ -220,7 +220,7 @@ fn spray_follows_a_ballistic_arc() {
         advance(&mut d, &w, &p);
         d.quantize();
     }
-    let t = frames as f32 / fps as f32;
+    let t = frames as Real / fps as Real;
     let exact = x0 + v0 * t + g * (0.5 * t * t);
     let err = (d.x[0] - exact).length() / (exact - x0).length();
     // The bound: within 1 % of the analytic position over 0.5 s.
@@ -274,8 +274,8 @@ max = [0.3, 0.3, 0.4]
     for i in 0..5 {
         for j in 0..5 {
             d.x.push(Vec3::new(
-                0.11 + 0.02 * i as f32,
-                0.11 + 0.02 * j as f32,
+                0.11 + 0.02 * i as Real,
+                0.11 + 0.02 * j as Real,
                 0.05,
             ));
             d.v.push(Vec3::ZERO);
@@ -283,7 +283,7 @@ max = [0.3, 0.3, 0.4]
             d.life.push(3.0);
         }
     }
-    let start: Vec<f32> = d.x.iter().map(|x| x.z).collect();
+    let start: Vec<Real> = d.x.iter().map(|x| x.z).collect();
     let mut rose_by_half = false;
     for n in 10..30u64 {
         let (a, b) = (frame(n), frame(n + 1));
@@ -328,10 +328,13 @@ max = [0.3, 0.3, 0.4]
     };
     let (mesh, _) = rankine::reconstruct(&last.positions(), &params);
     for x in &d.x {
+        // Positions are Real (f32, or f64 with the `f64` feature); the cast is a no-op in one.
+        #[allow(clippy::unnecessary_cast)]
+        let p = x.to_array().map(|c| c as f32);
         let near = mesh
             .vertices
             .iter()
-            .map(|v| ((v[0] - x.x).powi(2) + (v[1] - x.y).powi(2) + (v[2] - x.z).powi(2)).sqrt())
+            .map(|v| ((v[0] - p[0]).powi(2) + (v[1] - p[1]).powi(2) + (v[2] - p[2]).powi(2)).sqrt())
             .fold(f32::MAX, f32::min);
         assert!(near <= 0.02, "foam at {x:?} is {near} m from the surface");
     }
