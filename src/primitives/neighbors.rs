@@ -360,8 +360,7 @@ pub fn build(
     velocities: Option<&[Vec3]>,
 ) -> (NeighborList, Vec<Real>, Vec<Vec3>) {
     let h2 = kernel.support() * kernel.support();
-    // The filter's own rounding (components summed in another order) must not drop a pair that
-    // the exact test keeps: it lets through a sliver more, and the exact test decides.
+    // The query point itself, which is not its own neighbour when the sets are the same.
     let own = |i: usize| same_set.then_some(i);
     let tasks: Vec<&[Cell]> = qgrid.cells.chunks(CELLS_PER_TASK).collect();
     // The first query point of every task, and one past the last.
