@@ -59,7 +59,7 @@ pub struct Measure {
     pub rss_mb: f64,
     /// What the run produced, counted by the caller (triangles, particles).
     pub count: u64,
-    /// The child's standard output and error (read after it exits: for short reports only).
+    /// The child's standard output and error.
     pub stdout: String,
     pub stderr: String,
 }
@@ -76,20 +76,26 @@ pub fn run(cmd: &mut Command) -> Measure {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("spawn");
+    // The pipes are drained while the child runs: a child that fills one (64 KB) would
+    // otherwise block on it and never exit.
+    let drain = |pipe: Option<Box<dyn std::io::Read + Send>>| {
+        std::thread::spawn(move || {
+            let mut text = String::new();
+            if let Some(mut p) = pipe {
+                let _ = p.read_to_string(&mut text);
+            }
+            text
+        })
+    };
+    let stdout = drain(child.stdout.take().map(|p| Box::new(p) as _));
+    let stderr = drain(child.stderr.take().map(|p| Box::new(p) as _));
     let pid = child.id() as libc::pid_t;
     let mut status = 0;
     // SAFETY: rusage is plain data filled by the kernel; pid is our child.
     let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
     let r = unsafe { libc::wait4(pid, &mut status, 0, &mut ru) };
-    let read = |pipe: Option<&mut dyn std::io::Read>| {
-        let mut text = String::new();
-        if let Some(p) = pipe {
-            p.read_to_string(&mut text).expect("the child's output");
-        }
-        text
-    };
-    let stdout = read(child.stdout.as_mut().map(|p| p as &mut dyn std::io::Read));
-    let stderr = read(child.stderr.as_mut().map(|p| p as &mut dyn std::io::Read));
+    let stdout = stdout.join().expect("the stdout reader");
+    let stderr = stderr.join().expect("the stderr reader");
     assert!(
         r == pid && libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0,
         "{cmd:?} failed: {stderr}"
