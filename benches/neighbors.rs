@@ -16,25 +16,16 @@
 //! ns/pair is the part's time over the fluid-fluid pairs (for the boundary list, over its own
 //! pairs). Rows are appended to target/bench/neighbors.csv.
 
+#[path = "common/child.rs"]
+mod child;
+
+use child::{flag, median};
 use rankine::primitives::neighbors::{self, Grid};
 use rankine::scene;
 use rankine::World;
 use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
-
-fn arg<T: std::str::FromStr>(args: &[String], flag: &str, default: T) -> T {
-    args.iter()
-        .position(|a| a == flag)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 /// Median wall time (s) of `rounds` calls of `f`.
 fn time(rounds: usize, mut f: impl FnMut()) -> f64 {
@@ -51,9 +42,9 @@ fn time(rounds: usize, mut f: impl FnMut()) -> f64 {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let rounds: usize = arg(&args, "--rounds", 30);
-    let threads: usize = arg(&args, "--threads", 2);
-    let end: f64 = arg(&args, "--end-time", 0.4);
+    let rounds: usize = flag(&args, "--rounds").map_or(30, |v| v.parse().expect("--rounds N"));
+    let threads: usize = flag(&args, "--threads").map_or(2, |v| v.parse().expect("--threads T"));
+    let end: f64 = flag(&args, "--end-time").map_or(0.4, |v| v.parse().expect("--end-time S"));
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build_global()
@@ -76,21 +67,22 @@ fn main() {
     let v: Vec<_> = neighbors::permute(&v, &perm);
     let grid = Grid::build(&x, h);
     let bnd = &world.boundary;
-    let fluid_pairs = neighbors::build(&kernel, &x, &grid, &x, &grid, true, None, None)
-        .0
-        .pairs();
-    let boundary_pairs = neighbors::build(
-        &kernel,
-        &x,
-        &grid,
-        &bnd.x,
-        &bnd.grid,
-        false,
-        Some(&bnd.psi),
-        None,
-    )
-    .0
-    .pairs();
+    let fluid_list =
+        |velocities| neighbors::build(&kernel, &x, &grid, &x, &grid, true, None, velocities);
+    let boundary_list = || {
+        neighbors::build(
+            &kernel,
+            &x,
+            &grid,
+            &bnd.x,
+            &bnd.grid,
+            false,
+            Some(&bnd.psi),
+            None,
+        )
+    };
+    let fluid_pairs = fluid_list(None).0.pairs();
+    let boundary_pairs = boundary_list().0.pairs();
 
     let parts: Vec<(&str, f64, usize)> = vec![
         (
@@ -110,41 +102,21 @@ fn main() {
         (
             "fluid list",
             time(rounds, || {
-                std::hint::black_box(neighbors::build(
-                    &kernel,
-                    &x,
-                    &grid,
-                    &x,
-                    &grid,
-                    true,
-                    None,
-                    Some(&v),
-                ));
+                std::hint::black_box(fluid_list(Some(&v)));
             }),
             fluid_pairs,
         ),
         (
             "fluid list, no curl",
             time(rounds, || {
-                std::hint::black_box(neighbors::build(
-                    &kernel, &x, &grid, &x, &grid, true, None, None,
-                ));
+                std::hint::black_box(fluid_list(None));
             }),
             fluid_pairs,
         ),
         (
             "boundary list",
             time(rounds, || {
-                std::hint::black_box(neighbors::build(
-                    &kernel,
-                    &x,
-                    &grid,
-                    &bnd.x,
-                    &bnd.grid,
-                    false,
-                    Some(&bnd.psi),
-                    None,
-                ));
+                std::hint::black_box(boundary_list());
             }),
             boundary_pairs,
         ),

@@ -26,7 +26,7 @@
 #[path = "common/child.rs"]
 mod child;
 
-use child::{median, run, Measure, Setup};
+use child::{flag, median, run, Measure, Setup};
 use std::process::Command;
 
 /// What one simulate run reported.
@@ -65,15 +65,8 @@ fn stage(text: &str, name: &str) -> f64 {
 
 fn main() {
     let s = Setup::new("scaling");
-    let arg = |flag: &str| {
-        s.args
-            .iter()
-            .position(|a| a == flag)
-            .and_then(|i| s.args.get(i + 1))
-            .cloned()
-    };
-    let end: f64 = arg("--end-time").map_or(0.04, |v| v.parse().expect("--end-time S"));
-    let resolutions: Vec<f64> = arg("--resolutions").map_or(vec![1.0, 2.07, 3.54], |v| {
+    let end: f64 = flag(&s.args, "--end-time").map_or(0.04, |v| v.parse().expect("--end-time S"));
+    let resolutions: Vec<f64> = flag(&s.args, "--resolutions").map_or(vec![1.0, 2.07, 3.54], |v| {
         v.split(',')
             .map(|f| f.parse().expect("--resolutions F,F,..."))
             .collect()

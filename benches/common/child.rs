@@ -22,12 +22,8 @@ pub struct Setup {
 impl Setup {
     pub fn new(name: &str) -> Self {
         let args: Vec<String> = std::env::args().collect();
-        let arg = |flag: &str, default: usize| {
-            args.iter()
-                .position(|a| a == flag)
-                .and_then(|i| args.get(i + 1))
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(default)
+        let arg = |name: &str, default: usize| {
+            flag(&args, name).map_or(default, |v| v.parse().expect("a count"))
         };
         let (rounds, threads) = (arg("--rounds", 2), arg("--threads", 2));
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -47,6 +43,14 @@ impl Setup {
             bin,
         }
     }
+}
+
+/// The value after `name` on the command line `args` (`--rounds 3` gives "3"), if it is there.
+pub fn flag<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .map(String::as_str)
 }
 
 /// One run of a child process.

@@ -287,8 +287,8 @@ impl Candidates {
         self.hits.resize(m + 1, 0);
     }
 
-    /// Calls `f(j, p - targets[j], |p - targets[j]|^2)` for every candidate `j` closer to `p`
-    /// than `sqrt(radius2)` except `skip` (the query point itself), in gathered order.
+    /// Calls `f(j)` for every candidate `j` closer to `p` than `sqrt(radius2)` (the strict test
+    /// `|p - targets[j]|^2 < radius2`) except `skip` (the query point itself), in gathered order.
     #[inline]
     fn visit(
         &mut self,
@@ -296,16 +296,14 @@ impl Candidates {
         p: Vec3,
         skip: Option<usize>,
         radius2: Real,
-        mut f: impl FnMut(usize, Vec3, Real),
+        mut f: impl FnMut(usize),
     ) {
         // The filter's own rounding (components summed in another order) must not drop a pair
         // that the exact test keeps: it lets through a sliver more, and the exact test decides.
         for &j in self.within(p, radius2 * (1.0 + 1.0e-4)) {
             let j = j as usize;
-            let d = p - targets[j];
-            let r2 = d.length_squared();
-            if r2 < radius2 && skip != Some(j) {
-                f(j, d, r2);
+            if (p - targets[j]).length_squared() < radius2 && skip != Some(j) {
+                f(j);
             }
         }
     }
@@ -385,9 +383,7 @@ pub fn build(
                 near.gather(targets, &ranges[..n]);
                 for i in cell.start as usize..cell.end as usize {
                     let before = found.len();
-                    near.visit(targets, queries[i], own(i), h2, |j, _, _| {
-                        found.push(j as u32)
-                    });
+                    near.visit(targets, queries[i], own(i), h2, |j| found.push(j as u32));
                     out[i - base] = (found.len() - before) as u32;
                 }
             }
@@ -407,19 +403,14 @@ pub fn build(
     let mut index: Vec<u32> = Vec::with_capacity(total);
     let mut grad: Vec<PackedVec3> = Vec::with_capacity(total);
     let mut sums = vec![0.0; queries.len()];
-    let mut curls = vec![
-        Vec3::ZERO;
-        if velocities.is_some() {
-            queries.len()
-        } else {
-            0
-        }
-    ];
-    let curl_bounds = if velocities.is_some() {
-        bounds.clone()
+    // Without velocities there are no curls: every task gets an empty slice.
+    let curl_len = if velocities.is_some() {
+        queries.len()
     } else {
-        vec![0; bounds.len()]
+        0
     };
+    let mut curls = vec![Vec3::ZERO; curl_len];
+    let curl_bounds: Vec<usize> = bounds.iter().map(|&b| b.min(curl_len)).collect();
     tasks
         .par_iter()
         .zip(&found)

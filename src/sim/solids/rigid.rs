@@ -12,7 +12,7 @@
 //! impulses (no restitution, Coulomb friction), equal and opposite between two free solids, and
 //! a position correction.
 
-use crate::primitives::neighbors::PackedVec3;
+use crate::primitives::neighbors::NeighborList;
 use crate::sim::reduce::CHUNK;
 use crate::sim::solids::geometry::Shape;
 use crate::Vec3;
@@ -189,7 +189,8 @@ pub fn solve_contacts(bodies: &[&RigidBody], states: &mut [RigidState], contacts
 }
 
 /// Pressure force and torque (about each body's centre `centers[k]`) that the fluid exerts on
-/// the boundary particles of every free solid, F_{b<-i} = m_i Psi_b (p_i / rho_i^2) gradW_ib.
+/// the boundary particles of every free solid, F_{b<-i} = m_i Psi_b (p_i / rho_i^2) gradW_ib,
+/// over the fluid particles' `boundary` neighbour lists.
 /// `free[body]` maps a boundary particle's body to its free-solid slot. Summed in fixed chunks
 /// of fluid particles in order, so the result does not depend on the thread count.
 #[allow(clippy::too_many_arguments)]
@@ -199,9 +200,7 @@ pub fn fluid_forces(
     mass: f64,
     p: &[crate::Real],
     rho: &[crate::Real],
-    offsets: &[u32],
-    index: &[u32],
-    grad: &[PackedVec3],
+    boundary: &NeighborList,
     bx: &[Vec3],
     psi: &[crate::Real],
     body: &[u32],
@@ -217,12 +216,12 @@ pub fn fluid_forces(
                 if pi == 0.0 {
                     continue;
                 }
-                for k in offsets[i] as usize..offsets[i + 1] as usize {
-                    let b = index[k] as usize;
+                for k in boundary.range(i) {
+                    let b = boundary.index[k] as usize;
                     let Some(slot) = free[body[b] as usize] else {
                         continue;
                     };
-                    let g = Vec3::from(grad[k]);
+                    let g = boundary.gradient(k);
                     let f = DVec3::new(g.x as f64, g.y as f64, g.z as f64)
                         * (mass * psi[b] as f64 * pi);
                     let xb = DVec3::new(bx[b].x as f64, bx[b].y as f64, bx[b].z as f64);
