@@ -19,7 +19,7 @@
 #[path = "common/child.rs"]
 mod child;
 
-use child::{flag, median};
+use child::{append_csv, flag, median};
 use rankine::primitives::neighbors::{self, Grid};
 use rankine::scene;
 use rankine::World;
@@ -129,17 +129,10 @@ fn main() {
     );
     println!("| part | ms | ns / pair |");
     println!("|---|---|---|");
-    let csv_path = root.join("target/bench/neighbors.csv");
-    std::fs::create_dir_all(csv_path.parent().unwrap()).unwrap();
-    let new = !csv_path.exists();
-    let mut csv = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&csv_path)
-        .unwrap();
-    if new {
-        writeln!(csv, "part,threads,particles,pairs,seconds,ns_per_pair").unwrap();
-    }
+    let mut csv = append_csv(
+        &root.join("target/bench/neighbors.csv"),
+        "part,threads,particles,pairs,seconds,ns_per_pair",
+    );
     for (name, s, pairs) in parts {
         let ns = s * 1e9 / pairs as f64;
         println!("| {name} | {:.2} | {ns:.2} |", s * 1e3);

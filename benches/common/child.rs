@@ -120,3 +120,20 @@ pub fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
     v[v.len() / 2]
 }
+
+/// `path` opened for appending rows, with the `header` line written first when the file is new
+/// (its folder is created).
+pub fn append_csv(path: &Path, header: &str) -> std::fs::File {
+    use std::io::Write;
+    std::fs::create_dir_all(path.parent().expect("a file in a folder")).expect("CSV folder");
+    let new = !path.exists();
+    let mut csv = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .expect("CSV file");
+    if new {
+        writeln!(csv, "{header}").expect("CSV header");
+    }
+    csv
+}

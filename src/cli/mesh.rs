@@ -150,7 +150,7 @@ pub fn mesh_job(job: &MeshJob, quiet: bool, stop: &StopToken) -> anyhow::Result<
     })?;
     bar.finish_and_clear();
     println!(
-        "{}: {} meshes written ({} replacing stale ones), {} skipped (current), {} deleted (no source frame), {} triangles, {:.1} s (kernels {:.1} s, field {:.1} s, contour {:.1} s), iso {:.3}, r {} m{}",
+        "{}: {} meshes written ({} replacing stale ones), {} skipped (current), {} deleted (no source frame), {} triangles, {:.2} s (kernels {:.2} s, field {:.2} s, contour {:.2} s, attributes and cleanup {:.2} s), iso {:.3}, r {} m{}",
         job.output.display(),
         s.written,
         s.stale,
@@ -161,6 +161,7 @@ pub fn mesh_job(job: &MeshJob, quiet: bool, stop: &StopToken) -> anyhow::Result<
         s.stages.kernels.as_secs_f64(),
         s.stages.field.as_secs_f64(),
         s.stages.contour.as_secs_f64(),
+        s.stages.post.as_secs_f64(),
         s.iso,
         s.particle_radius,
         if s.solids > 0 {

@@ -277,31 +277,34 @@ pub fn write_mesh<W: Write>(
     face.count = mesh.triangles.len();
     header.elements.add(vertex.clone());
     header.elements.add(face.clone());
-    let vertices: Vec<MeshVertex> = (0..mesh.vertices.len())
-        .map(|i| {
-            let p = mesh.vertices[i];
-            let n = if with_normals {
-                mesh.normals[i]
-            } else {
-                [0.0; 3]
-            };
-            let (u, speed, omega) = attributes.map_or(([0.0; 3], 0.0, 0.0), |a| {
-                (a.velocity[i], a.speed[i], a.vorticity[i])
-            });
-            MeshVertex([
-                p[0], p[1], p[2], n[0], n[1], n[2], u[0], u[1], u[2], speed, omega,
-            ])
-        })
-        .collect();
-    let faces: Vec<MeshFace> = mesh
-        .triangles
-        .iter()
-        .map(|t| MeshFace(t.to_vec()))
-        .collect();
     Writer::<MeshVertex>::new().write_header(out, &header)?;
-    Writer::<MeshVertex>::new().write_payload_of_element(out, &vertices, &vertex, &header)?;
-    Writer::<MeshFace>::new().write_payload_of_element(out, &faces, &face, &header)?;
-    Ok(())
+    // The body by hand: ply-rs-bw's payload writer looks every property up by name and takes
+    // each face as a vector of its own, which was a tenth of meshing a 22,500-particle frame
+    // (40 of 410 ms). Binary little-endian PLY is a fixed layout: per vertex the declared float
+    // properties in order, per face the count 3 (uchar) and three uint indices; the bytes are
+    // the ones ply-rs-bw wrote.
+    let per_vertex =
+        3 + if with_normals { 3 } else { 0 } + if attributes.is_some() { 5 } else { 0 };
+    let mut body =
+        Vec::with_capacity(mesh.vertices.len() * per_vertex * 4 + mesh.triangles.len() * 13);
+    for (i, p) in mesh.vertices.iter().enumerate() {
+        let mut put = |v: f32| body.extend_from_slice(&v.to_le_bytes());
+        p.iter().for_each(|&c| put(c));
+        if with_normals {
+            mesh.normals[i].iter().for_each(|&c| put(c));
+        }
+        if let Some(a) = attributes {
+            a.velocity[i].iter().for_each(|&c| put(c));
+            put(a.speed[i]);
+            put(a.vorticity[i]);
+        }
+    }
+    for t in &mesh.triangles {
+        body.push(3);
+        t.iter()
+            .for_each(|&k| body.extend_from_slice(&k.to_le_bytes()));
+    }
+    out.write_all(&body)
 }
 
 /// Reads a triangle mesh PLY (vertex x y z [nx ny nz] [velocity_x velocity_y velocity_z speed

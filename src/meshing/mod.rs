@@ -591,7 +591,7 @@ fn select_frames(job: &MeshJob) -> Result<(Vec<(u64, PathBuf)>, u64), MeshError>
 /// The velocity and vorticity magnitude of the particles of `cloud`, for the mesh's vertex
 /// attributes (PLY meshes only: OBJ has no per-vertex attributes); None when the frame has no
 /// velocities (a point cloud from another tool). Without vorticity the magnitude is 0.
-fn particle_fields(cloud: &ply::PointCloud) -> Option<ParticleFields> {
+pub fn particle_fields(cloud: &ply::PointCloud) -> Option<ParticleFields> {
     if !cloud.has[3..6].iter().all(|&h| h) {
         return None;
     }

@@ -176,7 +176,7 @@ impl Grid {
     /// Particle ranges of the (up to 27) occupied cells around cell coordinate `c`, in a fixed
     /// order. Returns how many were written into `out`.
     #[inline]
-    fn around(&self, c: IVec3, out: &mut [(u32, u32); 27]) -> usize {
+    pub fn around(&self, c: IVec3, out: &mut [(u32, u32); 27]) -> usize {
         let mut n = 0;
         for dz in -1..=1 {
             for dy in -1..=1 {

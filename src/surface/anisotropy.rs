@@ -49,6 +49,9 @@ pub struct ParticleKernels {
     pub det: Vec<Real>,
     /// Half extent of each kernel's support along x, y, z (m).
     pub extent: Vec<Vec3>,
+    /// Longest semi-axis of each kernel's support (m): h for isotropic kernels, h max_k s_k for
+    /// anisotropic ones. Every point the kernel reaches lies within it of the centre.
+    pub radius: Vec<Real>,
     /// Whether each particle lies near the surface: fewer neighbours within the kernel support
     /// than 95 % of a full lattice neighbourhood (the top layer or two). Blocks reached only by
     /// other particles' kernels are taken as inside the fluid; `field::sample` verifies that
@@ -162,12 +165,13 @@ pub fn kernels(points: &[Vec3], p: &SurfaceParams) -> ParticleKernels {
             g: None,
             det: vec![1.0 / (h * h * h); points.len()],
             extent: vec![e; points.len()],
+            radius: vec![h; points.len()],
             surface,
         };
     }
     let ks = bulk_scale(2.0 * p.particle_radius, ra as f64);
     let flat = flat_offset(2.0 * p.particle_radius, ra as f64);
-    let per: Vec<(Vec3, Mat3, Real, Vec3)> = points
+    let per: Vec<(Vec3, Mat3, Real, Vec3, Real)> = points
         .par_iter()
         .with_min_len(128)
         .map(|&x| {
@@ -206,6 +210,7 @@ pub fn kernels(points: &[Vec3], p: &SurfaceParams) -> ParticleKernels {
                 ga,
                 det as Real,
                 Vec3::new(ext.x as Real, ext.y as Real, ext.z as Real),
+                (hd * s.max_element()) as Real,
             )
         })
         .collect();
@@ -215,11 +220,12 @@ pub fn kernels(points: &[Vec3], p: &SurfaceParams) -> ParticleKernels {
         ..Default::default()
     };
     let mut gs = Vec::with_capacity(per.len());
-    for (c, g, d, e) in per {
+    for (c, g, d, e, r) in per {
         k.center.push(c);
         gs.push(g);
         k.det.push(d);
         k.extent.push(e);
+        k.radius.push(r);
     }
     k.g = Some(gs);
     k

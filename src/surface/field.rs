@@ -10,7 +10,7 @@
 //! row over the exact x interval where |G r| < 1.
 
 use crate::primitives::neighbors::{self, Grid};
-use crate::surface::anisotropy::{unit_cubic, ParticleKernels};
+use crate::surface::anisotropy::ParticleKernels;
 use crate::{Real, Vec3};
 use glam::IVec3;
 use rayon::prelude::*;
@@ -42,13 +42,18 @@ impl Field {
     #[inline]
     pub fn at(&self, v: IVec3) -> Real {
         let b = v.div_euclid(IVec3::splat(B));
+        let l = v - b * B;
+        self.block_values(b)
+            .get((l.x + B * (l.y + B * l.z)) as usize)
+    }
+
+    /// The values of block `b`: sampled, inside or outside.
+    #[inline]
+    pub fn block_values(&self, b: IVec3) -> BlockValues<'_> {
         match self.index.get(&b) {
-            Some(&k) => {
-                let l = v - b * B;
-                self.values[k as usize * BLOCK_LEN + (l.x + B * (l.y + B * l.z)) as usize]
-            }
-            None if self.interior.contains(&b) => INSIDE,
-            None => 0.0,
+            Some(&k) => BlockValues::Sampled(self.block(k as usize)),
+            None if self.interior.contains(&b) => BlockValues::Uniform(INSIDE),
+            None => BlockValues::Uniform(0.0),
         }
     }
 
@@ -74,10 +79,42 @@ impl Field {
             + (self.blocks.len() + self.interior.len()) * 32
     }
 
-    /// Central-difference gradient of phi at vertex `v` (1/m).
+    /// Central-difference gradient of phi at vertex `v` (1/m). The block of `v` is looked up
+    /// once; only neighbours across a block face take a lookup of their own.
     pub fn gradient(&self, v: IVec3) -> Vec3 {
-        let d = |a: IVec3| self.at(v + a) - self.at(v - a);
+        let b = v.div_euclid(IVec3::splat(B));
+        let l = v - b * B;
+        let own = self.block_values(b);
+        let at = |a: IVec3| {
+            let m = l + a;
+            if m.cmpge(IVec3::ZERO).all() && m.cmplt(IVec3::splat(B)).all() {
+                own.get((m.x + B * (m.y + B * m.z)) as usize)
+            } else {
+                self.at(v + a)
+            }
+        };
+        let d = |a: IVec3| at(a) - at(-a);
         Vec3::new(d(IVec3::X), d(IVec3::Y), d(IVec3::Z)) * (0.5 / self.cube)
+    }
+}
+
+/// The values of one block of the grid.
+#[derive(Clone, Copy, Debug)]
+pub enum BlockValues<'a> {
+    /// A sampled block: `BLOCK_LEN` values, x fastest.
+    Sampled(&'a [Real]),
+    /// An unsampled block: the same value everywhere ([`INSIDE`] or 0).
+    Uniform(Real),
+}
+
+impl BlockValues<'_> {
+    /// Value of local vertex `i` = x + B (y + B z).
+    #[inline]
+    pub fn get(&self, i: usize) -> Real {
+        match self {
+            BlockValues::Sampled(v) => v[i],
+            BlockValues::Uniform(u) => *u,
+        }
     }
 }
 
@@ -150,6 +187,8 @@ struct BlockIndex {
     grid: Grid,
     /// Cell size of `grid` (m).
     reach: Real,
+    /// 1/h = det(G)^(1/3) of every isotropic kernel (1/m); empty for anisotropic kernels.
+    inv_h: Vec<Real>,
 }
 
 impl BlockIndex {
@@ -170,6 +209,10 @@ impl BlockIndex {
         let order = neighbors::z_order(&k.center, reach);
         let centers = neighbors::permute(&k.center, &order);
         let grid = Grid::build(&centers, reach);
+        let inv_h = match k.g {
+            Some(_) => Vec::new(),
+            None => k.det.par_iter().map(|d| d.cbrt()).collect(),
+        };
         Self {
             origin,
             cube,
@@ -177,11 +220,13 @@ impl BlockIndex {
             order,
             grid,
             reach,
+            inv_h,
         }
     }
 
     /// Kernels whose vertex range overlaps block `b`, in z-order, through `f`.
-    fn overlapping(&self, b: IVec3, f: &mut dyn FnMut(usize)) {
+    #[inline(always)]
+    fn overlapping(&self, b: IVec3, mut f: impl FnMut(usize)) {
         let (blo, bhi) = (b * B, b * B + IVec3::splat(B - 1));
         let lo = self.origin
             + Vec3::new((b.x * B) as Real, (b.y * B) as Real, (b.z * B) as Real) * self.cube;
@@ -202,16 +247,58 @@ impl BlockIndex {
     /// Whether any kernel reaches block `b`.
     fn reached(&self, b: IVec3) -> bool {
         let mut hit = false;
-        self.overlapping(b, &mut |_| hit = true);
+        self.overlapping(b, |_| hit = true);
         hit
     }
 
-    /// The field values of block `b` into `out`.
+    /// The field values of block `b` into `out`, with the widest vector instructions this CPU
+    /// has (AVX2 where present: one instruction per row of 8 vertices; otherwise the SSE2 every
+    /// x86-64 CPU has). Both compute the same IEEE operations without fused multiply-adds, so the
+    /// field is the same to the bit on any machine.
     fn sample_block(&self, k: &ParticleKernels, b: IVec3, out: &mut [Real]) {
+        let mut kernels = Vec::with_capacity(256);
+        self.overlapping(b, |j| kernels.push(j as u32));
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            unsafe { self.splat_all_avx2(k, &kernels, b, out) };
+            return;
+        }
+        self.splat_all(k, &kernels, b, out);
+    }
+
+    /// [`Self::splat_all`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn splat_all_avx2(
+        &self,
+        k: &ParticleKernels,
+        kernels: &[u32],
+        b: IVec3,
+        out: &mut [Real],
+    ) {
+        self.splat_all(k, kernels, b, out);
+    }
+
+    /// Adds `kernels` (in this order) to block `b`. Inlined into the AVX2 variant, which
+    /// compiles it again for that instruction set.
+    #[inline(always)]
+    fn splat_all(&self, k: &ParticleKernels, kernels: &[u32], b: IVec3, out: &mut [Real]) {
         let base = b * B;
-        self.overlapping(b, &mut |j| {
-            splat(k, j, self.ranges[j], self.origin, self.cube, base, out)
-        });
+        for &j in kernels {
+            let j = j as usize;
+            let inv_h = self.inv_h.get(j).copied().unwrap_or(0.0);
+            splat(
+                k,
+                j,
+                self.ranges[j],
+                self.origin,
+                self.cube,
+                base,
+                inv_h,
+                out,
+            );
+        }
     }
 
     /// The blocks to sample (those of the surface kernels, in key order) and the shell of
@@ -332,8 +419,31 @@ fn confirmed_inside(f: &Field, b: IVec3, iso: Real) -> bool {
     true
 }
 
+/// ceil(x) for |x| < 2^31, as a float, without a libm call (SSE2 has no rounding
+/// instruction): the truncation plus one where it fell below x. Vectorises.
+#[inline(always)]
+fn ceil_f(x: Real) -> Real {
+    let t = (x as i32) as Real; // towards zero
+    t + ((t < x) as i32) as Real
+}
+
+/// floor(x) for |x| < 2^31, as a float; see [`ceil_f`].
+#[inline(always)]
+fn floor_f(x: Real) -> Real {
+    let t = (x as i32) as Real;
+    t - ((t > x) as i32) as Real
+}
+
 /// Adds kernel `j` to the block at vertex `base`: for every (y, z) row, only the x interval inside
-/// the ellipsoid |G r| < 1 is evaluated, with |G r|^2 = |a + x b|^2 a quadratic in x.
+/// the ellipsoid |G r| < 1 is evaluated, with |G r|^2 = |a + x b|^2 a quadratic in x. `inv_h` is
+/// the isotropic kernel's 1/h (1/m), unused for anisotropic kernels.
+///
+/// A row is evaluated at all [`B`] vertices at once, without branches, and only the vertices of
+/// the interval add their value: the compiler vectorises that loop, where the per-vertex branch
+/// between the spline's two pieces mispredicted about every other vertex. Each vertex's value is
+/// the same arithmetic as before, so the field is the same to the bit.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn splat(
     k: &ParticleKernels,
     j: usize,
@@ -341,6 +451,7 @@ fn splat(
     origin: Vec3,
     cube: Real,
     base: IVec3,
+    inv_h: Real,
     out: &mut [Real],
 ) {
     let (a, b) = (
@@ -352,7 +463,6 @@ fn splat(
     }
     let c = k.center[j];
     let scale = k.volume[j] * k.det[j];
-    let inv_h = k.det[j].cbrt();
     let gx = |v: Vec3| match &k.g {
         Some(g) => g[j] * v,
         None => v * inv_h,
@@ -363,26 +473,69 @@ fn splat(
     let corner = gx(origin + Vec3::new(base.x as Real, base.y as Real, base.z as Real) * cube - c);
     let bb = step.length_squared();
     let inv_bb = 1.0 / bb;
+    const N: usize = B as usize;
+    let (ax_lo, ax_hi) = (a.x as Real, b.x as Real);
     for z in a.z..=b.z {
-        for y in a.y..=b.y {
-            let row = (B * (y + B * z)) as usize;
-            let a0 = corner + dy * y as Real + dz * z as Real;
-            let (ab, aa) = (a0.dot(step), a0.length_squared());
-            let disc = ab * ab - bb * (aa - 1.0);
-            if disc <= 0.0 {
+        // The quadratic |a0 + x step|^2 = aa + x (2 ab + x bb) of every row of this z layer
+        // and its x interval inside the ellipsoid, for all B rows in one loop the compiler
+        // vectorises (the square root and the roundings were most of a row's cost). The same
+        // arithmetic, in the same order, as glam's a0 = corner + dy y + dz z, a0.step and
+        // a0.a0 per row; rows outside the kernel's range or missing the ellipsoid get an
+        // empty interval.
+        let zf = z as Real;
+        let (mut aa, mut ab) = ([0.0 as Real; N], [0.0 as Real; N]);
+        let (mut lo, mut hi) = ([0.0 as Real; N], [0.0 as Real; N]);
+        for y in 0..N {
+            let yf = y as Real;
+            let ax = (corner.x + dy.x * yf) + dz.x * zf;
+            let ay = (corner.y + dy.y * yf) + dz.y * zf;
+            let az = (corner.z + dy.z * yf) + dz.z * zf;
+            ab[y] = (ax * step.x + ay * step.y) + az * step.z;
+            aa[y] = (ax * ax + ay * ay) + az * az;
+            let disc = ab[y] * ab[y] - bb * (aa[y] - 1.0);
+            let root = disc.max(0.0).sqrt();
+            let row_in = disc > 0.0 && yf >= a.y as Real && yf <= b.y as Real;
+            let l = ceil_f((-ab[y] - root) * inv_bb).max(ax_lo);
+            let h = floor_f((-ab[y] + root) * inv_bb).min(ax_hi);
+            lo[y] = if row_in { l } else { B as Real };
+            hi[y] = if row_in { h } else { -1.0 };
+        }
+        for y in a.y as usize..=b.y as usize {
+            let (lo, hi) = (lo[y], hi[y]);
+            if lo > hi {
                 continue;
             }
-            let root = disc.sqrt();
-            let x_lo = (((-ab - root) * inv_bb).ceil() as i32).max(a.x);
-            let x_hi = (((-ab + root) * inv_bb).floor() as i32).min(b.x);
-            for x in x_lo..=x_hi {
+            let (aa, ab) = (aa[y], ab[y]);
+            let row = N * (y + N * z as usize);
+            let out: &mut [Real; N] = (&mut out[row..row + N])
+                .try_into()
+                .expect("a row has B vertices");
+            for (x, o) in out.iter_mut().enumerate() {
                 let xf = x as Real;
                 let q2 = aa + xf * (2.0 * ab + xf * bb);
-                if q2 < 1.0 {
-                    out[row + x as usize] += scale * unit_cubic(q2.max(0.0).sqrt());
-                }
+                let w = scale * unit_cubic_branchless(q2.max(0.0).sqrt());
+                let inside = xf >= lo && xf <= hi && q2 < 1.0;
+                *o += if inside { w } else { 0.0 };
             }
         }
+    }
+}
+
+/// [`unit_cubic`](crate::surface::anisotropy::unit_cubic) for q >= 0 with both pieces
+/// evaluated and one selected (the same arithmetic per piece, so the same values), for
+/// vectorised loops.
+#[inline(always)]
+fn unit_cubic_branchless(q: Real) -> Real {
+    const K: Real = 8.0 / std::f64::consts::PI as Real;
+    let inner = K * (6.0 * q * q * q - 6.0 * q * q + 1.0);
+    let t = 1.0 - q;
+    let outer = 2.0 * K * t * t * t;
+    if q <= 0.5 {
+        inner
+    } else if q < 1.0 {
+        outer
+    } else {
+        0.0
     }
 }
 
@@ -396,5 +549,70 @@ impl Key {
     }
     fn get(self) -> IVec3 {
         IVec3::new(self.2, self.1, self.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::{anisotropy, SurfaceParams};
+
+    /// A jittered lattice block with a free surface on every side, in z-order.
+    fn block() -> Vec<Vec3> {
+        let mut s = 7u32;
+        let mut rnd = move || {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (s >> 8) as Real / (1u32 << 24) as Real - 0.5
+        };
+        let mut pts = Vec::new();
+        for k in 0..8 {
+            for j in 0..8 {
+                for i in 0..8 {
+                    let p = Vec3::new(i as Real, j as Real, k as Real) * 0.02;
+                    pts.push(p + Vec3::new(rnd(), rnd(), rnd()) * 0.004);
+                }
+            }
+        }
+        let cell = SurfaceParams::default().anisotropy_radius() as Real;
+        neighbors::permute(&pts, &neighbors::z_order(&pts, cell))
+    }
+
+    /// The AVX2 build of the splatting loop gives the portable build's field to the bit, for
+    /// isotropic and anisotropic kernels (the claim in `BlockIndex::sample_block`).
+    #[test]
+    fn avx2_and_portable_fields_are_identical() {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            for anisotropic in [false, true] {
+                let p = SurfaceParams {
+                    anisotropic,
+                    ..Default::default()
+                };
+                let k = anisotropy::kernels(&block(), &p);
+                let cube = p.cube() as Real;
+                let index = BlockIndex::new(&k, cube);
+                let (blocks, _) = index.narrow_band(&k);
+                assert!(blocks.len() > 8, "the block has a surface band");
+                let mut touched = 0;
+                for &b in &blocks {
+                    let mut kernels = Vec::new();
+                    index.overlapping(b, |j| kernels.push(j as u32));
+                    let mut portable = vec![0.0; BLOCK_LEN];
+                    let mut avx2 = vec![0.0; BLOCK_LEN];
+                    index.splat_all(&k, &kernels, b, &mut portable);
+                    // SAFETY: AVX2 support was checked above.
+                    unsafe { index.splat_all_avx2(&k, &kernels, b, &mut avx2) };
+                    assert!(
+                        portable
+                            .iter()
+                            .zip(&avx2)
+                            .all(|(a, b)| a.to_bits() == b.to_bits()),
+                        "block {b}: the two builds differ"
+                    );
+                    touched += portable.iter().filter(|&&v| v > 0.0).count();
+                }
+                assert!(touched > 1000, "the compared blocks hold field values");
+            }
+        }
     }
 }

@@ -17,7 +17,7 @@
 //! Crossing points are kept at least 1 % of a cube from the cube corners, so no triangle is
 //! degenerate.
 
-use crate::surface::field::{Field, B, BLOCK_LEN};
+use crate::surface::field::{BlockValues, Field, B, BLOCK_LEN};
 use crate::{Real, Vec3};
 use glam::IVec3;
 use rayon::prelude::*;
@@ -119,32 +119,56 @@ pub fn contour(field: &Field, iso: Real) -> Vec<BlockMesh> {
             // Values of the block's vertices and of the +1 layer of its neighbours.
             const N: i32 = B + 1;
             let mut v = [0.0 as Real; (N * N * N) as usize];
-            let own = field.block(bi);
-            debug_assert_eq!(own.len(), BLOCK_LEN);
+            // The block itself and its seven neighbours on the + sides, each looked up once:
+            // index (dx + 2 dy + 4 dz) for the offset (dx, dy, dz).
+            let around: [BlockValues; 8] =
+                std::array::from_fn(|c| field.block_values(field.blocks[bi] + CORNER[c]));
+            debug_assert_eq!(field.block(bi).len(), BLOCK_LEN);
             for z in 0..N {
                 for y in 0..N {
                     for x in 0..N {
-                        v[(x + N * (y + N * z)) as usize] = if x < B && y < B && z < B {
-                            own[(x + B * (y + B * z)) as usize]
-                        } else {
-                            field.at(base + IVec3::new(x, y, z))
-                        };
+                        let (dx, dy, dz) = ((x / B) as usize, (y / B) as usize, (z / B) as usize);
+                        let local = (x % B) + B * ((y % B) + B * (z % B));
+                        v[(x + N * (y + N * z)) as usize] =
+                            around[dx + 2 * dy + 4 * dz].get(local as usize);
                     }
                 }
             }
+            // Inside bits per (y, z) row of the 9^3 values: bit x is v > iso. A run of cubes
+            // along x whose four corner rows are all inside or all outside has no crossing, and
+            // most rows of a block are such runs.
+            let mut rows = [0u16; (N * N) as usize];
+            for (r, m) in rows.iter_mut().enumerate() {
+                let vals = &v[r * N as usize..(r + 1) * N as usize];
+                *m = vals
+                    .iter()
+                    .enumerate()
+                    .fold(0, |m, (x, &a)| m | (((a > iso) as u16) << x));
+            }
+            const FULL: u16 = (1 << N) - 1;
             let mut out = BlockMesh::default();
             for z in 0..B {
                 for y in 0..B {
+                    let r = |dy: i32, dz: i32| rows[((y + dy) + N * (z + dz)) as usize];
+                    let corners = [r(0, 0), r(1, 0), r(0, 1), r(1, 1)];
+                    let all = corners.iter().fold(FULL, |a, &m| a & m);
+                    let any = corners.iter().fold(0, |a, &m| a | m);
+                    if all == FULL || any == 0 {
+                        continue;
+                    }
                     for x in 0..B {
+                        let pair = |m: u16| (m >> x) & 3;
+                        if corners.iter().all(|&m| pair(m) == 3)
+                            || corners.iter().all(|&m| pair(m) == 0)
+                        {
+                            continue;
+                        }
                         let at = |c: usize| {
                             let o = CORNER[c];
                             v[((x + o.x) + N * ((y + o.y) + N * (z + o.z))) as usize]
                         };
                         let vals: [Real; 8] = std::array::from_fn(at);
                         let inside = vals.map(|a| a > iso);
-                        if inside.iter().all(|&i| i) || inside.iter().all(|&i| !i) {
-                            continue;
-                        }
                         cube(
                             base + IVec3::new(x, y, z),
                             &vals,

@@ -26,17 +26,22 @@ pub struct SurfaceMesh {
 /// Numbers the vertex keys of all blocks, places the vertices on their grid edges and, with
 /// `normals`, gives each the outward normal -grad(phi)/|grad(phi)| interpolated along its edge.
 pub fn assemble(field: &Field, iso: Real, blocks: Vec<BlockMesh>, normals: bool) -> SurfaceMesh {
+    // Each block's vertex keys sorted and deduplicated in parallel first: a vertex is shared by
+    // about six triangles, so the global sort then sees a sixth of the keys.
     let mut keys: Vec<VertexKey> = blocks
         .par_iter()
-        .flat_map_iter(|b| b.triangles.iter().flatten().copied())
+        .flat_map_iter(|b| {
+            let mut own: Vec<VertexKey> = b.triangles.iter().flatten().copied().collect();
+            own.sort_unstable();
+            own.dedup();
+            own
+        })
         .collect();
     keys.par_sort_unstable();
     keys.dedup();
-    let index: FxHashMap<VertexKey, u32> = keys
-        .iter()
-        .enumerate()
-        .map(|(i, &k)| (k, i as u32))
-        .collect();
+    let mut index: FxHashMap<VertexKey, u32> =
+        FxHashMap::with_capacity_and_hasher(keys.len(), Default::default());
+    index.extend(keys.iter().enumerate().map(|(i, &k)| (k, i as u32)));
     let centroids: FxHashMap<VertexKey, (Vec3, Vec<VertexKey>)> = blocks
         .iter()
         .flat_map(|b| b.centroids.iter().map(|(k, p, l)| (*k, (*p, l.clone()))))
@@ -76,8 +81,8 @@ pub fn assemble(field: &Field, iso: Real, blocks: Vec<BlockMesh>, normals: bool)
             .collect(),
         normals: Vec::new(),
         triangles: blocks
-            .iter()
-            .flat_map(|b| b.triangles.iter().map(|t| t.map(|k| index[&k])))
+            .par_iter()
+            .flat_map_iter(|b| b.triangles.iter().map(|t| t.map(|k| index[&k])))
             .collect(),
         attributes: None,
     };
