@@ -71,6 +71,8 @@ pub struct Summary {
     pub sunk: u64,
     /// See `emitted`.
     pub leak_corrections: u64,
+    /// Steps the impact guard took again with a smaller time step (`solver.max_compression`).
+    pub retaken: u64,
     /// Mean pressure iterations per step.
     pub mean_iterations: f64,
     /// Mean and maximum measured compression over the run's steps (fractions).
@@ -306,6 +308,8 @@ struct Steps {
     iterations: u64,
     divergence_iterations: u64,
     max_iterations: u32,
+    /// Steps the impact guard took again.
+    retaken: u64,
     /// Sum over steps of the measured average density error.
     avg_density_error_sum: f64,
     max_density_error: f64,
@@ -325,20 +329,22 @@ fn advance(world: &mut World, target: f64, frame_dt: f64) -> Result<Steps, Unsta
         let particles = world.particle_count() as u64;
         let rep = world.step(target - world.time())?;
         log::debug!(
-            "t {:.6} dt {:.3e} iterations {} solver error avg {:.2e} max {:.2e}, measured avg {:.2e} max {:.2e}",
+            "t {:.6} dt {:.3e} iterations {} solver error avg {:.2e} max {:.2e}, measured avg {:.2e} max {:.2e}, retakes {}",
             world.time(),
             rep.dt,
             rep.solve.iterations,
             rep.solve.avg_error,
             rep.solve.max_error,
             rep.avg_density_error,
-            rep.max_density_error
+            rep.max_density_error,
+            rep.retakes
         );
         s.steps += 1;
         s.particle_steps += particles;
         s.iterations += rep.solve.iterations as u64;
         s.divergence_iterations += rep.divergence.iterations as u64;
         s.max_iterations = s.max_iterations.max(rep.solve.iterations);
+        s.retaken += u64::from(rep.retakes > 0);
         s.avg_density_error_sum += rep.avg_density_error;
         s.max_density_error = s.max_density_error.max(rep.max_density_error);
         s.dt_min = s.dt_min.min(rep.dt);
@@ -368,6 +374,7 @@ impl Steps {
         self.steps += f.steps;
         self.particle_steps += f.particle_steps;
         self.iterations += f.iterations;
+        self.retaken += f.retaken;
         self.avg_density_error_sum += f.avg_density_error_sum;
         self.max_density_error = self.max_density_error.max(f.max_density_error);
     }
@@ -390,6 +397,7 @@ impl Summary {
             emitted: 0,
             sunk: 0,
             leak_corrections: 0,
+            retaken: 0,
             mean_iterations: 0.0,
             avg_density_error: 0.0,
             max_density_error: 0.0,
@@ -403,6 +411,7 @@ impl Summary {
         self.steps = totals.steps;
         self.particle_steps = totals.particle_steps;
         self.max_density_error = totals.max_density_error;
+        self.retaken = totals.retaken;
         if totals.steps > 0 {
             self.mean_iterations = totals.iterations as f64 / totals.steps as f64;
             self.avg_density_error = totals.avg_density_error_sum / totals.steps as f64;

@@ -12,6 +12,7 @@ mod fuzz_readers;
 mod geometry_sources;
 mod hardening;
 mod hydrostatic;
+mod impacts;
 mod kernel;
 mod martin_moyce;
 mod mesh_cli;

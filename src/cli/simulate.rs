@@ -139,6 +139,12 @@ fn print_summary(s: &simulate::Summary) {
         100.0 * s.avg_density_error,
         100.0 * s.max_density_error
     );
+    if s.retaken > 0 {
+        println!(
+            "  {} steps taken again with a smaller time step (impact guard, solver.max_compression)",
+            s.retaken
+        );
+    }
     if s.emitted + s.sunk + s.leak_corrections > 0 {
         println!(
             "  {} particles emitted, {} deleted by sinks, {} leak-guard corrections",

@@ -167,6 +167,13 @@ pub struct Solver {
     /// below this fraction, so that impacts do not hide behind a small average. Default 0.01
     /// (1 %); 0 disables the test (average only, as in the IISPH paper).
     pub peak_density_error: f64,
+    /// Impact guard: the largest **measured** compression of any particle after a step (at the
+    /// new positions, fraction of rho0). A step that exceeds it is taken again from its start
+    /// with half the time step, up to four times (dt/16) and never below `dt_min`. The pressure
+    /// solve bounds the compression it predicts (`peak_density_error`); at impacts the real one
+    /// can be several times larger, because the prediction is linear in the particle motion.
+    /// Default 0 (off); it must exceed `peak_density_error` and `max_avg_density_error`.
+    pub max_compression: f64,
     /// Minimum pressure iterations per step. Default 2.
     pub min_iterations: u32,
     /// Maximum pressure iterations per step. Default 100.
@@ -218,6 +225,7 @@ impl Default for Solver {
             kind: SolverKind::Iisph,
             max_avg_density_error: 0.001,
             peak_density_error: 0.01,
+            max_compression: 0.0,
             min_iterations: 2,
             max_iterations: 100,
             divergence_tolerance: 0.001,

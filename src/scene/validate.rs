@@ -300,6 +300,28 @@ fn check_solver(c: &mut Checker, s: &Scene) {
             "use the default 0.01",
         );
     }
+    if !(sv.max_compression.is_finite() && (0.0..=1.0).contains(&sv.max_compression)) {
+        c.fail(
+            "solver.max_compression",
+            format!(
+                "must be a fraction in 0..1 (0 disables it), got {}",
+                sv.max_compression
+            ),
+            "use 0.02 (2 %) or leave it out",
+        );
+    } else if sv.max_compression > 0.0
+        && (sv.max_compression <= sv.peak_density_error
+            || sv.max_compression <= sv.max_avg_density_error)
+    {
+        c.fail(
+            "solver.max_compression",
+            format!(
+                "{} does not exceed what the pressure solve itself allows (peak_density_error {}, max_avg_density_error {}): every step would be taken again",
+                sv.max_compression, sv.peak_density_error, sv.max_avg_density_error
+            ),
+            "use a larger value, such as twice peak_density_error",
+        );
+    }
     if sv.max_iterations == 0 {
         c.fail(
             "solver.max_iterations",

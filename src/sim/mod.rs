@@ -119,6 +119,9 @@ pub struct StepReport {
     pub avg_density_error: f64,
     /// Measured maximum compression after the step (fraction of rho0).
     pub max_density_error: f64,
+    /// How many times the step was taken again with half the time step because its measured
+    /// compression exceeded `solver.max_compression`.
+    pub retakes: u32,
 }
 
 /// Wall time spent per stage, accumulated over the run.
@@ -182,6 +185,9 @@ pub struct FrameFields<'a> {
     pub domain: ([f64; 3], [f64; 3]),
 }
 
+/// Most halvings of one step by the impact guard (`solver.max_compression`): dt / 16.
+pub const MAX_RETAKES: u32 = 4;
+
 /// A running simulation.
 pub struct World {
     /// Fixed parameters.
@@ -206,8 +212,32 @@ pub struct World {
 }
 
 impl World {
-    /// One time step of at most `max_dt` seconds (Algorithm 1 of Wang et al. 2020).
+    /// One time step of at most `max_dt` seconds. With the impact guard on
+    /// (`solver.max_compression`), a step whose measured compression exceeds it is taken again
+    /// from its start, restored bit for bit, with half the time step, up to [`MAX_RETAKES`]
+    /// times and never below `solver.dt_min`.
     pub fn step(&mut self, max_dt: f64) -> Result<StepReport, Unstable> {
+        let limit = self.params.max_compression;
+        if limit <= 0.0 {
+            return self.advance(max_dt);
+        }
+        let start = self.state.clone();
+        let mut report = self.advance(max_dt)?;
+        while report.max_density_error > limit
+            && report.retakes < MAX_RETAKES
+            && 0.5 * report.dt >= self.params.time_step.dt_min
+        {
+            let half = 0.5 * report.dt;
+            let retakes = report.retakes + 1;
+            self.restore(start.clone())?;
+            report = self.advance(half)?;
+            report.retakes = retakes;
+        }
+        Ok(report)
+    }
+
+    /// One time step of at most `max_dt` seconds (Algorithm 1 of Wang et al. 2020).
+    fn advance(&mut self, max_dt: f64) -> Result<StepReport, Unstable> {
         self.update_neighborhood()?; // neighbours and densities at x^n (normally kept from the last step)
         let dt = self.time_step(max_dt);
         let divergence = self.make_divergence_free(dt as Real); // DFSPH only: div v^n = 0
@@ -228,6 +258,7 @@ impl World {
             divergence,
             avg_density_error: avg,
             max_density_error: max,
+            retakes: 0,
         })
     }
 

@@ -36,6 +36,8 @@ pub struct Params {
     pub domain: (Vec3, Vec3),
     /// Instability guard: the largest allowed particle speed (m/s).
     pub max_speed: f64,
+    /// Impact guard: largest measured compression after a step (fraction of rho0); 0 = off.
+    pub max_compression: f64,
     /// Instability guard on rho/rho0.
     pub max_density_ratio: f64,
     /// Whether leaked particles are put back out of solids.
@@ -201,6 +203,7 @@ impl Params {
             },
             domain: d.domain,
             max_speed: d.max_speed,
+            max_compression: sv.max_compression,
             max_density_ratio: sv.max_density_ratio,
             leak_guard: sv.leak_guard,
             leak_depth: d.leak_depth,
