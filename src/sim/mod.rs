@@ -215,7 +215,9 @@ impl World {
     /// One time step of at most `max_dt` seconds. With the impact guard on
     /// (`solver.max_compression`), a step whose measured compression exceeds it is taken again
     /// from its start, restored bit for bit, with half the time step, up to [`MAX_RETAKES`]
-    /// times and never below `solver.dt_min`.
+    /// times and never below `solver.dt_min` (a step still above the limit then is kept, with a
+    /// warning). The guard acts on the measured compression only: an instability guard that
+    /// trips stops the run as without it.
     pub fn step(&mut self, max_dt: f64) -> Result<StepReport, Unstable> {
         let limit = self.params.max_compression;
         if limit <= 0.0 {
@@ -232,6 +234,16 @@ impl World {
             self.restore(start.clone())?;
             report = self.advance(half)?;
             report.retakes = retakes;
+        }
+        if report.max_density_error > limit {
+            log::warn!(
+                "t {:.6} s: the impact guard kept a step with {:.2} % measured compression (limit {:.2} %) after {} retakes at dt {:.3e} s",
+                self.state.time,
+                100.0 * report.max_density_error,
+                100.0 * limit,
+                report.retakes,
+                report.dt
+            );
         }
         Ok(report)
     }

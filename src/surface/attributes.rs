@@ -149,8 +149,6 @@ struct Near {
     inv_h: Vec<Real>,
 }
 
-/// (velocity, vorticity magnitude) at `x`: the weighted sum over the kernels reaching `x`, or
-/// the nearest kernel centre's values when none does.
 /// The occupied cells around the last cell looked up in one layer's grid.
 #[derive(Clone, Copy, Debug, Default)]
 struct CellCache {
@@ -162,6 +160,8 @@ struct CellCache {
     n: usize,
 }
 
+/// (velocity, vorticity magnitude) at `x`: the weighted sum over the kernels reaching `x`, or
+/// the nearest kernel centre's values when none does.
 fn at_vertex(
     k: &ParticleKernels,
     fields: &ParticleFields,
@@ -170,7 +170,12 @@ fn at_vertex(
     x: Vec3,
 ) -> (Vec3, Real) {
     let (mut sw, mut sv, mut sw_omega) = (0.0 as Real, Vec3::ZERO, 0.0 as Real);
+    let mut nearest = (Real::MAX, usize::MAX);
     for (layer, cache) in near.layers.iter().zip(cache.iter_mut()) {
+        // An empty layer (every isotropic kernel has the same size) has no grid to look in.
+        if layer.centers.is_empty() {
+            continue;
+        }
         let r2max = layer.reach * layer.reach;
         let cell = layer.grid.cell(x);
         if cache.cell != Some(cell) {
@@ -185,6 +190,9 @@ fn at_vertex(
                     continue;
                 }
                 let j = layer.order[slot] as usize;
+                if r2 < nearest.0 {
+                    nearest = (r2, j);
+                }
                 if r2 >= near.bound2[j] {
                     continue;
                 }
@@ -206,16 +214,21 @@ fn at_vertex(
     if sw > 0.0 {
         return (sv / sw, sw_omega / sw);
     }
-    // No kernel reaches x (smoothing moved the vertex out of all of them): the nearest centre,
-    // searched over all of them, as this is rare.
-    let nearest = (0..k.center.len()).min_by(|&a, &b| {
-        let (da, db) = (
-            (k.center[a] - x).length_squared(),
-            (k.center[b] - x).length_squared(),
-        );
-        da.total_cmp(&db)
-    });
-    match nearest {
+    // No kernel reaches x (smoothing moved the vertex out of all of them): the nearest centre
+    // among those looked at, or, when none lay within a kernel radius, among all of them (a
+    // vertex that far from the fluid is rare, so the scan is too).
+    let j = if nearest.1 != usize::MAX {
+        Some(nearest.1)
+    } else {
+        (0..k.center.len()).min_by(|&a, &b| {
+            let (da, db) = (
+                (k.center[a] - x).length_squared(),
+                (k.center[b] - x).length_squared(),
+            );
+            da.total_cmp(&db)
+        })
+    };
+    match j {
         Some(j) => {
             let u = fields.velocity[j];
             (

@@ -252,9 +252,9 @@ impl BlockIndex {
     }
 
     /// The field values of block `b` into `out`, with the widest vector instructions this CPU
-    /// has (AVX2 where present: one instruction per row of 8 vertices; otherwise the SSE2 every
-    /// x86-64 CPU has). Both compute the same IEEE operations without fused multiply-adds, so the
-    /// field is the same to the bit on any machine.
+    /// has (AVX2 where present: in single precision one instruction per row of 8 vertices;
+    /// otherwise the SSE2 every x86-64 CPU has). Both compute the same IEEE operations without
+    /// fused multiply-adds, so the field is the same to the bit on any machine.
     fn sample_block(&self, k: &ParticleKernels, b: IVec3, out: &mut [Real]) {
         let mut kernels = Vec::with_capacity(256);
         self.overlapping(b, |j| kernels.push(j as u32));
