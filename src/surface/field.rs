@@ -227,6 +227,15 @@ impl BlockIndex {
     /// Kernels whose vertex range overlaps block `b`, in z-order, through `f`.
     #[inline(always)]
     fn overlapping(&self, b: IVec3, mut f: impl FnMut(usize)) {
+        self.overlapping_while(b, |j| {
+            f(j);
+            true
+        });
+    }
+
+    /// [`Self::overlapping`] until `f` returns false.
+    #[inline(always)]
+    fn overlapping_while(&self, b: IVec3, mut f: impl FnMut(usize) -> bool) {
         let (blo, bhi) = (b * B, b * B + IVec3::splat(B - 1));
         let lo = self.origin
             + Vec3::new((b.x * B) as Real, (b.y * B) as Real, (b.z * B) as Real) * self.cube;
@@ -234,20 +243,27 @@ impl BlockIndex {
             lo - Vec3::splat(self.reach),
             lo + Vec3::splat((B - 1) as Real * self.cube + self.reach),
         );
+        let mut more = true;
         self.grid.visit_box(qlo, qhi, |s, e| {
             for &j in &self.order[s..e] {
+                if !more {
+                    return;
+                }
                 let (a, c) = self.ranges[j as usize];
                 if a.cmple(bhi).all() && c.cmpge(blo).all() {
-                    f(j as usize);
+                    more = f(j as usize);
                 }
             }
         });
     }
 
-    /// Whether any kernel reaches block `b`.
+    /// Whether any kernel reaches block `b` (stops at the first).
     fn reached(&self, b: IVec3) -> bool {
         let mut hit = false;
-        self.overlapping(b, |_| hit = true);
+        self.overlapping_while(b, |_| {
+            hit = true;
+            false
+        });
         hit
     }
 
@@ -312,6 +328,7 @@ impl BlockIndex {
             .collect();
         surface_blocks.par_sort_unstable();
         surface_blocks.dedup();
+        let sampled: FxHashSet<Key> = surface_blocks.iter().copied().collect();
         let mut shell: Vec<Key> = surface_blocks
             .par_iter()
             .flat_map_iter(|b| {
@@ -321,7 +338,7 @@ impl BlockIndex {
                         .flat_map(move |y| (-1..=1).map(move |x| Key::of(c + IVec3::new(x, y, z))))
                 })
             })
-            .filter(|b| surface_blocks.binary_search(b).is_err())
+            .filter(|b| !sampled.contains(b))
             .collect();
         shell.par_sort_unstable();
         shell.dedup();
