@@ -52,6 +52,9 @@ pub struct ParticleKernels {
     /// Longest semi-axis of each kernel's support (m): h for isotropic kernels, h max_k s_k for
     /// anisotropic ones. Every point the kernel reaches lies within it of the centre.
     pub radius: Vec<Real>,
+    /// 1/h = det(G)^(1/3) of each isotropic kernel (1/m), where G = I / h; empty for
+    /// anisotropic kernels.
+    pub inv_h: Vec<Real>,
     /// Whether each particle lies near the surface: fewer neighbours within the kernel support
     /// than 95 % of a full lattice neighbourhood (the top layer or two). Blocks reached only by
     /// other particles' kernels are taken as inside the fluid; `field::sample` verifies that
@@ -159,13 +162,15 @@ pub fn kernels(points: &[Vec3], p: &SurfaceParams) -> ParticleKernels {
     let surface: Vec<bool> = counts.iter().map(|&n| (n as f64) < full).collect();
     if !p.anisotropic {
         let e = Vec3::splat(h);
+        let det = 1.0 / (h * h * h);
         return ParticleKernels {
             center: points.to_vec(),
             volume,
             g: None,
-            det: vec![1.0 / (h * h * h); points.len()],
+            det: vec![det; points.len()],
             extent: vec![e; points.len()],
             radius: vec![h; points.len()],
+            inv_h: vec![det.cbrt(); points.len()],
             surface,
         };
     }

@@ -72,10 +72,6 @@ pub fn interpolate(
     let near = Near {
         layers,
         bound2: k.radius.iter().map(|&r| (r * MARGIN).powi(2)).collect(),
-        inv_h: match k.g {
-            Some(_) => Vec::new(),
-            None => k.det.iter().map(|d| d.cbrt()).collect(),
-        },
     };
     // Consecutive mesh vertices mostly share a grid cell (they come block by block), so each
     // task keeps the cells around the last one it looked up: the hash lookups of the 27 cells
@@ -145,8 +141,6 @@ struct Near {
     layers: [Layer; 2],
     /// Per kernel, the squared semi-axis with the margin (m^2).
     bound2: Vec<Real>,
-    /// 1/h of every isotropic kernel (1/m); empty for anisotropic kernels.
-    inv_h: Vec<Real>,
 }
 
 /// The occupied cells around the last cell looked up in one layer's grid.
@@ -198,7 +192,7 @@ fn at_vertex(
                 }
                 let gd = match &k.g {
                     Some(g) => g[j] * d,
-                    None => d * near.inv_h[j],
+                    None => d * k.inv_h[j],
                 };
                 let q = gd.length();
                 if q < 1.0 {

@@ -187,8 +187,6 @@ struct BlockIndex {
     grid: Grid,
     /// Cell size of `grid` (m).
     reach: Real,
-    /// 1/h = det(G)^(1/3) of every isotropic kernel (1/m); empty for anisotropic kernels.
-    inv_h: Vec<Real>,
 }
 
 impl BlockIndex {
@@ -209,10 +207,6 @@ impl BlockIndex {
         let order = neighbors::z_order(&k.center, reach);
         let centers = neighbors::permute(&k.center, &order);
         let grid = Grid::build(&centers, reach);
-        let inv_h = match k.g {
-            Some(_) => Vec::new(),
-            None => k.det.par_iter().map(|d| d.cbrt()).collect(),
-        };
         Self {
             origin,
             cube,
@@ -220,7 +214,6 @@ impl BlockIndex {
             order,
             grid,
             reach,
-            inv_h,
         }
     }
 
@@ -303,17 +296,7 @@ impl BlockIndex {
         let base = b * B;
         for &j in kernels {
             let j = j as usize;
-            let inv_h = self.inv_h.get(j).copied().unwrap_or(0.0);
-            splat(
-                k,
-                j,
-                self.ranges[j],
-                self.origin,
-                self.cube,
-                base,
-                inv_h,
-                out,
-            );
+            splat(k, j, self.ranges[j], self.origin, self.cube, base, out);
         }
     }
 
@@ -452,8 +435,7 @@ fn floor_f(x: Real) -> Real {
 }
 
 /// Adds kernel `j` to the block at vertex `base`: for every (y, z) row, only the x interval inside
-/// the ellipsoid |G r| < 1 is evaluated, with |G r|^2 = |a + x b|^2 a quadratic in x. `inv_h` is
-/// the isotropic kernel's 1/h (1/m), unused for anisotropic kernels.
+/// the ellipsoid |G r| < 1 is evaluated, with |G r|^2 = |a + x b|^2 a quadratic in x.
 ///
 /// A row is evaluated at all [`B`] vertices at once, without branches, and only the vertices of
 /// the interval add their value: the compiler vectorises that loop, where the per-vertex branch
@@ -468,7 +450,6 @@ fn splat(
     origin: Vec3,
     cube: Real,
     base: IVec3,
-    inv_h: Real,
     out: &mut [Real],
 ) {
     let (a, b) = (
@@ -482,7 +463,7 @@ fn splat(
     let scale = k.volume[j] * k.det[j];
     let gx = |v: Vec3| match &k.g {
         Some(g) => g[j] * v,
-        None => v * inv_h,
+        None => v * k.inv_h[j],
     };
     let step = gx(Vec3::new(cube, 0.0, 0.0));
     let (dy, dz) = (gx(Vec3::new(0.0, cube, 0.0)), gx(Vec3::new(0.0, 0.0, cube)));
