@@ -109,11 +109,11 @@ fn closed_gap(runs: &[Vec<(f64, f64)>]) -> f64 {
     (full.0 - plain.0) / (plain.1 - plain.0)
 }
 
-/// Open defect (`cargo test --release -- --ignored`): beta 1 closes 17.4 % of the gap to the
-/// analytic decay at 1 s (plain 0.0219, beta 1 0.0423, analytic 0.1389; 2026-12-16), where the
-/// issue asks for 25 %. Most of plain IISPH's loss here is the pressure solve's (docs/study.md).
+/// The issue's first closure target: at beta 1 the refinement closes at least a quarter of the gap
+/// between plain IISPH and the analytic decay at 1 s on a 20 d cell. Measured 2026-12-20: plain
+/// 0.0641, beta 1 0.0860, analytic 0.1389, 29.3 % (before the sealed-box target of
+/// `pressure::target_density`: plain 0.0219, beta 1 0.0423, 17.4 %).
 #[test]
-#[ignore = "open defect: beta 1 closes 17 % of the gap, the issue asks for 25 % (docs/study.md)"]
 fn beta_one_closes_a_quarter_of_the_gap_for_20d_cells() {
     let times = [0.5, 1.0];
     let runs = sweep(20.0, 1, &[0.0, 1.0], &times);
@@ -126,10 +126,11 @@ fn beta_one_closes_a_quarter_of_the_gap_for_20d_cells() {
 }
 
 /// Open defect (`cargo test --release -- --ignored`): on 6 d cells (4 x 4 of them) beta 1
-/// closes 40 % of the gap at 0.1 s (plain 0.0174, beta 1 0.0549, analytic 0.1116) and
-/// overshoots the analytic decay at 0.05 s (0.379 against 0.334; 2026-12-16): at a 12 d
-/// wavelength the lattice gain is close to 1, so the refinement also gives back most of the
-/// physical viscous loss, which it cannot tell from the numerical one.
+/// overshoots the analytic decay (2026-12-20: 0.4195 against 0.3340 at 0.05 s, 0.1459 against
+/// 0.1116 at 0.1 s; plain 0.2602 and 0.0480). At a 12 d wavelength the lattice gain is about
+/// 0.5, so the refinement gives back half of all the loss, the physical viscous loss included,
+/// which it cannot tell from the numerical one; plain IISPH loses only 1.23 times the viscous
+/// rate there, so any give-back above a fifth overshoots (docs/study.md).
 #[test]
 #[ignore = "open defect: beta 1 overshoots the viscous decay on 6 d cells (docs/study.md)"]
 fn beta_one_closes_half_the_gap_for_6d_cells_without_overshoot() {
@@ -175,4 +176,43 @@ fn the_shipped_scene_is_the_tested_setup() {
     let from_library = taylor_green(20.0, 1, "none", 0.0, &[0.25])[0].0;
     println!("Taylor-Green at 0.25 s: E/E0 {from_scene:.6} from the scene, {from_library:.6} through the library");
     assert!((from_scene / from_library - 1.0).abs() < 1e-6);
+}
+
+/// The fluid fills the closed box, so the pressure solve targets its mean density instead of
+/// rho0 (`pressure::target_density`); the free-surface scenes keep rho0.
+#[test]
+fn only_a_fluid_that_fills_its_container_is_sealed() {
+    assert!(World::new(&common::shipped("taylor_green.toml"))
+        .unwrap()
+        .sealed());
+    for name in ["dam_break.toml", "hydrostatic.toml"] {
+        assert!(
+            !World::new(&common::shipped(name)).unwrap().sealed(),
+            "{name}"
+        );
+    }
+}
+
+/// In the sealed box the SPH density of the moving particles drifts above rho0 on average (the
+/// kernel sum of a disordered arrangement exceeds the lattice's), and no pressure can remove a
+/// mean compression from a fluid whose volume is fixed. A solver that tries presses the whole box
+/// at its tolerance: mean pressures of 130-220 Pa at 0.2-0.3 s (docs/study.md), against the
+/// vortex's own pressure range rho U^2 = 10 Pa (p = rho U^2/4 (cos 2kx + cos 2ky)), which a
+/// clamped (p >= 0) field carries over a background of rho U^2 / 2 = 5 Pa. Bound: ten times that
+/// background, 50 Pa, at every sample up to 0.5 s.
+#[test]
+fn the_sealed_box_is_not_pressed_at_the_solver_tolerance() {
+    let scene = common::shipped("taylor_green.toml");
+    let mut w = World::new(&scene).unwrap();
+    let background = 0.5 * scene.rest_density * U * U;
+    for t in [0.1, 0.2, 0.3, 0.4, 0.5] {
+        common::run_until(&mut w, t, |_| {});
+        let p = w.frame_fields().unwrap().p;
+        let mean = p.iter().map(|&p| p as f64).sum::<f64>() / p.len() as f64;
+        println!("t {t} s: mean pressure {mean:.1} Pa");
+        assert!(
+            mean <= 10.0 * background,
+            "mean pressure {mean:.1} Pa at t = {t} s, above ten times the vortex's {background} Pa"
+        );
+    }
 }

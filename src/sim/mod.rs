@@ -205,6 +205,9 @@ pub struct World {
     neighbors_fresh: bool,
     vorticity_fresh: bool,
     density_error: (f64, f64),
+    /// The fluid fills a container whose volume nothing changes (`pressure::fills_container`):
+    /// the pressure solve then targets the mean density (`pressure::target_density`).
+    sealed: bool,
     last_refinement: RefineReport,
     iisph: Iisph,
     dfsph: Dfsph,
@@ -605,6 +608,7 @@ impl World {
     /// Pressure solve (Algorithm 1, line 9): IISPH, or DFSPH's density solver.
     fn project(&mut self, v_adv: &[Vec3], dt: Real) -> SolveStats {
         let t = Instant::now();
+        let target = pressure::target_density(&self.rho, self.params.rho0, self.sealed);
         let stats = match self.params.pressure {
             Pressure::Iisph(prm) => self.iisph.solve(
                 &prm,
@@ -614,6 +618,7 @@ impl World {
                 v_adv,
                 &mut self.state.fluid.p,
                 dt,
+                target,
             ),
             Pressure::Dfsph(prm) => self.dfsph.solve_density(
                 &prm,
@@ -623,6 +628,7 @@ impl World {
                 v_adv,
                 &mut self.state.fluid.p,
                 dt,
+                target,
             ),
         };
         self.times.pressure += t.elapsed();
@@ -812,6 +818,12 @@ impl World {
     /// Current neighbour lists (valid after a step or `frame_fields`).
     pub fn neighborhood(&self) -> &Neighborhood {
         &self.nb
+    }
+
+    /// Whether the fluid is sealed in its container, so that the pressure solve targets its mean
+    /// density (`pressure::target_density`). Decided once, when the world is built.
+    pub fn sealed(&self) -> bool {
+        self.sealed
     }
 
     /// Current densities (kg/m^3).

@@ -7,7 +7,7 @@ use crate::sim::budget;
 use crate::sim::emitters::Nozzle;
 use crate::sim::params::{Derived, Params};
 use crate::sim::particles::Fluid;
-use crate::sim::pressure::{dfsph::Dfsph, iisph::Iisph};
+use crate::sim::pressure::{self, dfsph::Dfsph, iisph::Iisph};
 use crate::sim::solids::bodies::Bodies;
 use crate::sim::solids::boundary::{self, BoundaryModel};
 use crate::sim::solids::geometry;
@@ -86,6 +86,7 @@ impl World {
             neighbors_fresh: false,
             vorticity_fresh: false,
             density_error: (0.0, 0.0),
+            sealed: false,
             last_refinement: RefineReport::default(),
             iisph: Iisph::default(),
             dfsph: Dfsph::default(),
@@ -94,6 +95,11 @@ impl World {
         world
             .update_neighborhood()
             .map_err(BuildError::InitialDensity)?;
+        world.sealed = world.nozzles.is_empty()
+            && world.sinks.is_empty()
+            && world.state.rigid.is_empty()
+            && !world.bodies.any_moving()
+            && pressure::fills_container(&world.rho, world.params.rho0);
         Ok(world)
     }
 }

@@ -2,6 +2,7 @@
 //! into the binary (`assets/fonts`), so a chart looks the same on a machine without fonts.
 
 use crate::study::metrics;
+use crate::study::spec::Reference;
 use crate::study::VariantResult;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -476,12 +477,16 @@ pub struct VorticityPoint {
 /// the start) against wall time per simulated second. The Pareto front (least cost, most
 /// retained) is drawn as a line through its points, which are filled: a model is worth its cost
 /// where it lies on the front left of the finer plain resolution. Variants that gained energy
-/// are named in the title and left off the plot, whose scale they would otherwise set.
+/// are named in the title and left off the plot, whose scale they would otherwise set. With a
+/// `reference` (the exact answer) it is drawn as a level line, and variants above it stay on the
+/// plot but off the front, named in the title: retaining more than the exact flow is an error,
+/// not a gain.
 pub fn vorticity_cost(
     dir: &Path,
     title: &str,
     points: &[VorticityPoint],
     wake: bool,
+    reference: Option<&Reference>,
 ) -> Result<Vec<PathBuf>, String> {
     let left_out: Vec<&str> = points
         .iter()
@@ -491,16 +496,43 @@ pub fn vorticity_cost(
     let points: Vec<VorticityPoint> = points.iter().filter(|p| !p.gains_energy).cloned().collect();
     let points = points.as_slice();
     let groups = groups_of(points.iter().map(|p| p.group.as_str()));
-    // Minimise cost and maximise what is retained: the front of (cost, -retained).
-    let negated: Vec<(f64, f64)> = points.iter().map(|p| (p.cost, -p.retained)).collect();
-    let front = metrics::pareto(&negated);
-    let lines = legend_and_front(
+    let above = |p: &VorticityPoint| reference.is_some_and(|r| p.retained > r.value);
+    let overshoot: Vec<&str> = points
+        .iter()
+        .filter(|p| above(p))
+        .map(|p| p.tag.as_str())
+        .collect();
+    // Minimise cost and maximise what is retained: the front of (cost, -retained), over the
+    // variants that stay at or below the exact answer.
+    let eligible: Vec<usize> = (0..points.len()).filter(|&i| !above(&points[i])).collect();
+    let negated: Vec<(f64, f64)> = eligible
+        .iter()
+        .map(|&i| (points[i].cost, -points[i].retained))
+        .collect();
+    let front: Vec<usize> = metrics::pareto(&negated)
+        .into_iter()
+        .map(|k| eligible[k])
+        .collect();
+    let mut lines = legend_and_front(
         &groups,
         front
             .iter()
             .map(|&i| (points[i].cost, points[i].retained))
             .collect(),
     );
+    if let Some(r) = reference {
+        let (lo, hi) = points.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| {
+            (lo.min(p.cost), hi.max(p.cost))
+        });
+        if lo.is_finite() {
+            lines.push(Line {
+                label: &r.label,
+                points: vec![(lo, r.value), (hi, r.value)],
+                color: groups.len() + 1,
+                dashed: false,
+            });
+        }
+    }
     let scatter = points
         .iter()
         .enumerate()
@@ -520,10 +552,17 @@ pub fn vorticity_cost(
             "kinetic energy at the end / at the start",
         )
     };
-    let note = if left_out.is_empty() {
+    let mut notes = Vec::new();
+    if !left_out.is_empty() {
+        notes.push(format!("not shown: {}", left_out.join(", ")));
+    }
+    if let (Some(r), false) = (reference, overshoot.is_empty()) {
+        notes.push(format!("above the {}: {}", r.label, overshoot.join(", ")));
+    }
+    let note = if notes.is_empty() {
         String::new()
     } else {
-        format!(" (not shown: {})", left_out.join(", "))
+        format!(" ({})", notes.join("; "))
     };
     write(
         dir,

@@ -265,6 +265,7 @@ pub fn run(
                 title,
                 &vorticity_points(&results),
                 study.wake.is_some(),
+                study.reference.as_ref(),
             ),
         }
         .map_err(RunError::Output)?;

@@ -53,12 +53,28 @@ pub struct Study {
     /// (see `pipelines/studies/peers/`). Default: none.
     #[serde(default)]
     pub peer: Option<Peer>,
+    /// The exact answer of the vorticity-cost chart, where the flow has one: drawn as a level
+    /// line; a variant that retains more than it is named in the title and kept off the Pareto
+    /// front. Default: none.
+    #[serde(default)]
+    pub reference: Option<Reference>,
     /// The variants, run in order.
     #[serde(rename = "variant", default)]
     pub variants: Vec<Variant>,
     /// Folder of the study file (set by [`load`]).
     #[serde(skip)]
     pub base_dir: PathBuf,
+}
+
+/// An exact value of what the vorticity-cost chart measures (the kinetic energy at the end over
+/// the start, or the mean wake vorticity in 1/s).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Reference {
+    /// The value.
+    pub value: f64,
+    /// Legend text, e.g. "analytic viscous decay".
+    pub label: String,
 }
 
 /// One variant of the base scene.

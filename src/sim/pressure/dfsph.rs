@@ -15,7 +15,9 @@
 //! adds kappa_i = e_i alpha_i / dt^2 (a Jacobi step; e_i is clamped at 0, so only compression
 //! and expansion-free divergence are corrected, as in the paper):
 //!
-//! * **density solver** (before the position update): e_i = rho_i/rho0 - 1 + dt D_i, with the
+//! * **density solver** (before the position update): e_i = rho_i/rho0 - rho_t/rho0 + dt D_i
+//!   (rho_t: rho0, or the mean density of a fluid sealed in its container,
+//!   `pressure::target_density`), with the
 //!   velocity divergence D_i = sum_j V_j (v_i - v_j) . gradW_ij + sum_b V_b (v_i - v_b) . gradW_ib
 //!   (1/s); converged when the mean error over all particles is below the tolerance;
 //! * **divergence solver** (on the velocity at the start of the step): e_i = dt D_i, for
@@ -138,7 +140,8 @@ impl Dfsph {
     }
 
     /// Density solve: finds the pressure acceleration `self.a_p` that makes the density
-    /// predicted from `v_adv + dt a_p` match rho0; writes this step's pressure to `p` (Pa).
+    /// predicted from `v_adv + dt a_p` match `target` (kg/m^3, rho0 or the mean density of a
+    /// sealed fluid, `pressure::target_density`); writes this step's pressure to `p` (Pa).
     #[allow(clippy::too_many_arguments)]
     pub fn solve_density(
         &mut self,
@@ -149,10 +152,12 @@ impl Dfsph {
         v_adv: &[Vec3],
         p: &mut [Real],
         dt: Real,
+        target: Real,
     ) -> SolveStats {
         let rho0 = prm.density.rho0;
         self.base.clear();
-        self.base.extend(rho.iter().map(|&r| r / rho0 - 1.0));
+        let t = target / rho0;
+        self.base.extend(rho.iter().map(|&r| r / rho0 - t));
         let stats = self.iterate(
             prm,
             nb,

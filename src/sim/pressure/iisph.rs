@@ -6,7 +6,7 @@
 //!   a^p_i  = -sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) gradW_ij - sum_b Psi_b (p_i/rho_i^2) gradW_ib
 //!   (Ap)_i = dt^2 [ sum_j m_j (a^p_i - a^p_j) . gradW_ij + sum_b Psi_b a^p_i . gradW_ib ]
 //!   rho*_i = rho^adv_i + (Ap)_i                                  (predicted density, kg/m^3)
-//!   p_i   <- max(0, p_i + omega / a_ii (rho0 - rho*_i))           (relaxed Jacobi, clamped)
+//!   p_i   <- max(0, p_i + omega / a_ii (rho_t - rho*_i))          (relaxed Jacobi, clamped)
 //!
 //! with the diagonal (IISPH paper, Eq. 12 and Akinci's boundary term)
 //!
@@ -18,8 +18,9 @@
 //!
 //!   rho^adv_i = rho_i + dt sum_j m_j (v^adv_i - v^adv_j) . gradW_ij + dt sum_b Psi_b (v^adv_i - v_b) . gradW_ib.
 //!
-//! Convergence is tested on the **true** average compression over all fluid particles,
-//! mean_i max(0, rho*_i - rho0) / rho0, reduced deterministically; a particle with zero pressure
+//! The target density rho_t is rho0, or the mean density of a fluid sealed in its container
+//! (`pressure::target_density`). Convergence is tested on the **true** average compression over
+//! all fluid particles, mean_i max(0, rho*_i - rho_t) / rho0, reduced deterministically; a particle with zero pressure
 //! counts too, so the solver cannot stop while some particles are still compressed. A second,
 //! optional test bounds the largest single compression (`solver.peak_density_error`), so that an
 //! impact on a few particles is resolved rather than averaged away.
@@ -63,7 +64,8 @@ pub struct Iisph {
 
 impl Iisph {
     /// Solves for the pressure `p` (Pa, warm-started from the previous step's values) given the
-    /// densities `rho` and advected velocities `v_adv`; leaves the pressure acceleration in
+    /// densities `rho` and advected velocities `v_adv`, driving the predicted densities to
+    /// `target` (kg/m^3, `pressure::target_density`); leaves the pressure acceleration in
     /// `self.a_p`.
     #[allow(clippy::too_many_arguments)]
     pub fn solve(
@@ -75,6 +77,7 @@ impl Iisph {
         v_adv: &[Vec3],
         p: &mut Vec<Real>,
         dt: Real,
+        target: Real,
     ) -> SolveStats {
         let n = rho.len();
         for a in [
@@ -91,7 +94,7 @@ impl Iisph {
         let mut stats = SolveStats::default();
         loop {
             self.pressure_acceleration(prm, nb, bnd, rho, p);
-            let (sum, max) = self.jacobi_update(prm, nb, bnd, p, dt);
+            let (sum, max) = self.jacobi_update(prm, nb, bnd, p, dt, target);
             stats.iterations += 1;
             stats.avg_error = if n > 0 { sum / n as f64 } else { 0.0 };
             stats.max_error = max;
@@ -190,8 +193,8 @@ impl Iisph {
             });
     }
 
-    /// Predicted density of the current `p`, its compression statistics (sum, max over
-    /// particles, deterministic) and the next Jacobi iterate in `p_next`.
+    /// Predicted density of the current `p`, its compression above `target` (sum, max over
+    /// particles, deterministic, fraction of rho0) and the next Jacobi iterate in `p_next`.
     fn jacobi_update(
         &mut self,
         prm: &IisphParams,
@@ -199,6 +202,7 @@ impl Iisph {
         bnd: &BoundaryModel,
         p: &[Real],
         dt: Real,
+        target: Real,
     ) -> (f64, f64) {
         let (a_p, a_ii, rho_adv) = (&self.a_p, &self.a_ii, &self.rho_adv);
         let m = prm.mass;
@@ -215,11 +219,11 @@ impl Iisph {
             }
             let rho_star = rho_adv[i] + dt2 * ap;
             *out = if a_ii[i].abs() > 1.0e-30 {
-                (p[i] + prm.omega / a_ii[i] * (rho0 - rho_star)).max(0.0)
+                (p[i] + prm.omega / a_ii[i] * (target - rho_star)).max(0.0)
             } else {
                 0.0
             };
-            ((rho_star - rho0) / rho0).max(0.0) as f64
+            ((rho_star - target) / rho0).max(0.0) as f64
         })
     }
 }
