@@ -191,6 +191,11 @@ fn only_a_fluid_that_fills_its_container_is_sealed() {
             "{name}"
         );
     }
+    // The smallest support the scene accepts: a flat free surface then lacks only 1.5 % of
+    // rho0, and the open column must still not count as sealed.
+    let mut column = common::shipped("hydrostatic.toml");
+    column.support_factor = 2.5;
+    assert!(!World::new(&column).unwrap().sealed());
 }
 
 /// In the sealed box the SPH density of the moving particles drifts above rho0 on average (the

@@ -608,7 +608,9 @@ impl World {
     /// Pressure solve (Algorithm 1, line 9): IISPH, or DFSPH's density solver.
     fn project(&mut self, v_adv: &[Vec3], dt: Real) -> SolveStats {
         let t = Instant::now();
-        let target = pressure::target_density(&self.rho, self.params.rho0, self.sealed);
+        // Fluid that left the domain leaves a void: the container is no longer full.
+        let sealed = self.sealed && self.state.removed == 0;
+        let target = pressure::target_density(&self.rho, self.params.rho0, sealed);
         let stats = match self.params.pressure {
             Pressure::Iisph(prm) => self.iisph.solve(
                 &prm,

@@ -99,7 +99,11 @@ impl World {
             && world.sinks.is_empty()
             && world.state.rigid.is_empty()
             && !world.bodies.any_moving()
-            && pressure::fills_container(&world.rho, world.params.rho0);
+            && pressure::fills_container(
+                &world.rho,
+                world.params.rho0,
+                0.5 * boundary::free_surface_deficit(&kernel, 2.0 * r),
+            );
         Ok(world)
     }
 }

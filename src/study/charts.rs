@@ -527,7 +527,8 @@ pub fn vorticity_cost(
         if lo.is_finite() {
             lines.push(Line {
                 label: &r.label,
-                points: vec![(lo, r.value), (hi, r.value)],
+                // Past the outermost points, so that a lone point still shows the line.
+                points: vec![(lo / 1.2, r.value), (hi * 1.2, r.value)],
                 color: groups.len() + 1,
                 dashed: false,
             });

@@ -229,6 +229,14 @@ pub fn load(path: &Path) -> Result<Study, StudyError> {
             "use letters, digits, `_`, `-` and `.` only (it names folders and farm jobs)",
         ));
     }
+    if let Some(r) = &study.reference {
+        if !r.value.is_finite() {
+            return Err(invalid(
+                format!("reference.value = {} is not a number", r.value),
+                "give the exact answer as a finite number",
+            ));
+        }
+    }
     if study.variants.is_empty() {
         return Err(invalid(
             "the study has no [[variant]]".into(),

@@ -7,21 +7,16 @@ pub mod iisph;
 use crate::sim::reduce;
 use crate::Real;
 
-/// Largest density deficit (fraction of rho0) a fluid without a free surface can show. On the
-/// seeding lattice at the default support (4 r) a particle on a flat free surface lacks about half
-/// of its kernel sum and the layer beneath it 15 % (`boundary::lattice_sum` of the missing
-/// layers), so any free surface or void holds particles below 0.85 rho0; a fluid whose every
-/// particle is within 5 % of rho0 or denser fills its container.
-pub const SEALED_DEFICIT: f64 = 0.05;
-
 /// Whether the seeded fluid fills its container: no particle of the initial densities `rho`
-/// (kg/m^3) lies more than `SEALED_DEFICIT` below `rho0`. The world decides it once, from the
-/// scene's seeding and only for scenes that cannot change the fluid's volume (no emitters, sinks,
-/// moving or free solids), so that a step never switches between the two targets of
-/// [`target_density`].
-pub fn fills_container(rho: &[Real], rho0: Real) -> bool {
+/// (kg/m^3) lies more than `max_deficit` (a fraction) below `rho0`. The world passes half the
+/// deficit of a particle on a flat free surface for its kernel (`boundary::free_surface_deficit`,
+/// 15 % at the default support of 4 r), the smallest deficit any free surface or void shows.
+/// It decides once, from the scene's seeding and only for scenes that cannot add or remove
+/// fluid or change the container (no emitters, sinks, moving or free solids), so that a step
+/// never switches between the two targets of [`target_density`].
+pub fn fills_container(rho: &[Real], rho0: Real, max_deficit: f64) -> bool {
     let r0 = rho0 as f64;
-    !rho.is_empty() && reduce::max(rho.len(), |i| 1.0 - rho[i] as f64 / r0) <= SEALED_DEFICIT
+    !rho.is_empty() && reduce::max(rho.len(), |i| 1.0 - rho[i] as f64 / r0) <= max_deficit
 }
 
 /// The density the pressure solve drives every particle to (kg/m^3): rho0, or for a fluid
@@ -37,7 +32,9 @@ pub fn fills_container(rho: &[Real], rho0: Real) -> bool {
 /// mean to rho0 presses the whole fluid at its tolerance in every step and rarefies the layers
 /// along the walls, where the clamped pressure cannot hold them. In the Taylor-Green box
 /// (`scenes/taylor_green.toml`) that broke the vortex into particle noise (docs/study.md).
-/// A fluid with a free surface can expand, and keeps rho0.
+/// A fluid with a free surface can expand, and keeps rho0. The densities of a sealed fluid,
+/// and with them the impact guard's measured compression (`solver.max_compression`), still
+/// report that bias against rho0.
 pub fn target_density(rho: &[Real], rho0: Real, sealed: bool) -> Real {
     if !sealed || rho.is_empty() {
         return rho0;

@@ -163,6 +163,17 @@ pub fn lattice_sum(kernel: &CubicSpline, s: f64) -> f64 {
         .sum()
 }
 
+/// The fraction of rho0 that a particle on a flat free surface of a fluid lattice (spacing `s`)
+/// lacks: the kernel sum of the lattice layers that would lie beyond the surface (0.15 at the
+/// default support of 4 r). Every free surface or void leaves some particle at least this short.
+pub fn free_surface_deficit(kernel: &CubicSpline, s: f64) -> f64 {
+    let h = kernel.support() as f64;
+    (1..=((h / s).ceil() as i64))
+        .map(|k| layer_sum(kernel, s, k as f64 * s))
+        .sum::<f64>()
+        / lattice_sum(kernel, s)
+}
+
 /// Distance (m) between a flat Akinci boundary layer (sampled at spacing `s`) and the first layer
 /// of a fluid lattice (spacing `s`) at which the fluid particle's density is exactly rho0.
 ///
@@ -172,14 +183,10 @@ pub fn lattice_sum(kernel: &CubicSpline, s: f64) -> f64 {
 /// distance is slightly larger (about 1.1 s); it is found by bisection since it depends on the
 /// kernel support.
 pub fn calm_wall_distance(kernel: &CubicSpline, s: f64) -> f64 {
-    let full = lattice_sum(kernel, s);
     let layer0 = layer_sum(kernel, s, 0.0);
     // Contribution the missing fluid layers would give (as a fraction of rho0): layers at s, 2s, ...
     let h = kernel.support() as f64;
-    let missing: f64 = (1..=((h / s).ceil() as i64))
-        .map(|k| layer_sum(kernel, s, k as f64 * s))
-        .sum::<f64>()
-        / full;
+    let missing = free_surface_deficit(kernel, s);
     let akinci = |d: f64| layer_sum(kernel, s, d) / layer0;
     let (mut lo, mut hi) = (0.25 * s, h);
     for _ in 0..60 {
