@@ -5,22 +5,107 @@
 //! must pass the same checks.
 
 use crate::common;
+use rankine::primitives::kernel::CubicSpline;
 use rankine::scene::SolverKind;
+use rankine::sim::pressure::iisph;
 use rankine::sim::World;
+use rankine::Real;
 
 #[test]
 fn column_settles_to_hydrostatic_pressure() {
-    settles(SolverKind::Iisph);
+    settles(SolverKind::Iisph, 4.0).assert_hydrostatic();
 }
 
 #[test]
 fn column_settles_to_hydrostatic_pressure_with_dfsph() {
-    settles(SolverKind::Dfsph);
+    settles(SolverKind::Dfsph, 4.0).assert_hydrostatic();
 }
 
-fn settles(kind: SolverKind) {
+/// IISPH's relaxed Jacobi at the paper's omega = 0.5 diverges for supports from about 5 r on
+/// (`iisph::jacobi_limit`): this column blew up at step 8 (5 r) and at step 2 (6 r). The solver
+/// now lowers omega below the limit, and the column must come to rest within the solver's
+/// compression tolerance, with the wall density of the default support. Open defect, printed but
+/// not asserted: the pressure near the floor falls short of rho0 g depth by up to 17 % at 5 r
+/// and 11 % at 6 r (4.9 % at the default 4 r, where the bound is 5 %).
+#[test]
+fn column_comes_to_rest_at_large_kernel_supports() {
+    for support in [5.0, 6.0] {
+        let s = settles(SolverKind::Iisph, support);
+        s.assert_at_rest();
+        s.assert_walls();
+    }
+}
+
+/// The stability limit of the relaxed Jacobi against an independent numpy evaluation of the same
+/// lattice spectrum (25^3 grid over the Brillouin zone), printed to three decimals: 0.710, 0.457
+/// and 0.268 at 4, 5 and 6 r. The 0.5 the column used to blow up with lies between the last two.
+#[test]
+fn jacobi_limit_matches_the_lattice_spectrum() {
+    let r = 0.01;
+    for (support, expected) in [(4.0, 0.710), (5.0, 0.457), (6.0, 0.268)] {
+        let kernel = CubicSpline::new((support * r) as Real);
+        let limit = iisph::jacobi_limit(&kernel, 2.0 * r);
+        assert!(
+            (limit - expected).abs() <= 0.0005,
+            "support {support} r: limit {limit}, numpy {expected}"
+        );
+    }
+}
+
+/// What a settled column measured.
+struct Settled {
+    /// Worst relative pressure error of a depth bin below 0.1 m.
+    worst_p: f64,
+    /// Worst relative density error next to a wall.
+    wall_worst: f64,
+    /// Largest measured average compression over the averaging window.
+    max_avg_err: f64,
+    /// The solver's average-compression tolerance.
+    tolerance: f64,
+    /// Rms speed at the end (m/s).
+    vrms: f64,
+}
+
+impl Settled {
+    fn assert_hydrostatic(&self) {
+        assert!(
+            self.worst_p < 0.05,
+            "interior pressure off by {:.2} %",
+            100.0 * self.worst_p
+        );
+        self.assert_walls();
+        self.assert_at_rest();
+    }
+
+    fn assert_walls(&self) {
+        assert!(
+            self.wall_worst < 0.02,
+            "wall density off by {:.2} %",
+            100.0 * self.wall_worst
+        );
+    }
+
+    fn assert_at_rest(&self) {
+        // The solver bounds the predicted average compression; the measured one may exceed it by
+        // the linearisation error of one step (a few percent of the tolerance).
+        assert!(
+            self.max_avg_err <= 1.1 * self.tolerance,
+            "average compression {}",
+            self.max_avg_err
+        );
+        // At rest: rms speed below 1 % of the free-fall speed over the column, sqrt(2 g H) = 2.8 m/s.
+        assert!(
+            self.vrms < 0.01 * (2.0 * 9.81 * 0.4f64).sqrt(),
+            "rms speed {} m/s",
+            self.vrms
+        );
+    }
+}
+
+fn settles(kind: SolverKind, support_factor: f64) -> Settled {
     let mut scene = common::shipped("hydrostatic.toml");
     scene.solver.kind = kind;
+    scene.support_factor = support_factor;
     let mut world = World::new(&scene).expect("world");
     let n = world.particle_count();
     let r = scene.particle_radius;
@@ -88,32 +173,18 @@ fn settles(kind: SolverKind) {
     let vmax = f.v.iter().map(|v| v.length() as f64).fold(0.0, f64::max);
     let vrms = (f.v.iter().map(|v| v.length_squared() as f64).sum::<f64>() / n as f64).sqrt();
     println!(
-        "hydrostatic ({kind:?}): {checked} layers, worst pressure error {:.2} %; wall density worst {:.2} % over {wall_count} samples; max avg compression {:.3} %; v rms {vrms:.4} m/s, max {vmax:.4} m/s\n  profile: {}",
+        "hydrostatic ({kind:?}, support {support_factor} r): {checked} layers, worst pressure error {:.2} %; wall density worst {:.2} % over {wall_count} samples; max avg compression {:.3} %; v rms {vrms:.4} m/s, max {vmax:.4} m/s\n  profile: {}",
         100.0 * worst_p,
         100.0 * wall_worst,
         100.0 * max_avg_err,
         profile.join(", ")
     );
     assert!(checked >= 6 && wall_count > 1000);
-    assert!(
-        worst_p < 0.05,
-        "interior pressure off by {:.2} %",
-        100.0 * worst_p
-    );
-    assert!(
-        wall_worst < 0.02,
-        "wall density off by {:.2} %",
-        100.0 * wall_worst
-    );
-    // The solver bounds the predicted average compression; the measured one may exceed it by the
-    // linearisation error of one step (a few percent of the tolerance).
-    assert!(
-        max_avg_err <= 1.1 * scene.solver.max_avg_density_error,
-        "average compression {max_avg_err}"
-    );
-    // At rest: rms speed below 1 % of the free-fall speed over the column, sqrt(2 g H) = 2.8 m/s.
-    assert!(
-        vrms < 0.01 * (2.0 * g * 0.4f64).sqrt(),
-        "rms speed {vrms} m/s"
-    );
+    Settled {
+        worst_p,
+        wall_worst,
+        max_avg_err,
+        tolerance: scene.solver.max_avg_density_error,
+        vrms,
+    }
 }

@@ -4,7 +4,7 @@
 use crate::primitives::kernel::CubicSpline;
 use crate::scene::{Scene, SolverKind, SurfaceTensionModel, TurbulenceModel, ViscosityModel};
 use crate::sim::pressure::dfsph::DfsphParams;
-use crate::sim::pressure::iisph::IisphParams;
+use crate::sim::pressure::iisph::{self, IisphParams};
 use crate::sim::turbulence::micropolar::Micropolar;
 use crate::sim::turbulence::rankine::Rankine;
 use crate::{vec3, Real, Vec3};
@@ -145,6 +145,16 @@ impl Params {
         let t = &scene.turbulence;
         let rho0 = scene.rest_density as Real;
         let r = scene.particle_radius;
+        let omega = iisph::JACOBI_MARGIN * iisph::jacobi_limit(&d.kernel, 2.0 * r);
+        if sv.kind == SolverKind::Iisph && sv.omega > omega {
+            log::warn!(
+                "solver.omega = {} makes IISPH's relaxed Jacobi diverge or nearly so at support_factor {} (its limit there is {:.3}); using {:.3}",
+                sv.omega,
+                scene.support_factor,
+                omega / iisph::JACOBI_MARGIN,
+                omega
+            );
+        }
         let iisph = IisphParams {
             rho0,
             mass: d.mass,
@@ -152,7 +162,7 @@ impl Params {
             peak_tolerance: sv.peak_density_error,
             min_iterations: sv.min_iterations,
             max_iterations: sv.max_iterations,
-            omega: sv.omega as Real,
+            omega: sv.omega.min(omega) as Real,
         };
         let pressure = match sv.kind {
             SolverKind::Iisph => Pressure::Iisph(iisph),

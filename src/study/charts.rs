@@ -148,9 +148,13 @@ where
     DB::ErrorType: 'static,
 {
     let ((x0, x1), (y0, y1)) = bounds(panel);
+    // A long title (one naming the variants left off) shrinks to fit the panel: DejaVu Sans
+    // averages about 0.55 of its size per character.
+    let width = area.dim_in_pixel().0 as f64;
+    let size = 20.0f64.min((width - 24.0) / (0.55 * panel.title.chars().count().max(1) as f64));
     let mut builder = ChartBuilder::on(area);
     builder
-        .caption(&panel.title, (FONT, 20))
+        .caption(&panel.title, (FONT, size))
         .margin(12)
         .x_label_area_size(44)
         .y_label_area_size(72);

@@ -25,12 +25,73 @@
 //! optional test bounds the largest single compression (`solver.peak_density_error`), so that an
 //! impact on a few particles is resolved rather than averaged away.
 
+use crate::primitives::kernel::CubicSpline;
 use crate::sim::pressure::SolveStats;
 use crate::sim::reduce;
 use crate::sim::solids::boundary::BoundaryModel;
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
+use glam::DVec3;
 use rayon::prelude::*;
+
+/// Share of the relaxed Jacobi's stability limit ([`jacobi_limit`]) the solver uses at most:
+/// IISPH's customary omega = 0.5 is 0.70 of the limit at the default support (4 r) and has run
+/// every shipped scene; the lattice bound ignores walls and disorder, so the margin stays.
+pub const JACOBI_MARGIN: f64 = 0.75;
+
+/// The relaxed Jacobi factor omega above which IISPH's iteration diverges in the bulk of the
+/// seeding lattice (spacing `s`, m) for `kernel` (dimensionless).
+///
+/// For a pressure mode p_j = P exp(i k . x_j) over a uniform lattice, (Ap)_i / (a_ii p_i) is
+///
+///   lambda(k) = |sum_j sin(k . x_ij) gradW_ij|^2 / sum_j |gradW_ij|^2,
+///
+/// and the Jacobi error of that mode is multiplied by 1 - omega lambda(k) per iteration, so the
+/// iteration converges only for omega < 2 / max_k lambda(k). On the lattice the limit is 0.71 at
+/// a support of 4 r, 0.46 at 5 r and 0.27 at 6 r: the paper's 0.5 diverges from about 5 r on
+/// (a hydrostatic column then blew up within 8 steps). The maximum is searched on a 25^3 grid
+/// over the Brillouin zone [0, pi/s]^3 (lambda is even in each component of k).
+pub fn jacobi_limit(kernel: &CubicSpline, s: f64) -> f64 {
+    let h = kernel.support() as f64;
+    let n = (h / s).ceil() as i64;
+    let mut pairs: Vec<(DVec3, DVec3)> = Vec::new();
+    for i in -n..=n {
+        for j in -n..=n {
+            for l in -n..=n {
+                let x = DVec3::new(i as f64, j as f64, l as f64) * s;
+                let r = x.length();
+                if r > 0.0 && r < h {
+                    let g =
+                        kernel.grad_w(Vec3::new(x.x as Real, x.y as Real, x.z as Real), r as Real);
+                    pairs.push((x, DVec3::new(g.x as f64, g.y as f64, g.z as f64)));
+                }
+            }
+        }
+    }
+    let diagonal: f64 = pairs.iter().map(|(_, g)| g.length_squared()).sum();
+    if diagonal <= 0.0 {
+        return 1.0;
+    }
+    const STEPS: usize = 25;
+    let step = std::f64::consts::PI / s / (STEPS - 1) as f64;
+    let mut largest = 0.0f64;
+    for a in 0..STEPS {
+        for b in 0..STEPS {
+            for c in 0..STEPS {
+                let k = DVec3::new(a as f64, b as f64, c as f64) * step;
+                let sum = pairs
+                    .iter()
+                    .fold(DVec3::ZERO, |acc, (x, g)| acc + *g * k.dot(*x).sin());
+                largest = largest.max(sum.length_squared() / diagonal);
+            }
+        }
+    }
+    if largest > 0.0 {
+        2.0 / largest
+    } else {
+        1.0
+    }
+}
 
 /// Solver parameters.
 #[derive(Clone, Copy, Debug)]
@@ -47,7 +108,8 @@ pub struct IisphParams {
     pub min_iterations: u32,
     /// Maximum iterations.
     pub max_iterations: u32,
-    /// Relaxed Jacobi factor.
+    /// Relaxed Jacobi factor: `solver.omega`, at most [`JACOBI_MARGIN`] times
+    /// [`jacobi_limit`] for the kernel in use.
     pub omega: Real,
 }
 
