@@ -221,3 +221,29 @@ fn the_sealed_box_is_not_pressed_at_the_solver_tolerance() {
         );
     }
 }
+
+/// Open defect (`cargo test --release -- --ignored`): the issue asks that plain IISPH's energy at
+/// a fixed time not fall as dt is refined. At the default tolerance (0.1 %) it still does
+/// (2026-12-20: E/E0 at 1 s 0.0907, 0.0641, 0.0357 at dt 5, 2.5, 1.25 ms). At 0.01 % it does not
+/// (0.0354, 0.0391, 0.0393): the larger steps keep more because their projection stops further
+/// from convergence (docs/study.md).
+#[test]
+#[ignore = "open defect: at the default tolerance plain IISPH loses more energy at smaller dt (docs/study.md)"]
+fn plain_energy_does_not_fall_as_dt_is_refined() {
+    let kept: Vec<f64> = [0.005, 0.0025, 0.00125]
+        .into_iter()
+        .map(|dt| {
+            let mut scene = common::shipped("taylor_green.toml");
+            scene.solver.dt = Some(dt);
+            let mut w = World::new(&scene).unwrap();
+            let e0 = w.kinetic_energy();
+            common::run_until(&mut w, 1.0, |_| {});
+            w.kinetic_energy() / e0
+        })
+        .collect();
+    println!("Taylor-Green, plain IISPH, E/E0 at 1 s for dt 5, 2.5, 1.25 ms: {kept:?}");
+    assert!(
+        kept.windows(2).all(|p| p[1] >= p[0]),
+        "energy at 1 s falls as dt is refined: {kept:?}"
+    );
+}

@@ -10,8 +10,9 @@ use crate::Real;
 /// Whether the seeded fluid fills its container: no particle of the initial densities `rho`
 /// (kg/m^3) lies more than `max_deficit` (a fraction) below `rho0`. The world passes half the
 /// deficit of a particle on a flat free surface for its kernel (`boundary::free_surface_deficit`,
-/// 15 % at the default support of 4 r), the smallest deficit any free surface or void shows.
-/// It decides once, from the scene's seeding and only for scenes that cannot add or remove
+/// 15 % at the default support of 4 r): any free surface as large as the kernel leaves some
+/// particle at least that short, and only voids of a few missing particles show less, too small
+/// to hold the volume the mean bias stands for. It decides once, from the scene's seeding and only for scenes that cannot add or remove
 /// fluid or change the container (no emitters, sinks, moving or free solids), so that a step
 /// never switches between the two targets of [`target_density`].
 pub fn fills_container(rho: &[Real], rho0: Real, max_deficit: f64) -> bool {

@@ -165,7 +165,8 @@ pub fn lattice_sum(kernel: &CubicSpline, s: f64) -> f64 {
 
 /// The fraction of rho0 that a particle on a flat free surface of a fluid lattice (spacing `s`)
 /// lacks: the kernel sum of the lattice layers that would lie beyond the surface (0.15 at the
-/// default support of 4 r). Every free surface or void leaves some particle at least this short.
+/// default support of 4 r). A free surface as large as the kernel leaves some particle at least
+/// this short.
 pub fn free_surface_deficit(kernel: &CubicSpline, s: f64) -> f64 {
     let h = kernel.support() as f64;
     (1..=((h / s).ceil() as i64))
