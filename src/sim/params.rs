@@ -145,16 +145,22 @@ impl Params {
         let t = &scene.turbulence;
         let rho0 = scene.rest_density as Real;
         let r = scene.particle_radius;
-        let omega = iisph::JACOBI_MARGIN * iisph::jacobi_limit(&d.kernel, 2.0 * r);
-        if sv.kind == SolverKind::Iisph && sv.omega > omega {
-            log::warn!(
-                "solver.omega = {} makes IISPH's relaxed Jacobi diverge or nearly so at support_factor {} (its limit there is {:.3}); using {:.3}",
-                sv.omega,
-                scene.support_factor,
-                omega / iisph::JACOBI_MARGIN,
-                omega
-            );
-        }
+        // Only IISPH relaxes its Jacobi iteration; DFSPH's solver does not read omega.
+        let omega = if sv.kind == SolverKind::Iisph {
+            let cap = iisph::JACOBI_MARGIN * iisph::jacobi_limit(&d.kernel, 2.0 * r);
+            if sv.omega > cap {
+                log::warn!(
+                    "solver.omega = {} makes IISPH's relaxed Jacobi diverge or nearly so at support_factor {} (its limit there is {:.3}); using {:.3}",
+                    sv.omega,
+                    scene.support_factor,
+                    cap / iisph::JACOBI_MARGIN,
+                    cap
+                );
+            }
+            sv.omega.min(cap)
+        } else {
+            sv.omega
+        };
         let iisph = IisphParams {
             rho0,
             mass: d.mass,
@@ -162,7 +168,7 @@ impl Params {
             peak_tolerance: sv.peak_density_error,
             min_iterations: sv.min_iterations,
             max_iterations: sv.max_iterations,
-            omega: sv.omega.min(omega) as Real,
+            omega: omega as Real,
         };
         let pressure = match sv.kind {
             SolverKind::Iisph => Pressure::Iisph(iisph),

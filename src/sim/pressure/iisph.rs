@@ -26,6 +26,7 @@
 //! impact on a few particles is resolved rather than averaged away.
 
 use crate::primitives::kernel::CubicSpline;
+use crate::primitives::lattice::SiteNeighbourhood;
 use crate::sim::pressure::SolveStats;
 use crate::sim::reduce;
 use crate::sim::solids::boundary::BoundaryModel;
@@ -50,37 +51,28 @@ pub const JACOBI_MARGIN: f64 = 0.75;
 /// iteration converges only for omega < 2 / max_k lambda(k). On the lattice the limit is 0.71 at
 /// a support of 4 r, 0.46 at 5 r and 0.27 at 6 r: the paper's 0.5 diverges from about 5 r on
 /// (a hydrostatic column then blew up within 8 steps). The maximum is searched on a 25^3 grid
-/// over the Brillouin zone [0, pi/s]^3 (lambda is even in each component of k).
+/// over the Brillouin zone [0, pi/s]^3 (lambda is even in each component of k), on the lattice
+/// neighbourhood the Rankine gain analysis uses ([`SiteNeighbourhood`]; its pairs on the
+/// support sphere have zero gradient and add nothing).
 pub fn jacobi_limit(kernel: &CubicSpline, s: f64) -> f64 {
-    let h = kernel.support() as f64;
-    let n = (h / s).ceil() as i64;
-    let mut pairs: Vec<(DVec3, DVec3)> = Vec::new();
-    for i in -n..=n {
-        for j in -n..=n {
-            for l in -n..=n {
-                let x = DVec3::new(i as f64, j as f64, l as f64) * s;
-                let r = x.length();
-                if r > 0.0 && r < h {
-                    let g =
-                        kernel.grad_w(Vec3::new(x.x as Real, x.y as Real, x.z as Real), r as Real);
-                    pairs.push((x, DVec3::new(g.x as f64, g.y as f64, g.z as f64)));
-                }
-            }
-        }
-    }
-    let diagonal: f64 = pairs.iter().map(|(_, g)| g.length_squared()).sum();
+    let site = SiteNeighbourhood::new(kernel, s);
+    let diagonal: f64 = site.grad.iter().map(|g| g.length_squared()).sum();
     if diagonal <= 0.0 {
         return 1.0;
     }
     const STEPS: usize = 25;
     let step = std::f64::consts::PI / s / (STEPS - 1) as f64;
     let mut largest = 0.0f64;
+    // lambda is also symmetric under permutations of k's components (cubic lattice): the wedge
+    // a >= b >= c holds every value of the grid.
     for a in 0..STEPS {
-        for b in 0..STEPS {
-            for c in 0..STEPS {
+        for b in 0..=a {
+            for c in 0..=b {
                 let k = DVec3::new(a as f64, b as f64, c as f64) * step;
-                let sum = pairs
+                let sum = site
+                    .offsets
                     .iter()
+                    .zip(&site.grad)
                     .fold(DVec3::ZERO, |acc, (x, g)| acc + *g * k.dot(*x).sin());
                 largest = largest.max(sum.length_squared() / diagonal);
             }

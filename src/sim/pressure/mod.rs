@@ -12,9 +12,10 @@ use crate::Real;
 /// deficit of a particle on a flat free surface for its kernel (`boundary::free_surface_deficit`,
 /// 15 % at the default support of 4 r): any free surface as large as the kernel leaves some
 /// particle at least that short, and only voids of a few missing particles show less, too small
-/// to hold the volume the mean bias stands for. It decides once, from the scene's seeding and only for scenes that cannot add or remove
-/// fluid or change the container (no emitters, sinks, moving or free solids), so that a step
-/// never switches between the two targets of [`target_density`].
+/// to hold the volume the mean bias stands for. The world decides once, from the scene's
+/// seeding and only for scenes that cannot add or remove fluid or change the container (no
+/// emitters, sinks, moving or free solids), so that a step never switches between the two
+/// targets of [`target_density`].
 pub fn fills_container(rho: &[Real], rho0: Real, max_deficit: f64) -> bool {
     let r0 = rho0 as f64;
     !rho.is_empty() && reduce::max(rho.len(), |i| 1.0 - rho[i] as f64 / r0) <= max_deficit

@@ -40,62 +40,23 @@
 //! radius r_c = beta r_c* has |g| <= beta^2 <= 1 at every wavenumber.
 
 use crate::primitives::kernel::CubicSpline;
+use crate::primitives::lattice::SiteNeighbourhood;
 use glam::DVec3;
 use std::f64::consts::PI;
 
-/// The neighbour offsets y (m) of a lattice site of spacing `d` within the kernel's support, and
-/// the lattice volume V = 1/(W(0) + sum_y W(|y|)) (m^3).
-///
-/// `edge` marks the offsets that lie on the support sphere itself (|y| = h to rounding, e.g. the
-/// shell at 2d for the default support 4r): W and gradW vanish there, but the Rankine weight
-/// 1/2 r_c^2/|y|^2 does not, and whether the neighbour search keeps such a pair is decided by the
-/// last bit of the positions. Both outcomes are analysed.
-struct Lattice {
-    offsets: Vec<DVec3>,
-    grad: Vec<DVec3>,
-    edge: Vec<bool>,
-    volume: f64,
-}
+/// The seeding lattice's site neighbourhood ([`SiteNeighbourhood`]) and the gain's analysis on it.
+struct Lattice(SiteNeighbourhood);
 
 impl Lattice {
     fn new(kernel: &CubicSpline, d: f64) -> Self {
-        let h = kernel.support() as f64;
-        let n = (h / d).ceil() as i64;
-        let (mut offsets, mut grad, mut edge) = (Vec::new(), Vec::new(), Vec::new());
-        let mut sum = kernel.w_zero() as f64;
-        for a in -n..=n {
-            for b in -n..=n {
-                for c in -n..=n {
-                    let y = DVec3::new(a as f64, b as f64, c as f64) * d;
-                    let r = y.length();
-                    let on_edge = (r - h).abs() <= 1e-6 * h;
-                    if r > 0.0 && (r < h || on_edge) {
-                        let g = if on_edge {
-                            DVec3::ZERO
-                        } else {
-                            sum += kernel.w(r as crate::Real) as f64;
-                            let g = kernel.grad_w(crate::vec3(y.to_array()), r as crate::Real);
-                            DVec3::new(g.x as f64, g.y as f64, g.z as f64)
-                        };
-                        offsets.push(y);
-                        grad.push(g);
-                        edge.push(on_edge);
-                    }
-                }
-            }
-        }
-        Self {
-            offsets,
-            grad,
-            edge,
-            volume: 1.0 / sum,
-        }
+        Self(SiteNeighbourhood::new(kernel, d))
     }
 
     /// g(k) for core radius squared `rc2` (m^2), with or without the pairs on the support sphere.
     fn gain_with(&self, k: DVec3, rc2: f64, with_edge: bool) -> f64 {
         let (mut p, mut q) = (DVec3::ZERO, DVec3::ZERO);
-        for ((y, g), &on_edge) in self.offsets.iter().zip(&self.grad).zip(&self.edge) {
+        let site = &self.0;
+        for ((y, g), &on_edge) in site.offsets.iter().zip(&site.grad).zip(&site.edge) {
             if on_edge && !with_edge {
                 continue;
             }
@@ -105,7 +66,7 @@ impl Lattice {
             p += *y * (f * s);
             q += *g * s;
         }
-        -self.volume * p.dot(q)
+        -site.volume * p.dot(q)
     }
 
     /// g(k) without the pairs on the support sphere (the neighbour search's strict r < h).
@@ -116,7 +77,7 @@ impl Lattice {
     /// The larger |g(k)| of the two outcomes for the pairs on the support sphere.
     fn worst(&self, k: DVec3, rc2: f64) -> f64 {
         let open = self.gain_with(k, rc2, false).abs();
-        if self.edge.iter().any(|&e| e) {
+        if self.0.edge.iter().any(|&e| e) {
             open.max(self.gain_with(k, rc2, true).abs())
         } else {
             open
