@@ -5,7 +5,7 @@ use crate::cache::stats::FrameStats;
 use crate::cache::{CacheDir, CacheError};
 use crate::lock::OutputLock;
 use crate::scene::{Assets, Scene};
-use crate::sim::{BuildError, StageTimes, Unstable, World};
+use crate::sim::{BuildError, StageTimes, StageWork, Unstable, World};
 use crate::stop::StopToken;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -315,6 +315,8 @@ struct Steps {
     max_density_error: f64,
     dt_min: f64,
     dt_max: f64,
+    /// The stages' kinetic energy changes, summed over the steps (J).
+    work: StageWork,
 }
 
 /// Steps `world` to the frame time `target` (s). Steps land on it; what rounding leaves (far
@@ -349,6 +351,9 @@ fn advance(world: &mut World, target: f64, frame_dt: f64) -> Result<Steps, Unsta
         s.max_density_error = s.max_density_error.max(rep.max_density_error);
         s.dt_min = s.dt_min.min(rep.dt);
         s.dt_max = s.dt_max.max(rep.dt);
+        s.work.refinement += rep.work.refinement;
+        s.work.forces += rep.work.forces;
+        s.work.pressure += rep.work.pressure;
     }
     world.snap_time(target);
     Ok(s)
@@ -361,6 +366,7 @@ impl Steps {
         row.max_pressure_iterations = self.max_iterations;
         row.max_density_error = self.max_density_error;
         row.dt_max = self.dt_max;
+        row.work = self.work;
         if self.steps > 0 {
             row.pressure_iterations = self.iterations as f64 / self.steps as f64;
             row.divergence_iterations = self.divergence_iterations as f64 / self.steps as f64;

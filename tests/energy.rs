@@ -88,6 +88,25 @@ fn stats_energies_are_consistent_and_total_energy_never_grows() {
         assert!((r[ke] + r[pot] - r[tot]).abs() <= 1e-6 * r[tot].abs().max(1.0));
         assert!(r[col("vorticity_p99")] >= 0.0 && r[col("vorticity_mean")] >= 0.0);
     }
+    // The energy budget: the stages' work over each frame adds up to the frame's kinetic energy
+    // change (no nozzles, sinks or leak corrections here), to the printed precision (ten
+    // significant digits) of the columns.
+    let (wr, wf, wp) = (
+        col("refinement_work"),
+        col("force_work"),
+        col("pressure_work"),
+    );
+    let ke_max = rows.iter().map(|r| r[ke]).fold(0.0, f64::max);
+    for w in rows.windows(2) {
+        let change = w[1][ke] - w[0][ke];
+        let budget = w[1][wr] + w[1][wf] + w[1][wp];
+        assert!(
+            (change - budget).abs() <= 1e-8 * ke_max,
+            "frame {}: kinetic energy changed by {change} J, the stages' work adds to {budget} J",
+            w[1][0]
+        );
+        assert_eq!(w[1][wr], 0.0, "no refinement in this scene");
+    }
     let last = rows.last().unwrap();
     println!(
         "energy columns: total {e0:.4} J -> {:.4} J, potential drop {drop:.4} J, largest rise between frames {worst_rise:.2e} J, vorticity mean {:.3} 1/s p99 {:.3} 1/s at the end",
@@ -104,6 +123,43 @@ fn stats_energies_are_consistent_and_total_energy_never_grows() {
         "total energy grew by {worst_rise} J"
     );
     assert!(last[tot] < e0, "no energy was dissipated");
+}
+
+/// The first finding: the old refinement was a net damper (in the reference dam break
+/// it removed 4.7 J over 0.6 s at beta 0.6, 7 % of what the steps dissipated). The refinement
+/// must give energy back, and never more than the steps dissipated: over the first 0.5 s of
+/// `scenes/dam_break.toml` as shipped (beta 0.6) its work is positive, and the total energy
+/// (kinetic + potential) still falls.
+#[test]
+fn the_refinement_gives_back_part_of_what_the_dam_break_dissipates() {
+    let scene = common::shipped("dam_break.toml");
+    assert_eq!(
+        scene.turbulence.model,
+        rankine::scene::TurbulenceModel::Rankine
+    );
+    let mut world = World::new(&scene).expect("world");
+    let total = |w: &mut World| w.kinetic_energy() + w.frame_energy().expect("energies").potential;
+    let e0 = total(&mut world);
+    let (mut refinement, mut forces, mut pressure) = (0.0, 0.0, 0.0);
+    let (mut steps, mut taking) = (0, 0);
+    while world.time() < 0.5 - 1e-9 {
+        let work = world.step(0.5 - world.time()).expect("stable").work;
+        refinement += work.refinement;
+        forces += work.forces;
+        pressure += work.pressure;
+        steps += 1;
+        taking += usize::from(work.refinement < 0.0);
+    }
+    let e1 = total(&mut world);
+    // Dissipated by the steps without the refinement's share: E0 - E1 + W_refinement.
+    let dissipated = e0 - e1 + refinement;
+    println!(
+        "dam break to 0.5 s, beta {}: refinement work {refinement:.3} J ({taking} of {steps} steps negative), forces {forces:.3} J (gravity included), pressure {pressure:.3} J; total energy {e0:.3} -> {e1:.3} J; dissipated {dissipated:.3} J, given back {:.1} %",
+        scene.turbulence.beta,
+        100.0 * refinement / dissipated
+    );
+    assert!(refinement > 0.0, "the refinement removed {} J", -refinement);
+    assert!(e1 < e0, "total energy grew from {e0} to {e1} J");
 }
 
 /// Kinetic energy (J) after `t` s of a 0.3 m disc of fluid, 3 particles thick, spinning rigidly

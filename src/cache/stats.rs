@@ -4,7 +4,8 @@
 //! `frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,
 //! kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed,
 //! inside_solids,leak_corrections,emitted_particles,sunk_particles,rotational_energy,
-//! potential_energy,total_energy,vorticity_mean,vorticity_p99,divergence_iterations`
+//! potential_energy,total_energy,vorticity_mean,vorticity_p99,divergence_iterations,
+//! refinement_work,force_work,pressure_work`
 //!
 //! * `time` (s) of the frame; `steps` taken since the previous frame; `particles` in the frame.
 //! * density errors: measured compression (rho - rho0)/rho0 after each step of the frame, as
@@ -29,6 +30,13 @@
 //!   `total_energy` = kinetic + potential, plus rotational under micropolar SPH only, where the
 //!   spin is a degree of freedom of its own; `vorticity_mean` and `vorticity_p99` (1/s): the mean and the 99th
 //!   percentile of |omega| over the particles.
+//! * the energy budget of the frame's steps (J, summed over them; negative where a stage removes
+//!   energy), each the change of the kinetic energy sum 1/2 m |v|^2 through one stage of a step
+//!   (`crate::sim::StageWork`): `refinement_work` the turbulence refinement's velocity
+//!   correction (0 without it), `force_work` the non-pressure forces (gravity, viscosity, surface
+//!   tension, micropolar or confinement forces), `pressure_work` the pressure projection (with
+//!   DFSPH also its divergence solve). Their sum is the frame's kinetic energy change, apart from
+//!   particles emitted, sunk or removed and the leak guard's corrections.
 
 /// The header line of `solids.csv`: one row per moving solid (scripted or free) per frame.
 /// `solid` is the index of its `[[boundary]]` entry; the pose maps the solid's rest placement
@@ -38,7 +46,7 @@
 pub const SOLIDS_HEADER: &str = "frame,time,solid,tx,ty,tz,qx,qy,qz,qw";
 
 /// The header line of `stats.csv`.
-pub const HEADER: &str = "frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed,inside_solids,leak_corrections,emitted_particles,sunk_particles,rotational_energy,potential_energy,total_energy,vorticity_mean,vorticity_p99,divergence_iterations";
+pub const HEADER: &str = "frame,time,steps,particles,avg_density_error,max_density_error,pressure_iterations,kinetic_energy,wall_seconds,removed_particles,max_pressure_iterations,dt_min,dt_max,max_speed,inside_solids,leak_corrections,emitted_particles,sunk_particles,rotational_energy,potential_energy,total_energy,vorticity_mean,vorticity_p99,divergence_iterations,refinement_work,force_work,pressure_work";
 
 /// One row of `stats.csv`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -83,13 +91,15 @@ pub struct FrameStats {
     pub energy: crate::sim::diagnostics::FrameEnergy,
     /// Mean DFSPH divergence iterations per step.
     pub divergence_iterations: f64,
+    /// Kinetic energy each stage added over the frame's steps (J).
+    pub work: crate::sim::StageWork,
 }
 
 impl FrameStats {
     /// The CSV line (without newline).
     pub fn to_csv(&self) -> String {
         format!(
-            "{},{:.9},{},{},{:.6e},{:.6e},{:.3},{:.9e},{:.4},{},{},{:.6e},{:.6e},{:.6e},{},{},{},{},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e},{:.3}",
+            "{},{:.9},{},{},{:.6e},{:.6e},{:.3},{:.9e},{:.4},{},{},{:.6e},{:.6e},{:.6e},{},{},{},{},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e},{:.3},{:.9e},{:.9e},{:.9e}",
             self.frame,
             self.time,
             self.steps,
@@ -113,7 +123,10 @@ impl FrameStats {
             self.energy.total(self.kinetic_energy),
             self.energy.vorticity_mean,
             self.energy.vorticity_p99,
-            self.divergence_iterations
+            self.divergence_iterations,
+            self.work.refinement,
+            self.work.forces,
+            self.work.pressure
         )
     }
 }

@@ -19,6 +19,37 @@ pub fn kinetic_energy(v: &[Vec3], mass: Real) -> f64 {
     0.5 * mass as f64 * reduce::sum(v.len(), |i| v[i].length_squared() as f64)
 }
 
+/// The fluid's kinetic energy followed through the stages of a step: each stage's work is the
+/// energy after it minus the energy before it (J). Every sum is the deterministic chunked one
+/// of [`kinetic_energy`], so the works are the same at any thread count.
+#[derive(Clone, Copy, Debug)]
+pub struct EnergyTrace {
+    mass: Real,
+    last: f64,
+}
+
+impl EnergyTrace {
+    /// Starts at the velocities `v` (m/s) of particles of mass `mass` (kg).
+    pub fn new(mass: Real, v: &[Vec3]) -> Self {
+        Self {
+            mass,
+            last: kinetic_energy(v, mass),
+        }
+    }
+
+    /// The work (J) of the stage that produced `v`, when the stage `ran`; 0 otherwise (its
+    /// velocities are unchanged, so no sum is needed).
+    pub fn next_if(&mut self, ran: bool, v: &[Vec3]) -> f64 {
+        if !ran {
+            return 0.0;
+        }
+        let now = kinetic_energy(v, self.mass);
+        let work = now - self.last;
+        self.last = now;
+        work
+    }
+}
+
 /// Largest speed |v_i| (m/s).
 pub fn max_speed(v: &[Vec3]) -> f64 {
     reduce::max(v.len(), |i| v[i].length() as f64)

@@ -122,6 +122,24 @@ pub struct StepReport {
     /// How many times the step was taken again with half the time step because its measured
     /// compression exceeded `solver.max_compression`.
     pub retakes: u32,
+    /// Kinetic energy each stage of the step added to the fluid (J; negative: removed).
+    pub work: StageWork,
+}
+
+/// The change of the fluid's kinetic energy sum_i 1/2 m |v_i|^2 through each stage of one step
+/// (J; negative where the stage removes energy). Over a step they add up to the kinetic energy
+/// change, except for what happens between the stages' velocity updates: particles emitted,
+/// sunk or removed, and the leak guard's corrections.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageWork {
+    /// The turbulence refinement's velocity correction (Algorithm 1, line 6; zero without it).
+    pub refinement: f64,
+    /// The non-pressure forces of line 8: gravity, viscosity, surface tension, micropolar or
+    /// confinement forces.
+    pub forces: f64,
+    /// The pressure projection of line 9 with the update of line 10 (with DFSPH also its
+    /// divergence solve; nozzle-guided particles set to the nozzle velocity count here too).
+    pub pressure: f64,
 }
 
 /// Wall time spent per stage, accumulated over the run.
@@ -255,11 +273,20 @@ impl World {
     fn advance(&mut self, max_dt: f64) -> Result<StepReport, Unstable> {
         self.update_neighborhood()?; // neighbours and densities at x^n (normally kept from the last step)
         let dt = self.time_step(max_dt);
+        let mut energy = self.stage_energy();
         let divergence = self.make_divergence_free(dt as Real); // DFSPH only: div v^n = 0
+        let work_divergence = energy.next_if(self.dfsph_active(), &self.state.fluid.v);
         self.refine_turbulence(dt as Real); // lines 1-6: omega^n, dOmega, r_c, dv, v^n += dv
+        let work_refinement = energy.next_if(self.refines(), &self.state.fluid.v);
         let v_adv = self.advect(dt as Real); // line 8: gravity, viscosity, surface tension (and micropolar or confinement; with the refinement, the refined vorticity of line 6 for the next step)
+        let work_forces = energy.next_if(true, &v_adv);
         let solve = self.project(&v_adv, dt as Real); // line 9: IISPH or DFSPH pressure projection
         self.integrate(&v_adv, dt)?; // line 10: v^{n+1}, x^{n+1} (jets keep the nozzle velocity)
+        let work = StageWork {
+            refinement: work_refinement,
+            forces: work_forces,
+            pressure: work_divergence + energy.next_if(true, &self.state.fluid.v),
+        };
         self.couple_solids(dt); // free solids: fluid pressure, gravity, contacts
         let near = self.near_solids(); // which solids each particle touched at x^n
         self.move_solids(); // scripted and free solids to their pose at t^{n+1}
@@ -274,7 +301,23 @@ impl World {
             avg_density_error: avg,
             max_density_error: max,
             retakes: 0,
+            work,
         })
+    }
+
+    /// The kinetic energy of the fluid at the start of a step, for [`StageWork`].
+    fn stage_energy(&self) -> diagnostics::EnergyTrace {
+        diagnostics::EnergyTrace::new(self.params.mass, &self.state.fluid.v)
+    }
+
+    /// Whether the step runs DFSPH's divergence solve.
+    fn dfsph_active(&self) -> bool {
+        matches!(self.params.pressure, Pressure::Dfsph(_))
+    }
+
+    /// Whether the step runs the Rankine refinement.
+    fn refines(&self) -> bool {
+        self.params.turbulence.rankine().is_some()
     }
 
     /// Removes escaped particles, sorts in z-order, builds the neighbour lists and densities
