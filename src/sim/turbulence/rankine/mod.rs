@@ -140,12 +140,11 @@ impl Rankine {
             .map(|(&p, &w)| Self::dissipated(p, w))
             .collect();
         let rc2 = rc * rc;
-        let dv: Vec<Vec3> = (0..x.len())
-            .into_par_iter()
+        // dv_i reads positions and dOmega only, so it is added to v_i in place.
+        v.par_iter_mut()
+            .enumerate()
             .with_min_len(256)
-            .map(|i| velocity_correction(i, x, &d_omega, nb, rc2))
-            .collect();
-        v.par_iter_mut().zip(&dv).for_each(|(vi, &d)| *vi += d);
+            .for_each(|(i, vi)| *vi += velocity_correction(i, x, &d_omega, nb, rc2));
         report
     }
 }
