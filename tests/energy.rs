@@ -125,6 +125,48 @@ fn stats_energies_are_consistent_and_total_energy_never_grows() {
     assert!(last[tot] < e0, "no energy was dissipated");
 }
 
+/// The energy budget under DFSPH (its divergence solve counts in the pressure stage), with the
+/// impact guard (a retaken step reports only the attempt it kept) and the refinement on: every
+/// step's stage works add up to its kinetic energy change. Both are differences of the same
+/// deterministic f64 sums, so only rounding separates them (bound: 1e-9 of the peak energy).
+#[test]
+fn the_energy_budget_adds_up_under_dfsph_with_retakes_and_refinement() {
+    let scene = common::scene(
+        "particle_radius = 0.01\n[output]\nend_time = 0.6\n\
+         [solver]\nkind = \"dfsph\"\nmax_compression = 0.015\n\
+         [turbulence]\nmodel = \"rankine\"\nbeta = 1.0\n\
+         [[fluid]]\nshape = \"box\"\nmin = [0, 0, 0]\nmax = [0.2, 0.2, 0.3]\n\
+         [[boundary]]\nshape = \"container\"\nmin = [0, 0, 0]\nmax = [0.6, 0.2, 0.4]\n",
+    );
+    let mut world = World::new(&scene).expect("world");
+    let (mut retaken, mut refined, mut ke_max, mut worst) = (0, 0, 0.0f64, 0.0f64);
+    while world.time() < 0.6 - 1e-9 {
+        let before = world.kinetic_energy();
+        let corrections = world.state().leak_corrections;
+        let r = world.step(0.6 - world.time()).expect("stable");
+        let after = world.kinetic_energy();
+        ke_max = ke_max.max(after);
+        retaken += usize::from(r.retakes > 0);
+        refined += usize::from(r.work.refinement != 0.0);
+        if world.state().leak_corrections == corrections {
+            let w = r.work;
+            worst = worst.max((after - before - (w.refinement + w.forces + w.pressure)).abs());
+        }
+    }
+    println!(
+        "DFSPH budget: {retaken} steps retaken, {refined} refined, largest mismatch {worst:.2e} J of a peak {ke_max:.4} J"
+    );
+    assert!(
+        retaken > 0,
+        "no step was retaken: the retake path went untested"
+    );
+    assert!(refined > 0, "the refinement did no work");
+    assert!(
+        worst <= 1e-9 * ke_max,
+        "the stage works miss the energy change by {worst} J"
+    );
+}
+
 /// The issue's first finding: the old refinement was a net damper (in the reference dam break
 /// it removed 4.7 J over 0.6 s at beta 0.6, 7 % of what the steps dissipated). The refinement
 /// must give energy back, and never more than the steps dissipated: over the first 0.5 s of
@@ -153,6 +195,7 @@ fn the_refinement_gives_back_part_of_what_the_dam_break_dissipates() {
     let e1 = total(&mut world);
     // Dissipated by the steps without the refinement's share: E0 - E1 + W_refinement.
     let dissipated = e0 - e1 + refinement;
+    let beta = scene.turbulence.beta;
     println!(
         "dam break to 0.5 s, beta {}: refinement work {refinement:.3} J ({taking} of {steps} steps negative), forces {forces:.3} J (gravity included), pressure {pressure:.3} J; total energy {e0:.3} -> {e1:.3} J; dissipated {dissipated:.3} J, given back {:.1} %",
         scene.turbulence.beta,
@@ -160,6 +203,12 @@ fn the_refinement_gives_back_part_of_what_the_dam_break_dissipates() {
     );
     assert!(refinement > 0.0, "the refinement removed {} J", -refinement);
     assert!(e1 < e0, "total energy grew from {e0} to {e1} J");
+    // The lattice gain bound (src/sim/turbulence/rankine: g <= beta^2 per mode, the test
+    // `gain` checks it) caps what it gives back at beta^2 of the dissipation.
+    assert!(
+        refinement <= beta * beta * dissipated,
+        "gave back {refinement} J, more than beta^2 of the {dissipated} J dissipated"
+    );
 }
 
 /// Kinetic energy (J) after `t` s of a 0.3 m disc of fluid, 3 particles thick, spinning rigidly

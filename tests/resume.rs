@@ -308,3 +308,42 @@ transform = { translation = [0.6, 0.3, 0.0] }
     let o = common::simulate(&scene, &out, &["--resume"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// A cache whose stats.csv an older rankine wrote (without the last three columns, the energy
+/// budget) resumes, and its old rows get empty fields for what was not measured: every row has
+/// the header's width, so the next resume still finds the cache whole.
+#[test]
+fn a_cache_with_an_older_stats_header_resumes_with_rows_of_one_width() {
+    let dir = common::tempdir();
+    let scene = common::write(dir.path(), "s.toml", SCENE);
+    let out = dir.path().join("cache");
+    let o = common::simulate(&scene, &out, &["--end-time", "0.1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stats = out.join("stats.csv");
+    let text = std::fs::read_to_string(&stats).unwrap();
+    let width = text.lines().next().unwrap().split(',').count();
+    let older: String = text
+        .lines()
+        .map(|l| l.split(',').take(width - 3).collect::<Vec<_>>().join(",") + "\n")
+        .collect();
+    std::fs::write(&stats, older).unwrap();
+    for end in ["0.2", "0.3"] {
+        let o = common::simulate(&scene, &out, &["--end-time", end, "--resume"]);
+        assert!(
+            o.status.success(),
+            "resume to {end} s: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let text = std::fs::read_to_string(&stats).unwrap();
+    let rows: Vec<Vec<&str>> = text.lines().map(|l| l.split(',').collect()).collect();
+    assert!(rows.iter().all(|r| r.len() == width), "rows of mixed width");
+    assert_eq!(rows.len(), 1 + 10, "frames 0..=9 at 30 fps to 0.3 s");
+    // Frames 0..=3 came from the older writer: their budget is empty, the new frames' is not.
+    let old_row = &rows[1 + 3];
+    let new_row = &rows[1 + 4];
+    assert!(old_row[width - 3..].iter().all(|f| f.is_empty()));
+    assert!(new_row[width - 3..]
+        .iter()
+        .all(|f| f.parse::<f64>().is_ok()));
+}

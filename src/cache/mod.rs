@@ -459,9 +459,22 @@ impl CacheDir {
         write_table(&self.stats_path(), stats::HEADER, lines)
     }
 
-    /// Data lines of `stats.csv` for frames `<= last` (empty when the file is absent).
+    /// Data lines of `stats.csv` for frames `<= last` (empty when the file is absent). Rows an
+    /// older rankine wrote, under a header that [`stats::HEADER`] extends, get empty fields for
+    /// the columns it did not measure, so that a resumed cache holds rows of one width.
     pub fn read_stats(&self, last: u64) -> Result<Vec<String>, CacheError> {
-        read_table(&self.stats_path(), last)
+        let p = self.stats_path();
+        let lines = read_table(&p, last)?;
+        let on_disk = match fs::read_to_string(&p) {
+            Ok(text) => text.lines().next().unwrap_or_default().to_owned(),
+            Err(_) => return Ok(lines),
+        };
+        if !stats::HEADER.starts_with(&format!("{on_disk},")) {
+            return Ok(lines);
+        }
+        let missing = stats::HEADER.split(',').count() - on_disk.split(',').count();
+        let pad = ",".repeat(missing);
+        Ok(lines.into_iter().map(|l| l + &pad).collect())
     }
 
     /// `DIR/solids.csv`: the pose of every moving solid at every frame (see

@@ -35,7 +35,8 @@
 //!   (`crate::sim::StageWork`): `refinement_work` the turbulence refinement's velocity
 //!   correction (0 without it), `force_work` the non-pressure forces (gravity, viscosity, surface
 //!   tension, micropolar or confinement forces), `pressure_work` the pressure projection (with
-//!   DFSPH also its divergence solve). Their sum is the frame's kinetic energy change, apart from
+//!   DFSPH also its divergence solve; particles a nozzle guides are set to its velocity there
+//!   too). Their sum is the frame's kinetic energy change, apart from
 //!   particles emitted, sunk or removed and the leak guard's corrections.
 
 /// The header line of `solids.csv`: one row per moving solid (scripted or free) per frame.
