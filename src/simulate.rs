@@ -351,9 +351,7 @@ fn advance(world: &mut World, target: f64, frame_dt: f64) -> Result<Steps, Unsta
         s.max_density_error = s.max_density_error.max(rep.max_density_error);
         s.dt_min = s.dt_min.min(rep.dt);
         s.dt_max = s.dt_max.max(rep.dt);
-        s.work.refinement += rep.work.refinement;
-        s.work.forces += rep.work.forces;
-        s.work.pressure += rep.work.pressure;
+        s.work += rep.work;
     }
     world.snap_time(target);
     Ok(s)

@@ -463,12 +463,7 @@ impl CacheDir {
     /// older rankine wrote, under a header that [`stats::HEADER`] extends, get empty fields for
     /// the columns it did not measure, so that a resumed cache holds rows of one width.
     pub fn read_stats(&self, last: u64) -> Result<Vec<String>, CacheError> {
-        let p = self.stats_path();
-        let lines = read_table(&p, last)?;
-        let on_disk = match fs::read_to_string(&p) {
-            Ok(text) => text.lines().next().unwrap_or_default().to_owned(),
-            Err(_) => return Ok(lines),
-        };
+        let (on_disk, lines) = read_table(&self.stats_path(), last)?;
         if !stats::HEADER.starts_with(&format!("{on_disk},")) {
             return Ok(lines);
         }
@@ -549,7 +544,7 @@ impl CacheDir {
 
     /// Data lines of `solids.csv` for frames `<= last`.
     pub fn read_solids(&self, last: u64) -> Result<Vec<String>, CacheError> {
-        read_table(&self.solids_path(), last)
+        Ok(read_table(&self.solids_path(), last)?.1)
     }
 
     /// Writes the checkpoint.
@@ -643,17 +638,18 @@ fn write_table(p: &Path, header: &str, lines: &[String]) -> Result<(), CacheErro
     atomic::write_bytes(p, text.as_bytes()).map_err(io_err(p))
 }
 
-/// Data lines of a CSV table whose first column is the frame, for frames `<= last` (empty when
-/// the file is absent).
-fn read_table(p: &Path, last: u64) -> Result<Vec<String>, CacheError> {
+/// The header line and the data lines of a CSV table whose first column is the frame, for
+/// frames `<= last` (both empty when the file is absent).
+fn read_table(p: &Path, last: u64) -> Result<(String, Vec<String>), CacheError> {
     if !p.exists() {
-        return Ok(Vec::new());
+        return Ok((String::new(), Vec::new()));
     }
     let text = fs::read_to_string(p).map_err(io_err(p))?;
-    Ok(text
-        .lines()
-        .skip(1)
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default().to_owned();
+    let rows = lines
         .filter(|l| stats::frame_of_line(l).is_some_and(|f| f <= last))
         .map(str::to_owned)
-        .collect())
+        .collect();
+    Ok((header, rows))
 }

@@ -142,6 +142,14 @@ pub struct StageWork {
     pub pressure: f64,
 }
 
+impl std::ops::AddAssign for StageWork {
+    fn add_assign(&mut self, o: Self) {
+        self.refinement += o.refinement;
+        self.forces += o.forces;
+        self.pressure += o.pressure;
+    }
+}
+
 /// Wall time spent per stage, accumulated over the run.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StageTimes {
