@@ -7,7 +7,10 @@
 //! 1.0 x 0.6 x 0.5 m at spacing 0.01 m, a 1M-particle block 1.25 x 1.0 x 0.8 m, and frame 15
 //! (t = 0.6 s) of the reference dam break. Parameters as the issue sets them for splashsurf:
 //! `-r spacing/2 -l 2.0 -c 0.5 -t 0.6 -n T`; rankine isotropic uses the same iso 0.6, anisotropic
-//! its calibrated default. Both tools run as child processes; wall time, CPU time and peak RSS
+//! its calibrated default. Each rankine kernel runs twice: with its default vertex attributes
+//! (velocity, speed, vorticity), and with `--no-attributes` ("positions only"), the output
+//! splashsurf writes with these flags. The table gives each tool's median wall time over the
+//! peer's on the same input. Both tools run as child processes; wall time, CPU time and peak RSS
 //! come from wait4. splashsurf is `pysplashsurf` from PyPI (installed into target/peers/venv).
 
 #[path = "common/child.rs"]
@@ -132,13 +135,27 @@ fn main() {
             },
         ));
         let mut tools: Vec<Tool> = Vec::new();
-        for (label, kernel, iso) in [
-            ("rankine isotropic", "isotropic", Some("0.6")),
-            ("rankine anisotropic", "anisotropic", None),
+        // The default mesh carries vertex attributes (velocity, speed, vorticity) that
+        // splashsurf does not write; the "positions only" rows write what splashsurf writes.
+        for (label, kernel, iso, attributes) in [
+            ("rankine isotropic", "isotropic", Some("0.6"), true),
+            ("rankine anisotropic", "anisotropic", None, true),
+            (
+                "rankine isotropic (positions only)",
+                "isotropic",
+                Some("0.6"),
+                false,
+            ),
+            (
+                "rankine anisotropic (positions only)",
+                "anisotropic",
+                None,
+                false,
+            ),
         ] {
             let (bin, pattern, dir, file) =
                 (bin.clone(), dir.join(pattern), dir.clone(), file.clone());
-            let out = dir.join(format!("out_{}", label.replace(' ', "_")));
+            let out = dir.join(format!("out_{}", label.replace([' ', '(', ')'], "_")));
             tools.push((
                 label,
                 Box::new(move || {
@@ -163,6 +180,9 @@ fn main() {
                     ]);
                     if let Some(iso) = iso {
                         c.args(["--iso", iso]);
+                    }
+                    if !attributes {
+                        c.arg("--no-attributes");
                     }
                     let mut m = run(&mut c);
                     let stem = file
@@ -230,18 +250,26 @@ fn main() {
     let med = median;
     println!("\nsurface reconstruction, {threads} threads, median of {rounds} rounds (r = spacing/2, l 2, c 0.5)");
     println!(
-        "{:<26} {:<22} {:>8} {:>8} {:>9} {:>11}",
-        "input", "tool", "wall s", "cpu s", "RSS MB", "triangles"
+        "{:<26} {:<37} {:>8} {:>8} {:>9} {:>11} {:>12}",
+        "input", "tool", "wall s", "cpu s", "RSS MB", "triangles", "/ splashsurf"
     );
     for (name, label, ms) in &table {
+        let wall = med(ms.iter().map(|m| m.wall).collect());
+        // Ratio of medians against the peer on the same input, when it ran.
+        let ratio = table
+            .iter()
+            .find(|(n, l, _)| n == name && l.starts_with("splashsurf"))
+            .map(|(_, _, p)| format!("{:.2}", wall / med(p.iter().map(|m| m.wall).collect())))
+            .unwrap_or_default();
         println!(
-            "{:<26} {:<22} {:>8.2} {:>8.2} {:>9.0} {:>11}",
+            "{:<26} {:<37} {:>8.2} {:>8.2} {:>9.0} {:>11} {:>12}",
             name,
             label,
-            med(ms.iter().map(|m| m.wall).collect()),
+            wall,
             med(ms.iter().map(|m| m.cpu).collect()),
             med(ms.iter().map(|m| m.rss_mb).collect()),
-            ms[0].count
+            ms[0].count,
+            ratio
         );
     }
     println!("runs written to target/bench/surface.csv");
