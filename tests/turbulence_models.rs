@@ -93,7 +93,7 @@ fn assert_rises_with_beta(betas: &[f64], runs: &[(f64, f64, f64)]) {
 /// curl summed in another order gave 1.8748 and then 1.858 1/s against plain's 1.871 (2026-12-16).
 /// Measured on an ensemble of four runs that differ from plain only in rounding (2026-12-21,
 /// docs/study.md): their mean wake vorticity spreads by 0.5 % (sd) over this window and over
-/// windows up to 6 s long, and beta 0.2 lies 0 to 2.5 sd above them.
+/// windows up to 6 s long, and beta 0.2 lies 0 to 3.5 sd above them (0.03 sd in this window).
 #[test]
 #[ignore = "open defect: at beta 0.2 the wake rise is below the flow's rounding sensitivity (docs/study.md)"]
 fn wake_vorticity_rises_already_at_beta_0_2() {
