@@ -140,13 +140,25 @@ fn peer_venv() -> Option<PathBuf> {
         .map(PathBuf::from)
         .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/peers/venv"));
     let python = venv.join("bin/python");
-    if !python.exists() {
-        eprintln!("creating {} with pysplishsplash (PyPI) ...", venv.display());
-        let ok = Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(&venv)
-            .status()
-            .is_ok_and(|s| s.success())
+    // A venv made for another peer (the surface bench's pysplashsurf) may lack pysplishsplash.
+    let has_peer = || {
+        Command::new(&python)
+            .args(["-c", "import pysplishsplash"])
+            .env("LD_PRELOAD", rankine::study::peer::gl_dispatch())
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if !python.exists() || !has_peer() {
+        eprintln!(
+            "installing pysplishsplash (PyPI) into {} ...",
+            venv.display()
+        );
+        let ok = (python.exists()
+            || Command::new("python3")
+                .args(["-m", "venv"])
+                .arg(&venv)
+                .status()
+                .is_ok_and(|s| s.success()))
             && Command::new(venv.join("bin/pip"))
                 .args(["install", "-q", "pysplishsplash", "numpy"])
                 .status()

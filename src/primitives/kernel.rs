@@ -84,6 +84,46 @@ impl CubicSpline {
         }
     }
 
+    /// [`CubicSpline::w_and_grad`] for a batch of pairs, split so that the compiler vectorises
+    /// the costly part: from the squared distances `r2` (m^2) it writes, per pair, the distance
+    /// `r` (m), W(r) into `w` (1/m^3) and the factor `f` (1/m^5) with grad_i W = f x_ij for
+    /// r > 1e-9 m (and zero gradient below, see [`CubicSpline::gradient_from`]).
+    ///
+    /// Both branches of the spline are evaluated and one is selected, with the same operations
+    /// in the same order as [`CubicSpline::w_and_grad`], so every value is bit-identical to it
+    /// (IEEE-754 square root, product and quotient are correctly rounded in any vector width).
+    #[inline(always)]
+    pub fn w_and_grad_factors(&self, r2: &[Real], r: &mut [Real], w: &mut [Real], f: &mut [Real]) {
+        let n = r2.len();
+        let (r, w, f) = (&mut r[..n], &mut w[..n], &mut f[..n]);
+        for t in 0..n {
+            let rt = r2[t].sqrt();
+            let q = rt * self.inv_h;
+            let s = 1.0 - q;
+            let q2 = q * q;
+            let inner = q <= 0.5;
+            let w_inner = self.k * (6.0 * q2 * q - 6.0 * q2 + 1.0);
+            let w_outer = self.k * 2.0 * s * s * s;
+            let dw_inner = self.l * q * (3.0 * q - 2.0);
+            let dw_outer = -self.l * s * s;
+            let dw = if inner { dw_inner } else { dw_outer };
+            w[t] = if inner { w_inner } else { w_outer };
+            f[t] = dw * self.inv_h / rt;
+            r[t] = rt;
+        }
+    }
+
+    /// The gradient from one pair of [`CubicSpline::w_and_grad_factors`]: `f x` for `r > 1e-9`
+    /// m, zero below (1/m^4), as [`CubicSpline::w_and_grad`] returns it.
+    #[inline(always)]
+    pub fn gradient_from(x: Vec3, r: Real, f: Real) -> Vec3 {
+        if r > 1.0e-9 {
+            x * f
+        } else {
+            Vec3::ZERO
+        }
+    }
+
     /// grad_i W(x_i - x_j) given `x = x_i - x_j` and its length `r` (1/m^4).
     #[inline(always)]
     pub fn grad_w(&self, x: Vec3, r: Real) -> Vec3 {
@@ -99,5 +139,38 @@ impl CubicSpline {
             -self.l * t * t
         };
         grad_q * f
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The batched form must give the very bits of the per-pair form: the neighbour lists are
+    /// built with it, and every shipped frame depends on them.
+    #[test]
+    fn batched_factors_are_bit_identical_to_w_and_grad() {
+        let kernel = CubicSpline::new(0.04);
+        let mut x = Vec::new();
+        // Both spline branches, the branch point q = 1/2, the support edge and coincident points.
+        for k in 0..4000 {
+            let r = 0.04 * k as Real / 4000.0;
+            let dir = Vec3::new(0.6, -0.48, 0.64) * (1.0 + 1.0e-3 * (k % 7) as Real);
+            x.push(dir * (r / dir.length()));
+        }
+        x.push(Vec3::new(0.02, 0.0, 0.0));
+        x.push(Vec3::new(-1.0e-10, 0.0, 0.0));
+        let r2: Vec<Real> = x.iter().map(|d| d.length_squared()).collect();
+        let n = r2.len();
+        let (mut r, mut w, mut f) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        kernel.w_and_grad_factors(&r2, &mut r, &mut w, &mut f);
+        for t in 0..n {
+            let (w_ref, g_ref) = kernel.w_and_grad(x[t], x[t].length_squared().sqrt());
+            let g = CubicSpline::gradient_from(x[t], r[t], f[t]);
+            assert_eq!(w[t].to_bits(), w_ref.to_bits(), "W at pair {t}");
+            for c in 0..3 {
+                assert_eq!(g[c].to_bits(), g_ref[c].to_bits(), "gradient at pair {t}");
+            }
+        }
     }
 }

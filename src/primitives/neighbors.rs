@@ -259,6 +259,10 @@ impl NeighborList {
 /// branch predictor).
 #[derive(Default)]
 struct Candidates {
+    /// Whether [`Candidates::within`] runs its AVX2 form (detected once per build; never in
+    /// double precision).
+    #[cfg_attr(feature = "f64", allow(dead_code))]
+    avx2: bool,
     x: Vec<Real>,
     y: Vec<Real>,
     z: Vec<Real>,
@@ -287,30 +291,46 @@ impl Candidates {
         self.hits.resize(m + 1, 0);
     }
 
-    /// Calls `f(j)` for every candidate `j` closer to `p` than `sqrt(radius2)` (the strict test
-    /// `|p - targets[j]|^2 < radius2`) except `skip` (the query point itself), in gathered order.
+    /// Calls `f(j)` for every candidate `j` closer to `p` than `sqrt(radius2)` except `skip`
+    /// (the query point itself), in gathered order. The test is strict,
+    /// `(dx dx + dy dy) + dz dz < radius2` with `d = p - x_j`, summed in that order: the order of
+    /// glam's `length_squared`, which the kernel passes use, so the lists are the pairs whose
+    /// squared distance, as every pass computes it, is below `radius2`.
     #[inline]
-    fn visit(
-        &mut self,
-        targets: &[Vec3],
-        p: Vec3,
-        skip: Option<usize>,
-        radius2: Real,
-        mut f: impl FnMut(usize),
-    ) {
-        // The filter's own rounding (components summed in another order) must not drop a pair
-        // that the exact test keeps: it lets through a sliver more, and the exact test decides.
-        for &j in self.within(p, radius2 * (1.0 + 1.0e-4)) {
+    fn visit(&mut self, p: Vec3, skip: Option<usize>, radius2: Real, mut f: impl FnMut(usize)) {
+        for &j in self.within(p, radius2) {
             let j = j as usize;
-            if (p - targets[j]).length_squared() < radius2 && skip != Some(j) {
+            if skip != Some(j) {
                 f(j);
             }
+        }
+    }
+
+    /// An empty buffer whose filter uses AVX2 when this processor has it.
+    fn new() -> Self {
+        Self {
+            avx2: avx2_filter_available(),
+            ..Self::default()
         }
     }
 
     /// The indices of the candidates closer to `p` than `sqrt(radius2)`, in gathered order.
     #[inline]
     fn within(&mut self, p: Vec3, radius2: Real) -> &[u32] {
+        // A short buffer is not worth the call into the AVX2 form (it is not inlined).
+        #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+        if self.avx2 && self.index.len() >= 16 {
+            // SAFETY: `avx2` is set only where the processor has AVX2 and POPCNT.
+            let found = unsafe { self.within_avx2(p, radius2) };
+            return &self.hits[..found];
+        }
+        self.within_portable(p, radius2)
+    }
+
+    /// [`Candidates::within`] in portable code: a distance loop the compiler vectorises and a
+    /// branch-free scalar compaction.
+    #[inline]
+    fn within_portable(&mut self, p: Vec3, radius2: Real) -> &[u32] {
         let m = self.index.len();
         let (x, y, z, r2) = (&self.x[..m], &self.y[..m], &self.z[..m], &mut self.r2[..m]);
         for k in 0..m {
@@ -325,7 +345,97 @@ impl Candidates {
         }
         &self.hits[..found]
     }
+
+    /// [`Candidates::within`] eight candidates at a time, returning how many indices it wrote to
+    /// the front of `hits`. The squared distance is the portable form's, ((dx dx + dy dy) + dz dz)
+    /// in the same order without fused multiply-adds, so the two forms find the same candidates;
+    /// the compaction packs the indices that pass with one permutation per eight candidates
+    /// ([`COMPACTION`]), where the portable form spends a dependent store and add on each. Written
+    /// by hand: no compiler turns a compaction into a vector permutation, and it was a third of
+    /// the neighbour search (perf, reference dam break).
+    ///
+    /// # Safety
+    /// The processor must support AVX2 and POPCNT.
+    #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+    #[target_feature(enable = "avx2,popcnt")]
+    unsafe fn within_avx2(&mut self, p: Vec3, radius2: Real) -> usize {
+        use std::arch::x86_64::*;
+        let m = self.index.len();
+        let (x, y, z, index) = (&self.x[..m], &self.y[..m], &self.z[..m], &self.index[..m]);
+        let hits = &mut self.hits[..m + 1];
+        let (px, py, pz) = (
+            _mm256_set1_ps(p.x),
+            _mm256_set1_ps(p.y),
+            _mm256_set1_ps(p.z),
+        );
+        let limit = _mm256_set1_ps(radius2);
+        let mut found = 0;
+        let mut k = 0;
+        while k + 8 <= m {
+            // SAFETY: lanes k..k + 8 lie inside the four slices of length m, and the store
+            // writes lanes found..found + 8 of `hits`, with found <= k.
+            unsafe {
+                let dx = _mm256_sub_ps(px, _mm256_loadu_ps(x.as_ptr().add(k)));
+                let dy = _mm256_sub_ps(py, _mm256_loadu_ps(y.as_ptr().add(k)));
+                let dz = _mm256_sub_ps(pz, _mm256_loadu_ps(z.as_ptr().add(k)));
+                let d2 = _mm256_add_ps(
+                    _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
+                    _mm256_mul_ps(dz, dz),
+                );
+                let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(d2, limit)) as usize;
+                let lanes = _mm256_cvtepu8_epi32(_mm_loadl_epi64(
+                    COMPACTION.as_ptr().add(mask) as *const __m128i
+                ));
+                let packed = _mm256_permutevar8x32_epi32(
+                    _mm256_loadu_si256(index.as_ptr().add(k) as *const __m256i),
+                    lanes,
+                );
+                _mm256_storeu_si256(hits.as_mut_ptr().add(found) as *mut __m256i, packed);
+                found += mask.count_ones() as usize;
+            }
+            k += 8;
+        }
+        for k in k..m {
+            let (dx, dy, dz) = (p.x - x[k], p.y - y[k], p.z - z[k]);
+            hits[found] = index[k];
+            found += (dx * dx + dy * dy + dz * dz < radius2) as usize;
+        }
+        found
+    }
 }
+
+/// Whether [`Candidates::within`] can use its AVX2 form on this processor.
+fn avx2_filter_available() -> bool {
+    #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("popcnt")
+    }
+    #[cfg(not(all(target_arch = "x86_64", not(feature = "f64"))))]
+    {
+        false
+    }
+}
+
+/// For each 8-bit mask, the lanes whose bit is set, in increasing order, one byte each (the
+/// rest zero): the permutation that packs the selected lanes of eight to the front.
+#[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+static COMPACTION: [u64; 256] = {
+    let mut table = [0u64; 256];
+    let mut mask = 0;
+    while mask < 256 {
+        let (mut packed, mut n, mut lane) = (0u64, 0, 0);
+        while lane < 8 {
+            if mask & (1 << lane) != 0 {
+                packed |= (lane as u64) << (8 * n);
+                n += 1;
+            }
+            lane += 1;
+        }
+        table[mask] = packed;
+        mask += 1;
+    }
+    table
+};
 
 /// Query cells handled by one parallel task.
 const CELLS_PER_TASK: usize = 16;
@@ -375,15 +485,20 @@ pub fn build(
         .zip(split_at_bounds(&mut counts, &bounds))
         .map(|(cells, out)| {
             let mut ranges = [(0u32, 0u32); 27];
-            let mut near = Candidates::default();
+            let mut near = Candidates::new();
             let base = cells[0].start as usize;
             let mut found = Vec::with_capacity(out.len() * 40);
             for cell in *cells {
                 let n = tgrid.around(cell.coord, &mut ranges);
                 near.gather(targets, &ranges[..n]);
+                if near.index.is_empty() {
+                    // No target near this cell (most cells, for the boundary list): the counts
+                    // stay zero.
+                    continue;
+                }
                 for i in cell.start as usize..cell.end as usize {
                     let before = found.len();
-                    near.visit(targets, queries[i], own(i), h2, |j| found.push(j as u32));
+                    near.visit(queries[i], own(i), h2, |j| found.push(j as u32));
                     out[i - base] = (found.len() - before) as u32;
                 }
             }
@@ -428,18 +543,23 @@ pub fn build(
             let base = cells[0].start as usize;
             let end = cells[cells.len() - 1].end as usize;
             let mut slot = 0;
+            let mut pairs = PairKernel {
+                avx2: avx2_filter_available(),
+                ..PairKernel::default()
+            };
             for i in base..end {
                 let xi = queries[i];
+                let near = &found[slot..slot + counts[i] as usize];
+                pairs.evaluate(kernel, xi, targets, near);
                 let mut sum = 0.0;
                 let mut curl = Vec3::ZERO;
-                for _ in 0..counts[i] {
-                    let j = found[slot] as usize;
-                    let d = xi - targets[j];
-                    let (w, g) = kernel.w_and_grad(d, d.length_squared().sqrt());
+                for (t, &j) in near.iter().enumerate() {
+                    let j = j as usize;
+                    let g = CubicSpline::gradient_from(pairs.d[t], pairs.r[t], pairs.f[t]);
                     index[slot].write(j as u32);
                     grad[slot].write(PackedVec3::from(g));
                     slot += 1;
-                    sum += w * weights.map_or(1.0, |w| w[j]);
+                    sum += pairs.w[t] * weights.map_or(1.0, |w| w[j]);
                     if let Some(v) = velocities {
                         curl += (v[i] - v[j]).cross(g);
                     }
@@ -472,6 +592,73 @@ pub fn build(
     )
 }
 
+/// The kernel of one query point's pairs, evaluated together so that the square roots, the
+/// spline and the divisions run as vector operations ([`CubicSpline::w_and_grad_factors`]);
+/// pair by pair they were most of the second pass.
+#[derive(Default)]
+struct PairKernel {
+    /// Whether the kernel runs in its AVX2 form (detected once per build; never in double
+    /// precision).
+    #[cfg_attr(feature = "f64", allow(dead_code))]
+    avx2: bool,
+    /// x_i - x_j (m).
+    d: Vec<Vec3>,
+    /// |x_i - x_j|^2 (m^2).
+    r2: Vec<Real>,
+    /// |x_i - x_j| (m).
+    r: Vec<Real>,
+    /// W(|x_ij|) (1/m^3).
+    w: Vec<Real>,
+    /// grad_i W = f x_ij (1/m^5).
+    f: Vec<Real>,
+}
+
+impl PairKernel {
+    /// Evaluates the pairs of query point `xi` with the points `targets[near]`.
+    #[inline]
+    fn evaluate(&mut self, kernel: &CubicSpline, xi: Vec3, targets: &[Vec3], near: &[u32]) {
+        let n = near.len();
+        if n == 0 {
+            return;
+        }
+        self.d.clear();
+        self.d
+            .extend(near.iter().map(|&j| xi - targets[j as usize]));
+        self.r2.clear();
+        self.r2.extend(self.d.iter().map(|d| d.length_squared()));
+        if self.r.len() < n {
+            for buf in [&mut self.r, &mut self.w, &mut self.f] {
+                buf.resize(n, 0.0);
+            }
+        }
+        let (r2, r, w, f) = (&self.r2, &mut self.r, &mut self.w, &mut self.f);
+        #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+        if self.avx2 && n >= 8 {
+            // SAFETY: `avx2` is set only where the processor has AVX2.
+            unsafe { factors_avx2(kernel, r2, r, w, f) };
+            return;
+        }
+        kernel.w_and_grad_factors(r2, r, w, f);
+    }
+}
+
+/// [`CubicSpline::w_and_grad_factors`] compiled for AVX2: eight pairs per vector instead of four,
+/// with the same correctly rounded operations, so the same bits.
+///
+/// # Safety
+/// The processor must support AVX2.
+#[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+#[target_feature(enable = "avx2")]
+unsafe fn factors_avx2(
+    kernel: &CubicSpline,
+    r2: &[Real],
+    r: &mut [Real],
+    w: &mut [Real],
+    f: &mut [Real],
+) {
+    kernel.w_and_grad_factors(r2, r, w, f);
+}
+
 /// `v` cut at `bounds` (ascending, the first 0 and the last `v.len()`) into disjoint slices, one
 /// per consecutive pair of bounds.
 fn split_at_bounds<'a, T>(mut v: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
@@ -489,4 +676,53 @@ fn split_at_bounds<'a, T>(mut v: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [
 pub fn self_neighbors(kernel: &CubicSpline, points: &[Vec3]) -> NeighborList {
     let grid = Grid::build(points, kernel.support());
     build(kernel, points, &grid, points, &grid, true, None, None).0
+}
+
+#[cfg(all(test, target_arch = "x86_64", not(feature = "f64")))]
+mod tests {
+    use super::*;
+
+    /// The AVX2 filter must find exactly the candidates of the portable one, in the same order,
+    /// at every buffer length (full vectors and the scalar tail) and for points at the radius.
+    #[test]
+    fn avx2_and_portable_filters_find_the_same_candidates() {
+        if !avx2_filter_available() {
+            return;
+        }
+        let radius = 0.04 as Real;
+        let mut seed = 0x9e37_79b9_u32;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            (seed as Real / u32::MAX as Real) * 2.0 - 1.0
+        };
+        for m in [0usize, 1, 7, 8, 9, 16, 17, 63, 216, 301] {
+            let mut targets: Vec<Vec3> = (0..m)
+                .map(|_| Vec3::new(next(), next(), next()) * (1.5 * radius))
+                .collect();
+            // Some candidates exactly on the support radius, along an axis.
+            for t in targets.iter_mut().step_by(5) {
+                *t = Vec3::new(radius, 0.0, 0.0);
+            }
+            let mut near = Candidates::new();
+            near.gather(&targets, &[(0, m as u32)]);
+            for _ in 0..20 {
+                let p = Vec3::new(next(), next(), next()) * (0.5 * radius);
+                for r2 in [
+                    radius * radius,
+                    (p - Vec3::new(radius, 0.0, 0.0)).length_squared(),
+                ] {
+                    let portable = near.within_portable(p, r2).to_vec();
+                    // SAFETY: checked above.
+                    let found = unsafe { near.within_avx2(p, r2) };
+                    assert_eq!(&near.hits[..found], &portable[..], "m = {m}");
+                    let exact: Vec<u32> = (0..m as u32)
+                        .filter(|&j| (p - targets[j as usize]).length_squared() < r2)
+                        .collect();
+                    assert_eq!(portable, exact, "m = {m}: the filter is glam's strict test");
+                }
+            }
+        }
+    }
 }
