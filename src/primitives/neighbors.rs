@@ -725,4 +725,29 @@ mod tests {
             }
         }
     }
+
+    /// The AVX2 build of the batched kernel must give the bits of the portable build.
+    #[test]
+    fn avx2_and_portable_kernel_factors_are_identical() {
+        if !avx2_filter_available() {
+            return;
+        }
+        let kernel = CubicSpline::new(0.04);
+        let r2: Vec<Real> = (0..1001)
+            .map(|k| {
+                let r = 0.04 * k as Real / 1000.0;
+                r * r
+            })
+            .collect();
+        let n = r2.len();
+        let mut portable = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let mut avx2 = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        kernel.w_and_grad_factors(&r2, &mut portable.0, &mut portable.1, &mut portable.2);
+        // SAFETY: checked above.
+        unsafe { factors_avx2(&kernel, &r2, &mut avx2.0, &mut avx2.1, &mut avx2.2) };
+        let bits = |v: &[Real]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&portable.0), bits(&avx2.0), "r");
+        assert_eq!(bits(&portable.1), bits(&avx2.1), "W");
+        assert_eq!(bits(&portable.2), bits(&avx2.2), "gradient factor");
+    }
 }
