@@ -62,52 +62,47 @@ impl CubicSpline {
         }
     }
 
+    /// W (1/m^3) and dW/dq (1/m^3; times 1/h it is dW/dr) at q = r/h <= 1:
+    /// both branches of the spline evaluated and one selected, so that a loop over pairs
+    /// vectorises ([`CubicSpline::w_and_grad_factors`]).
+    #[inline(always)]
+    fn spline(&self, q: Real) -> (Real, Real) {
+        let s = 1.0 - q;
+        let q2 = q * q;
+        let inner = q <= 0.5;
+        let w_inner = self.k * (6.0 * q2 * q - 6.0 * q2 + 1.0);
+        let w_outer = self.k * 2.0 * s * s * s;
+        let dw_inner = self.l * q * (3.0 * q - 2.0);
+        let dw_outer = -self.l * s * s;
+        if inner {
+            (w_inner, dw_inner)
+        } else {
+            (w_outer, dw_outer)
+        }
+    }
+
     /// W(r) and grad_i W(x_i - x_j) together, for `x = x_i - x_j` with length `r < h`, sharing
     /// one division (1/m^3, 1/m^4).
     #[inline(always)]
     pub fn w_and_grad(&self, x: Vec3, r: Real) -> (Real, Vec3) {
-        let q = r * self.inv_h;
-        let t = 1.0 - q;
-        let (w, dw) = if q <= 0.5 {
-            let q2 = q * q;
-            (
-                self.k * (6.0 * q2 * q - 6.0 * q2 + 1.0),
-                self.l * q * (3.0 * q - 2.0),
-            )
-        } else {
-            (self.k * 2.0 * t * t * t, -self.l * t * t)
-        };
-        if r > 1.0e-9 {
-            (w, x * (dw * self.inv_h / r))
-        } else {
-            (w, Vec3::ZERO)
-        }
+        let (w, dw) = self.spline(r * self.inv_h);
+        (w, Self::gradient_from(x, r, dw * self.inv_h / r))
     }
 
     /// [`CubicSpline::w_and_grad`] for a batch of pairs, split so that the compiler vectorises
     /// the costly part: from the squared distances `r2` (m^2) it writes, per pair, the distance
     /// `r` (m), W(r) into `w` (1/m^3) and the factor `f` (1/m^5) with grad_i W = f x_ij for
-    /// r > 1e-9 m (and zero gradient below, see [`CubicSpline::gradient_from`]).
-    ///
-    /// Both branches of the spline are evaluated and one is selected, with the same operations
-    /// in the same order as [`CubicSpline::w_and_grad`], so every value is bit-identical to it
-    /// (IEEE-754 square root, product and quotient are correctly rounded in any vector width).
+    /// r > 1e-9 m (and zero gradient below, see [`CubicSpline::gradient_from`]). The values are
+    /// those of [`CubicSpline::w_and_grad`], bit for bit (the same operations in the same order;
+    /// IEEE-754 square root, product and quotient are correctly rounded in any vector width).
     #[inline(always)]
     pub fn w_and_grad_factors(&self, r2: &[Real], r: &mut [Real], w: &mut [Real], f: &mut [Real]) {
         let n = r2.len();
         let (r, w, f) = (&mut r[..n], &mut w[..n], &mut f[..n]);
         for t in 0..n {
             let rt = r2[t].sqrt();
-            let q = rt * self.inv_h;
-            let s = 1.0 - q;
-            let q2 = q * q;
-            let inner = q <= 0.5;
-            let w_inner = self.k * (6.0 * q2 * q - 6.0 * q2 + 1.0);
-            let w_outer = self.k * 2.0 * s * s * s;
-            let dw_inner = self.l * q * (3.0 * q - 2.0);
-            let dw_outer = -self.l * s * s;
-            let dw = if inner { dw_inner } else { dw_outer };
-            w[t] = if inner { w_inner } else { w_outer };
+            let (wt, dw) = self.spline(rt * self.inv_h);
+            w[t] = wt;
             f[t] = dw * self.inv_h / rt;
             r[t] = rt;
         }

@@ -306,10 +306,10 @@ impl Candidates {
         }
     }
 
-    /// An empty buffer whose filter uses AVX2 when this processor has it.
-    fn new() -> Self {
+    /// An empty buffer whose filter uses AVX2 when `avx2` says the processor has it.
+    fn new(avx2: bool) -> Self {
         Self {
-            avx2: avx2_filter_available(),
+            avx2,
             ..Self::default()
         }
     }
@@ -404,8 +404,8 @@ impl Candidates {
     }
 }
 
-/// Whether [`Candidates::within`] can use its AVX2 form on this processor.
-fn avx2_filter_available() -> bool {
+/// Whether this processor runs the AVX2 forms of the filter and the pair kernel.
+fn avx2_available() -> bool {
     #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
     {
         std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("popcnt")
@@ -468,6 +468,7 @@ pub fn build(
     velocities: Option<&[Vec3]>,
 ) -> (NeighborList, Vec<Real>, Vec<Vec3>) {
     let h2 = kernel.support() * kernel.support();
+    let avx2 = avx2_available();
     // The query point itself, which is not its own neighbour when the sets are the same.
     let own = |i: usize| same_set.then_some(i);
     let tasks: Vec<&[Cell]> = qgrid.cells.chunks(CELLS_PER_TASK).collect();
@@ -485,7 +486,7 @@ pub fn build(
         .zip(split_at_bounds(&mut counts, &bounds))
         .map(|(cells, out)| {
             let mut ranges = [(0u32, 0u32); 27];
-            let mut near = Candidates::new();
+            let mut near = Candidates::new(avx2);
             let base = cells[0].start as usize;
             let mut found = Vec::with_capacity(out.len() * 40);
             for cell in *cells {
@@ -544,7 +545,7 @@ pub fn build(
             let end = cells[cells.len() - 1].end as usize;
             let mut slot = 0;
             let mut pairs = PairKernel {
-                avx2: avx2_filter_available(),
+                avx2,
                 ..PairKernel::default()
             };
             for i in base..end {
@@ -686,7 +687,7 @@ mod tests {
     /// at every buffer length (full vectors and the scalar tail) and for points at the radius.
     #[test]
     fn avx2_and_portable_filters_find_the_same_candidates() {
-        if !avx2_filter_available() {
+        if !avx2_available() {
             return;
         }
         let radius = 0.04 as Real;
@@ -705,7 +706,7 @@ mod tests {
             for t in targets.iter_mut().step_by(5) {
                 *t = Vec3::new(radius, 0.0, 0.0);
             }
-            let mut near = Candidates::new();
+            let mut near = Candidates::new(true);
             near.gather(&targets, &[(0, m as u32)]);
             for _ in 0..20 {
                 let p = Vec3::new(next(), next(), next()) * (0.5 * radius);
@@ -729,7 +730,7 @@ mod tests {
     /// The AVX2 build of the batched kernel must give the bits of the portable build.
     #[test]
     fn avx2_and_portable_kernel_factors_are_identical() {
-        if !avx2_filter_available() {
+        if !avx2_available() {
             return;
         }
         let kernel = CubicSpline::new(0.04);
