@@ -468,11 +468,7 @@ fn write_frame(
         cache.write_solids(solids).map_err(FrameWriteError::Cache)?;
     }
     cache
-        .write_checkpoint(&Checkpoint {
-            scene: Some(scene_fingerprint(scene)),
-            frame,
-            state: world.state().clone(),
-        })
+        .write_checkpoint(Some(scene_fingerprint(scene)), frame, world.state())
         .map_err(FrameWriteError::Cache)
 }
 

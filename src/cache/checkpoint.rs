@@ -17,6 +17,7 @@
 use crate::sim::particles::Fluid;
 use crate::sim::WorldState;
 use crate::{Real, Vec3};
+use std::io::{self, Write};
 
 const MAGIC: &[u8; 8] = b"RNKCKPT5";
 /// Version 4: the same without the particle ids.
@@ -46,66 +47,99 @@ pub enum CheckpointError {
     Corrupt(String),
 }
 
-fn put_vecs(out: &mut Vec<u8>, v: &[Vec3]) {
-    for p in v {
-        for c in p.to_array() {
-            out.extend_from_slice(&c.to_le_bytes());
-        }
+/// Passes bytes on to `inner` and keeps their CRC-32 (crc32fast hashes incrementally; the
+/// adapter lets the checkpoint stream to its file instead of being built in memory first).
+struct CrcWriter<W> {
+    inner: W,
+    hasher: crc32fast::Hasher,
+}
+
+impl<W: Write> Write for CrcWriter<W> {
+    fn write(&mut self, bytes: &[u8]) -> io::Result<usize> {
+        let n = self.inner.write(bytes)?;
+        self.hasher.update(&bytes[..n]);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush()
     }
 }
 
+fn put_vecs(out: &mut impl Write, v: &[Vec3]) -> io::Result<()> {
+    for p in v {
+        for c in p.to_array() {
+            out.write_all(&c.to_le_bytes())?;
+        }
+    }
+    Ok(())
+}
+
+/// Writes the checkpoint of `state` after output frame `frame`, for the scene with fingerprint
+/// `scene`, to `out` in the format above, without a copy of the state or of the bytes in memory
+/// (at a million particles they were 150 MB on top of the simulation's own memory).
+pub fn write(
+    scene: Option<u32>,
+    frame: u64,
+    s: &WorldState,
+    out: &mut impl Write,
+) -> io::Result<()> {
+    let mut out = CrcWriter {
+        inner: out,
+        hasher: crc32fast::Hasher::new(),
+    };
+    let n = s.fluid.len();
+    out.write_all(MAGIC)?;
+    out.write_all(&(std::mem::size_of::<Real>() as u32).to_le_bytes())?;
+    out.write_all(&scene.unwrap_or(0).to_le_bytes())?;
+    out.write_all(&frame.to_le_bytes())?;
+    out.write_all(&s.time.to_le_bytes())?;
+    for c in [s.steps, s.removed, s.sunk, s.emitted, s.leak_corrections] {
+        out.write_all(&c.to_le_bytes())?;
+    }
+    out.write_all(&(s.nozzle_travel.len() as u64).to_le_bytes())?;
+    for t in &s.nozzle_travel {
+        out.write_all(&t.to_le_bytes())?;
+    }
+    out.write_all(&(s.rigid.len() as u64).to_le_bytes())?;
+    for r in &s.rigid {
+        let q = r.q.to_array();
+        for c in
+            r.x.to_array()
+                .iter()
+                .chain(&q)
+                .chain(&r.v.to_array())
+                .chain(&r.w.to_array())
+        {
+            out.write_all(&c.to_le_bytes())?;
+        }
+    }
+    let (lo, hi, speed) = s.guards;
+    for c in lo.iter().chain(&hi).chain(std::iter::once(&speed)) {
+        out.write_all(&c.to_le_bytes())?;
+    }
+    out.write_all(&[s.has_omega_prev as u8])?;
+    out.write_all(&(n as u64).to_le_bytes())?;
+    put_vecs(&mut out, &s.fluid.x)?;
+    put_vecs(&mut out, &s.fluid.v)?;
+    for p in &s.fluid.p {
+        out.write_all(&p.to_le_bytes())?;
+    }
+    put_vecs(&mut out, &s.fluid.omega_prev)?;
+    put_vecs(&mut out, &s.fluid.spin)?;
+    out.write_all(&s.fluid.next_id.to_le_bytes())?;
+    for id in &s.fluid.id {
+        out.write_all(&id.to_le_bytes())?;
+    }
+    let crc = out.hasher.finalize();
+    out.inner.write_all(&crc.to_le_bytes())
+}
+
 impl Checkpoint {
-    /// Serialises the checkpoint.
+    /// Serialises the checkpoint ([`write()`] into memory).
     pub fn encode(&self) -> Vec<u8> {
-        let s = &self.state;
-        let n = s.fluid.len();
-        let mut out = Vec::with_capacity(64 + n * 10 * std::mem::size_of::<Real>());
-        out.extend_from_slice(MAGIC);
-        out.extend_from_slice(&(std::mem::size_of::<Real>() as u32).to_le_bytes());
-        out.extend_from_slice(&self.scene.unwrap_or(0).to_le_bytes());
-        out.extend_from_slice(&self.frame.to_le_bytes());
-        out.extend_from_slice(&s.time.to_le_bytes());
-        out.extend_from_slice(&s.steps.to_le_bytes());
-        out.extend_from_slice(&s.removed.to_le_bytes());
-        out.extend_from_slice(&s.sunk.to_le_bytes());
-        out.extend_from_slice(&s.emitted.to_le_bytes());
-        out.extend_from_slice(&s.leak_corrections.to_le_bytes());
-        out.extend_from_slice(&(s.nozzle_travel.len() as u64).to_le_bytes());
-        for t in &s.nozzle_travel {
-            out.extend_from_slice(&t.to_le_bytes());
-        }
-        out.extend_from_slice(&(s.rigid.len() as u64).to_le_bytes());
-        for r in &s.rigid {
-            let q = r.q.to_array();
-            for c in
-                r.x.to_array()
-                    .iter()
-                    .chain(&q)
-                    .chain(&r.v.to_array())
-                    .chain(&r.w.to_array())
-            {
-                out.extend_from_slice(&c.to_le_bytes());
-            }
-        }
-        let (lo, hi, speed) = s.guards;
-        for c in lo.iter().chain(&hi).chain(std::iter::once(&speed)) {
-            out.extend_from_slice(&c.to_le_bytes());
-        }
-        out.push(s.has_omega_prev as u8);
-        out.extend_from_slice(&(n as u64).to_le_bytes());
-        put_vecs(&mut out, &s.fluid.x);
-        put_vecs(&mut out, &s.fluid.v);
-        for p in &s.fluid.p {
-            out.extend_from_slice(&p.to_le_bytes());
-        }
-        put_vecs(&mut out, &s.fluid.omega_prev);
-        put_vecs(&mut out, &s.fluid.spin);
-        out.extend_from_slice(&s.fluid.next_id.to_le_bytes());
-        for id in &s.fluid.id {
-            out.extend_from_slice(&id.to_le_bytes());
-        }
-        let crc = crc32fast::hash(&out);
-        out.extend_from_slice(&crc.to_le_bytes());
+        let mut out = Vec::new();
+        write(self.scene, self.frame, &self.state, &mut out).expect("writing to memory succeeds");
         out
     }
 

@@ -17,7 +17,7 @@ pub mod stats;
 
 use crate::io::ply::{self, ParticleVertex, PointCloud};
 use crate::scene::Scene;
-use crate::sim::FrameFields;
+use crate::sim::{FrameFields, WorldState};
 use checkpoint::Checkpoint;
 use std::fs;
 use std::io::BufReader;
@@ -406,27 +406,25 @@ impl CacheDir {
         scene: &Scene,
         f: &FrameFields<'_>,
     ) -> Result<(), CacheError> {
-        let particles: Vec<ParticleVertex> = (0..f.x.len())
-            .map(|i| {
-                let (x, v, w) = (f.x[i], f.v[i], f.omega[i]);
-                ParticleVertex(
-                    [
-                        x.x as f32,
-                        x.y as f32,
-                        x.z as f32,
-                        v.x as f32,
-                        v.y as f32,
-                        v.z as f32,
-                        f.rho[i] as f32,
-                        f.p[i] as f32,
-                        w.x as f32,
-                        w.y as f32,
-                        w.z as f32,
-                    ],
-                    f.id[i],
-                )
-            })
-            .collect();
+        let particles = (0..f.x.len()).map(|i| {
+            let (x, v, w) = (f.x[i], f.v[i], f.omega[i]);
+            ParticleVertex(
+                [
+                    x.x as f32,
+                    x.y as f32,
+                    x.z as f32,
+                    v.x as f32,
+                    v.y as f32,
+                    v.z as f32,
+                    f.rho[i] as f32,
+                    f.p[i] as f32,
+                    w.x as f32,
+                    w.y as f32,
+                    w.z as f32,
+                ],
+                f.id[i],
+            )
+        });
         let comments = vec![
             "rankine format 2".to_string(),
             format!("rankine frame {frame}"),
@@ -445,8 +443,11 @@ impl CacheDir {
             ),
         ];
         let p = self.frame_path(frame);
-        atomic::write(&p, |w| ply::write_particles(w, &comments, &particles, true))
-            .map_err(io_err(&p))
+        let n = f.x.len();
+        atomic::write(&p, |w| {
+            ply::write_particle_stream(w, &comments, n, particles, true)
+        })
+        .map_err(io_err(&p))
     }
 
     /// Reads one frame, with an error naming the file when it is truncated or corrupt.
@@ -547,10 +548,16 @@ impl CacheDir {
         Ok(read_table(&self.solids_path(), last)?.1)
     }
 
-    /// Writes the checkpoint.
-    pub fn write_checkpoint(&self, ck: &Checkpoint) -> Result<(), CacheError> {
+    /// Writes the checkpoint of `state` after output frame `frame` of the scene with fingerprint
+    /// `scene`, streamed to the file ([`checkpoint::write()`]).
+    pub fn write_checkpoint(
+        &self,
+        scene: Option<u32>,
+        frame: u64,
+        state: &WorldState,
+    ) -> Result<(), CacheError> {
         let p = self.checkpoint_path();
-        atomic::write_bytes(&p, &ck.encode()).map_err(io_err(&p))
+        atomic::write(&p, |w| checkpoint::write(scene, frame, state, w)).map_err(io_err(&p))
     }
 
     /// Reads the checkpoint, if there is one.

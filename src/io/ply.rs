@@ -132,6 +132,24 @@ pub fn write_particles<W: Write>(
     particles: &[ParticleVertex],
     with_id: bool,
 ) -> std::io::Result<()> {
+    write_particle_stream(
+        out,
+        comments,
+        particles.len(),
+        particles.iter().copied(),
+        with_id,
+    )
+}
+
+/// [`write_particles`] for `count` particles made one at a time by `particles`, so that a frame
+/// is written without a copy of it in memory (48 bytes per particle).
+pub fn write_particle_stream<W: Write>(
+    out: &mut W,
+    comments: &[String],
+    count: usize,
+    particles: impl Iterator<Item = ParticleVertex>,
+    with_id: bool,
+) -> std::io::Result<()> {
     let mut header = Header::new();
     header.encoding = Encoding::BinaryLittleEndian;
     header.comments = comments.to_vec();
@@ -148,12 +166,21 @@ pub fn write_particles<W: Write>(
             PropertyType::Scalar(ScalarType::UInt),
         ));
     }
-    vertex.count = particles.len();
+    vertex.count = count;
     header.elements.add(vertex.clone());
     let writer = Writer::<ParticleVertex>::new();
     writer.write_header(out, &header)?;
-    // The writer takes a `&Vec`; frames are built as a Vec anyway.
-    writer.write_payload_of_element(out, &particles.to_vec(), &vertex, &header)?;
+    let mut written = 0;
+    for p in particles {
+        writer.write_little_endian_element(out, &p, &vertex)?;
+        written += 1;
+    }
+    if written != count {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("{written} particles written where the header declares {count}"),
+        ));
+    }
     Ok(())
 }
 

@@ -451,11 +451,13 @@ const CELLS_PER_TASK: usize = 16;
 /// refinement a pass over all pairs.
 ///
 /// Two passes: the first finds every point's neighbours (indices only, 4 bytes per pair, in one
-/// buffer per parallel task), the second evaluates the kernel for each pair and writes index and
-/// gradient straight into the final arrays at the offsets the counts give. Collecting whole
-/// pairs (20 bytes) per task and concatenating them held those buffers and the lists at once and
-/// copied every pair: on the reference dam break this is 12 % faster and at 75,000 particles
-/// takes a third less peak memory, with the same lists.
+/// buffer per parallel task); the task buffers are then copied into the final index array at the
+/// offsets the counts give and freed, and the second pass evaluates the kernel for each pair and
+/// writes its gradient straight into the final array. Collecting whole pairs (20 bytes) per task
+/// and concatenating them held those buffers and the lists at once and copied every pair: on the
+/// reference dam break this is 12 % faster and at 75,000 particles takes a third less peak
+/// memory, with the same lists. Freeing the task buffers before the gradients are allocated keeps
+/// the build's peak at the lists' own 16 bytes per pair instead of 20.
 #[allow(clippy::too_many_arguments)]
 pub fn build(
     kernel: &CubicSpline,
@@ -467,6 +469,43 @@ pub fn build(
     weights: Option<&[Real]>,
     velocities: Option<&[Vec3]>,
 ) -> (NeighborList, Vec<Real>, Vec<Vec3>) {
+    rebuild(
+        NeighborList::default(),
+        kernel,
+        queries,
+        qgrid,
+        targets,
+        tgrid,
+        same_set,
+        weights,
+        velocities,
+    )
+}
+
+/// [`build`] into the allocations of `stale`, the list of the last step.
+#[allow(clippy::too_many_arguments)]
+pub fn rebuild(
+    stale: NeighborList,
+    kernel: &CubicSpline,
+    queries: &[Vec3],
+    qgrid: &Grid,
+    targets: &[Vec3],
+    tgrid: &Grid,
+    same_set: bool,
+    weights: Option<&[Real]>,
+    velocities: Option<&[Vec3]>,
+) -> (NeighborList, Vec<Real>, Vec<Vec3>) {
+    // The buffers of pass 1 are sized for the stale list's pairs per point, plus a margin (a
+    // buffer that fills up grows); 40 without a stale list.
+    let per_point = match stale.offsets.len() {
+        0 | 1 => 40,
+        n => stale.index.len().div_ceil(n - 1) + 2,
+    };
+    let NeighborList {
+        mut offsets,
+        mut index,
+        mut grad,
+    } = stale;
     let h2 = kernel.support() * kernel.support();
     let avx2 = avx2_available();
     // The query point itself, which is not its own neighbour when the sets are the same.
@@ -488,7 +527,7 @@ pub fn build(
             let mut ranges = [(0u32, 0u32); 27];
             let mut near = Candidates::new(avx2);
             let base = cells[0].start as usize;
-            let mut found = Vec::with_capacity(out.len() * 40);
+            let mut found = Vec::with_capacity(out.len() * per_point);
             for cell in *cells {
                 let n = tgrid.around(cell.coord, &mut ranges);
                 near.gather(targets, &ranges[..n]);
@@ -506,7 +545,8 @@ pub fn build(
             found
         })
         .collect();
-    let mut offsets = Vec::with_capacity(queries.len() + 1);
+    offsets.clear();
+    offsets.reserve_exact(queries.len() + 1);
     offsets.push(0u32);
     for &c in &counts {
         let last = *offsets.last().expect("starts with 0");
@@ -514,10 +554,17 @@ pub fn build(
     }
     let total = *offsets.last().expect("starts with 0") as usize;
 
-    // Pass 2: the pairs, the kernel sums and the curl sums, each task into its own slices.
+    // The task buffers into the final index array, each into its own slice; then they go.
     let pair_bounds: Vec<usize> = bounds.iter().map(|&q| offsets[q] as usize).collect();
-    let mut index: Vec<u32> = Vec::with_capacity(total);
-    let mut grad: Vec<PackedVec3> = Vec::with_capacity(total);
+    reuse(&mut index, total);
+    index.resize(total, 0);
+    split_at_bounds(&mut index, &pair_bounds)
+        .into_par_iter()
+        .zip(found)
+        .for_each(|(slice, found)| slice.copy_from_slice(&found));
+
+    // Pass 2: the gradients, the kernel sums and the curl sums, each task into its own slices.
+    reuse(&mut grad, total);
     let mut sums = vec![0.0; queries.len()];
     // Without velocities there are no curls: every task gets an empty slice.
     let curl_len = if velocities.is_some() {
@@ -529,18 +576,14 @@ pub fn build(
     let curl_bounds: Vec<usize> = bounds.iter().map(|&b| b.min(curl_len)).collect();
     tasks
         .par_iter()
-        .zip(&found)
-        .zip(split_at_bounds(
-            &mut index.spare_capacity_mut()[..total],
-            &pair_bounds,
-        ))
+        .zip(split_at_bounds(&mut index, &pair_bounds))
         .zip(split_at_bounds(
             &mut grad.spare_capacity_mut()[..total],
             &pair_bounds,
         ))
         .zip(split_at_bounds(&mut sums, &bounds))
         .zip(split_at_bounds(&mut curls, &curl_bounds))
-        .for_each(|(((((cells, found), index), grad), sums), curls)| {
+        .for_each(|((((cells, index), grad), sums), curls)| {
             let base = cells[0].start as usize;
             let end = cells[cells.len() - 1].end as usize;
             let mut slot = 0;
@@ -550,14 +593,13 @@ pub fn build(
             };
             for i in base..end {
                 let xi = queries[i];
-                let near = &found[slot..slot + counts[i] as usize];
+                let near = &index[slot..slot + counts[i] as usize];
                 pairs.evaluate(kernel, xi, targets, near);
                 let mut sum = 0.0;
                 let mut curl = Vec3::ZERO;
                 for (t, &j) in near.iter().enumerate() {
                     let j = j as usize;
                     let g = CubicSpline::gradient_from(pairs.d[t], pairs.r[t], pairs.f[t]);
-                    index[slot].write(j as u32);
                     grad[slot].write(PackedVec3::from(g));
                     slot += 1;
                     sum += pairs.w[t] * weights.map_or(1.0, |w| w[j]);
@@ -572,14 +614,13 @@ pub fn build(
             }
             // The counts of pass 1 are its buffer's lengths, so every slot was written once.
             assert!(
-                slot == found.len() && slot == index.len() && slot == grad.len(),
+                slot == index.len() && slot == grad.len(),
                 "the neighbour passes disagree"
             );
         });
-    // SAFETY: the task slices partition the first `total` elements of both buffers' spare
+    // SAFETY: the task slices partition the first `total` elements of the gradients' spare
     // capacity, and every task wrote each of its slots (the assertion above).
     unsafe {
-        index.set_len(total);
         grad.set_len(total);
     }
     (
@@ -591,6 +632,19 @@ pub fn build(
         sums,
         curls,
     )
+}
+
+/// Empties `buffer` for `len` elements. Its allocation is kept when it is large enough: the lists
+/// of a 200,000-particle scene are 90 MB, and allocating them anew every step made the kernel
+/// map and zero 17,000 pages per step (14 % of the run's processor time). A buffer that is too
+/// small is freed before the new one, 1/64 larger than asked, is allocated, so growing never
+/// holds both.
+fn reuse<T>(buffer: &mut Vec<T>, len: usize) {
+    buffer.clear();
+    if buffer.capacity() < len {
+        *buffer = Vec::new();
+        buffer.reserve_exact(len + len / 64);
+    }
 }
 
 /// The kernel of one query point's pairs, evaluated together so that the square roots, the

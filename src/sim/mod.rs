@@ -336,9 +336,10 @@ impl World {
             return Ok(());
         }
         let t = Instant::now();
-        // The stale lists go first: kept until the new ones were built, they were a third of the
-        // peak memory.
-        self.nb = Neighborhood::default();
+        // The new lists are built into the allocations of the stale ones (never both at once:
+        // they are most of the memory), which also spares the kernel from mapping and zeroing
+        // fresh pages for them every step.
+        let stale = std::mem::take(&mut self.nb);
         let h = self.params.kernel.support();
         self.remove_escaped();
         let fluid = &mut self.state.fluid;
@@ -350,9 +351,19 @@ impl World {
         let k = &self.params.kernel;
         // With the Rankine refinement the curl sum of Eq. (6) rides along in the same pass.
         let velocities = self.params.turbulence.rankine().map(|_| fluid.v.as_slice());
-        let (fluid_list, w_fluid, curl) =
-            neighbors::build(k, &fluid.x, &grid, &fluid.x, &grid, true, None, velocities);
-        let (boundary_list, w_boundary, _) = neighbors::build(
+        let (fluid_list, w_fluid, curl) = neighbors::rebuild(
+            stale.fluid,
+            k,
+            &fluid.x,
+            &grid,
+            &fluid.x,
+            &grid,
+            true,
+            None,
+            velocities,
+        );
+        let (boundary_list, w_boundary, _) = neighbors::rebuild(
+            stale.boundary,
             k,
             &fluid.x,
             &grid,
