@@ -136,13 +136,6 @@ pub fn write(
 }
 
 impl Checkpoint {
-    /// Serialises the checkpoint ([`write()`] into memory).
-    pub fn encode(&self) -> Vec<u8> {
-        let mut out = Vec::new();
-        write(self.scene, self.frame, &self.state, &mut out).expect("writing to memory succeeds");
-        out
-    }
-
     /// Decodes a checkpoint, verifying its checksum.
     pub fn decode(bytes: &[u8]) -> Result<Self, CheckpointError> {
         let v3 = bytes.len() >= 8 && &bytes[..8] == MAGIC_V3;

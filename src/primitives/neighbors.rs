@@ -456,8 +456,9 @@ const CELLS_PER_TASK: usize = 16;
 /// writes its gradient straight into the final array. Collecting whole pairs (20 bytes) per task
 /// and concatenating them held those buffers and the lists at once and copied every pair: on the
 /// reference dam break this is 12 % faster and at 75,000 particles takes a third less peak
-/// memory, with the same lists. Freeing the task buffers before the gradients are allocated keeps
-/// the build's peak at the lists' own 16 bytes per pair instead of 20.
+/// memory, with the same lists. [`rebuild`] writes into the last step's allocations, which stay
+/// resident through pass 1; its task buffers are therefore sized from that list's pairs per
+/// point (4 bytes per pair on top of the lists' 16, at the peak).
 #[allow(clippy::too_many_arguments)]
 pub fn build(
     kernel: &CubicSpline,
