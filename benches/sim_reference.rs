@@ -5,7 +5,10 @@
 //!   cargo bench --bench sim_reference [-- --rounds N --end-time S --threads T --no-peer]
 //!
 //! Prints a table (median of the rounds) and writes every run to
-//! `target/bench/sim_reference.csv`. The peer runs from a Python virtual environment with
+//! `target/bench/sim_reference.csv`. Each round runs rankine's configurations in an order
+//! rotated by one from the last round's, so that no configuration always runs first or last on
+//! a host whose speed drifts; the models' costs are the medians of the per-round ratios, each
+//! ratio taken within one round. The peer runs from a Python virtual environment with
 //! `pysplishsplash` (created under `target/peers/venv` on first use, or `RANKINE_PEER_VENV`).
 //! Timing covers the stepping only (no setup, no output), wall clock, at the given thread count.
 
@@ -28,6 +31,8 @@ struct Run {
     max_err: f64,
     max_err_sampled: f64,
     turbulence_s: f64,
+    /// The round the run belongs to (0-based).
+    round: usize,
 }
 
 struct BenchOptions {
@@ -132,6 +137,7 @@ fn ours(label: &str, kind: SolverKind, model: TurbulenceModel, end_time: f64) ->
         max_err,
         max_err_sampled: max_sampled,
         turbulence_s: world.stage_times().turbulence.as_secs_f64(),
+        round: 0,
     }
 }
 
@@ -204,6 +210,7 @@ fn peer(python: &Path, method: &str, end_time: f64, threads: usize) -> Option<Ru
         max_err: f64::NAN,
         max_err_sampled: num("max_density_error_sampled"),
         turbulence_s: 0.0,
+        round: 0,
     })
 }
 
@@ -222,13 +229,15 @@ fn main() {
     let mut runs: Vec<Run> = Vec::new();
     for round in 0..o.rounds {
         eprintln!("round {}/{}", round + 1, o.rounds);
-        for (label, kind, model) in OURS {
-            runs.push(pool.install(|| ours(label, kind, model, o.end_time)));
+        for k in 0..OURS.len() {
+            let (label, kind, model) = OURS[(k + round) % OURS.len()];
+            let run = pool.install(|| ours(label, kind, model, o.end_time));
+            runs.push(Run { round, ..run });
         }
         if let Some(p) = &python {
             for method in ["iisph", "dfsph"] {
                 match peer(p, method, o.end_time, o.threads) {
-                    Some(r) => runs.push(r),
+                    Some(r) => runs.push(Run { round, ..r }),
                     None => eprintln!("peer {method} run failed"),
                 }
             }
@@ -236,10 +245,10 @@ fn main() {
     }
     let csv = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench/sim_reference.csv");
     std::fs::create_dir_all(csv.parent().unwrap()).unwrap();
-    let mut text = String::from("tool,threads,fluid_particles,boundary_particles,steps,wall_s,ns_per_particle_step,iterations,avg_density_error,max_density_error,max_density_error_every_50_steps,turbulence_s\n");
+    let mut text = String::from("tool,threads,fluid_particles,boundary_particles,steps,wall_s,ns_per_particle_step,iterations,avg_density_error,max_density_error,max_density_error_every_50_steps,turbulence_s,round\n");
     for r in &runs {
         text.push_str(&format!(
-            "{},{},{},{},{},{:.3},{:.1},{:.3},{:.6},{:.6},{:.6},{:.3}\n",
+            "{},{},{},{},{},{:.3},{:.1},{:.3},{:.6},{:.6},{:.6},{:.3},{}\n",
             r.tool,
             o.threads,
             r.fluid,
@@ -251,7 +260,8 @@ fn main() {
             r.avg_err,
             r.max_err,
             r.max_err_sampled,
-            r.turbulence_s
+            r.turbulence_s,
+            r.round
         ));
     }
     std::fs::write(&csv, text).unwrap();
@@ -300,23 +310,48 @@ fn main() {
         );
     }
     let (plain, refined) = (med["rankine IISPH"], med["rankine IISPH + Rankine"]);
+    // `a` over `b` in every round that has both, and their median.
+    let per_round = |a: &str, b: &str| -> (f64, Vec<f64>) {
+        let ns = |tool: &str, round: usize| {
+            runs.iter()
+                .find(|r| r.tool == tool && r.round == round)
+                .map(|r| r.ns)
+        };
+        let ratios: Vec<f64> = (0..o.rounds)
+            .filter_map(|k| Some(ns(a, k)? / ns(b, k)?))
+            .collect();
+        let m = if ratios.is_empty() {
+            f64::NAN
+        } else {
+            median(ratios.clone())
+        };
+        (m, ratios)
+    };
+    let list = |v: &[f64], f: &dyn Fn(f64) -> String| {
+        v.iter().map(|&x| f(x)).collect::<Vec<_>>().join(", ")
+    };
     for (label, _, model) in OURS.iter().skip(1) {
         if *model != TurbulenceModel::None {
+            let (m, rounds) = per_round(label, "rankine IISPH");
             println!(
-                "{label}: {:+.1} % per step over plain IISPH",
-                100.0 * (med[*label] / plain - 1.0)
+                "{label}: {:+.1} % per step over plain IISPH (median of the rounds' ratios; rounds {})",
+                100.0 * (m - 1.0),
+                list(&rounds, &|x| format!("{:+.1} %", 100.0 * (x - 1.0)))
             );
         }
     }
-    if let Some(p) = med.get("SPlisHSPlasH DFSPH") {
+    if med.contains_key("SPlisHSPlasH DFSPH") {
+        let (m, rounds) = per_round("rankine DFSPH", "SPlisHSPlasH DFSPH");
         println!(
-            "rankine DFSPH against SPlisHSPlasH DFSPH: {:.2}x faster per particle-step",
-            p / med["rankine DFSPH"]
+            "rankine DFSPH over SPlisHSPlasH DFSPH per particle-step: {m:.3} (median of the rounds' ratios; rounds {})",
+            list(&rounds, &|x| format!("{x:.3}"))
         );
     }
     if let Some(p) = med.get("SPlisHSPlasH IISPH") {
+        let (m, rounds) = per_round("rankine IISPH", "SPlisHSPlasH IISPH");
         println!(
-            "speed-up over SPlisHSPlasH IISPH: {:.2}x (plain), {:.2}x (with refinement)",
+            "rankine IISPH over SPlisHSPlasH IISPH per particle-step: {m:.3} (rounds {}); speed-up {:.2}x (plain), {:.2}x (with refinement)",
+            list(&rounds, &|x| format!("{x:.3}")),
             p / plain,
             p / refined
         );

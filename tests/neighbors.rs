@@ -41,10 +41,13 @@ fn brute(points: &[Vec3], targets: &[Vec3], h: Real, same: bool) -> Vec<BTreeSet
         .collect()
 }
 
-/// Our lists, mapped back to the original (unsorted) indices.
+/// Our lists, mapped back to the original (unsorted) indices. The query set goes the way of the
+/// simulation (keys from the sort, the grid from them, the list rebuilt into a stale one, with
+/// kernel values); the target set the way of the other callers.
 fn ours(k: &CubicSpline, points: &[Vec3], targets: &[Vec3], same: bool) -> Vec<BTreeSet<usize>> {
     let h = k.support();
-    let pp = neighbors::z_order(points, h);
+    let (pp, keys) = neighbors::z_order_keyed(points, h);
+    assert_eq!(pp, neighbors::z_order(points, h), "the two sorts agree");
     let tp = if same {
         pp.clone()
     } else {
@@ -52,9 +55,20 @@ fn ours(k: &CubicSpline, points: &[Vec3], targets: &[Vec3], same: bool) -> Vec<B
     };
     let ps = neighbors::permute(points, &pp);
     let ts = neighbors::permute(targets, &tp);
-    let pg = Grid::build(&ps, h);
+    for (x, &key) in ps.iter().zip(&keys) {
+        assert_eq!(
+            key,
+            neighbors::morton(neighbors::cell_of(*x, 1.0 / h)),
+            "sorted key"
+        );
+    }
+    let pg = Grid::from_sorted_keys(&ps, &keys, h);
     let tg = Grid::build(&ts, h);
-    let (list, sums, _) = neighbors::build(k, &ps, &pg, &ts, &tg, same, None, None);
+    // A stale list of another size (the first half of the queries) to rebuild into.
+    let half = &ps[..ps.len() / 2];
+    let (stale, _, _) =
+        neighbors::build(k, half, &Grid::build(half, h), &ts, &tg, false, None, None);
+    let (list, sums, _) = neighbors::rebuild(stale, k, &ps, &pg, &ts, &tg, same, None, None, true);
     let mut out = vec![BTreeSet::new(); points.len()];
     for i in 0..ps.len() {
         let mut w = 0.0;
@@ -64,6 +78,11 @@ fn ours(k: &CubicSpline, points: &[Vec3], targets: &[Vec3], same: bool) -> Vec<B
                 list.gradient(slot),
                 k.w_and_grad(d, d.length()).1,
                 "stored gradient of pair ({i}, {j})"
+            );
+            assert_eq!(
+                list.w[slot].to_bits(),
+                k.w(d.length()).to_bits(),
+                "stored kernel value of pair ({i}, {j})"
             );
             w += k.w(d.length());
         }

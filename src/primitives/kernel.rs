@@ -108,6 +108,19 @@ impl CubicSpline {
         }
     }
 
+    /// W(r) as [`CubicSpline::w`] gives it, from the value `w` that
+    /// [`CubicSpline::w_and_grad_factors`] wrote for distance `r` (m): the same bits where
+    /// r/h <= 1 (the same spline branch and operations), and zero beyond, where the batch's
+    /// spline runs on past the support (a pair just inside h can round to r/h slightly above 1).
+    #[inline(always)]
+    pub fn w_from_factors(&self, r: Real, w: Real) -> Real {
+        if r * self.inv_h <= 1.0 {
+            w
+        } else {
+            0.0
+        }
+    }
+
     /// The gradient from one pair of [`CubicSpline::w_and_grad_factors`]: `f x` for `r > 1e-9`
     /// m, zero below (1/m^4), as [`CubicSpline::w_and_grad`] returns it.
     #[inline(always)]
@@ -155,6 +168,9 @@ mod tests {
         }
         x.push(Vec3::new(0.02, 0.0, 0.0));
         x.push(Vec3::new(-1.0e-10, 0.0, 0.0));
+        // On the support radius and just past it, where only the per-pair W is cut to zero.
+        x.push(Vec3::new(0.04, 0.0, 0.0));
+        x.push(Vec3::new(0.0, 0.04 * (1.0 + 1.0e-6), 0.0));
         let r2: Vec<Real> = x.iter().map(|d| d.length_squared()).collect();
         let n = r2.len();
         let (mut r, mut w, mut f) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
@@ -163,6 +179,12 @@ mod tests {
             let (w_ref, g_ref) = kernel.w_and_grad(x[t], x[t].length_squared().sqrt());
             let g = CubicSpline::gradient_from(x[t], r[t], f[t]);
             assert_eq!(w[t].to_bits(), w_ref.to_bits(), "W at pair {t}");
+            let w_alone = kernel.w(x[t].length());
+            assert_eq!(
+                kernel.w_from_factors(r[t], w[t]).to_bits(),
+                w_alone.to_bits(),
+                "W of the per-pair form at pair {t}"
+            );
             for c in 0..3 {
                 assert_eq!(g[c].to_bits(), g_ref[c].to_bits(), "gradient at pair {t}");
             }

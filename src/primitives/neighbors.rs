@@ -51,14 +51,35 @@ pub fn morton(c: IVec3) -> u64 {
 /// The permutation that sorts `points` in z-order of their cells (ties kept in index order, so the
 /// permutation is unique and an already sorted array maps to the identity).
 pub fn z_order(points: &[Vec3], cell: Real) -> Vec<u32> {
+    z_order_keyed(points, cell).0
+}
+
+/// [`z_order`] and the sorted Morton keys with it (`keys[k]` is the key of `points[perm[k]]`),
+/// for [`Grid::from_sorted_keys`]. The sort is rayon's stable merge sort, which finds the runs
+/// that are already in order: a simulation re-sorts every step an array it sorted the step
+/// before, in which few particles changed cell. With the keys, it takes 0.20-0.21 s over 400
+/// steps of the reference dam break, where the pattern-defeating quicksort took 0.22-0.27 s.
+/// Stable by key on (key, index) pairs in index order is the same permutation as an unstable
+/// sort of the pairs.
+pub fn z_order_keyed(points: &[Vec3], cell: Real) -> (Vec<u32>, Vec<u64>) {
     let inv = 1.0 / cell;
     let mut keyed: Vec<(u64, u32)> = points
         .par_iter()
         .enumerate()
         .map(|(i, &x)| (morton(cell_of(x, inv)), i as u32))
         .collect();
-    keyed.par_sort_unstable();
-    keyed.into_iter().map(|(_, i)| i).collect()
+    keyed.par_sort_by_key(|&(key, _)| key);
+    keyed.into_par_iter().map(|(key, i)| (i, key)).unzip()
+}
+
+/// The key of a cell in the grid's lookup table: the three coordinates side by side, 21 bits
+/// each, clamped as in [`morton`] (so that two cells share a key exactly when they share a
+/// Morton key). Cheaper than the Morton key, which the lookups of [`Grid::around`] need 27
+/// times per cell.
+#[inline(always)]
+fn lookup_key(c: IVec3) -> u64 {
+    let f = |v: i32| ((v + COORD_BIAS).clamp(0, COORD_MAX)) as u64;
+    f(c.x) | (f(c.y) << 21) | (f(c.z) << 42)
 }
 
 /// Applies a permutation: `out[k] = v[perm[k]]`.
@@ -86,18 +107,30 @@ impl Grid {
     /// Builds the grid; `points` must be sorted by [`z_order`] with the same `cell` size (m).
     pub fn build(points: &[Vec3], cell: Real) -> Self {
         let inv_cell = 1.0 / cell;
+        let keys: Vec<u64> = points
+            .iter()
+            .map(|&x| morton(cell_of(x, inv_cell)))
+            .collect();
+        Self::from_sorted_keys(points, &keys, cell)
+    }
+
+    /// [`Grid::build`] from the Morton keys of the points as [`z_order_keyed`] returns them
+    /// (`keys[i]` the key of `points[i]`, ascending), which spares computing them twice.
+    pub fn from_sorted_keys(points: &[Vec3], keys: &[u64], cell: Real) -> Self {
+        assert_eq!(points.len(), keys.len(), "one key per point");
+        let inv_cell = 1.0 / cell;
         let mut cells: Vec<Cell> = Vec::new();
         let mut lookup = FxHashMap::default();
         let mut last_key = u64::MAX;
-        for (i, &x) in points.iter().enumerate() {
-            let c = cell_of(x, inv_cell);
-            let key = morton(c);
+        for (i, &key) in keys.iter().enumerate() {
             if key != last_key {
                 debug_assert!(
                     last_key == u64::MAX || key > last_key,
                     "points are not in z-order"
                 );
-                lookup.insert(key, cells.len() as u32);
+                let c = cell_of(points[i], inv_cell);
+                debug_assert_eq!(morton(c), key, "the key is not the point's");
+                lookup.insert(lookup_key(c), cells.len() as u32);
                 cells.push(Cell {
                     coord: c,
                     start: i as u32,
@@ -160,7 +193,7 @@ impl Grid {
         for z in a.z..=b.z {
             for y in a.y..=b.y {
                 for x in a.x..=b.x {
-                    if let Some(&ci) = self.lookup.get(&morton(IVec3::new(x, y, z))) {
+                    if let Some(&ci) = self.lookup.get(&lookup_key(IVec3::new(x, y, z))) {
                         let c = self.cells[ci as usize];
                         found.push((c.start, c.end));
                     }
@@ -181,7 +214,7 @@ impl Grid {
         for dz in -1..=1 {
             for dy in -1..=1 {
                 for dx in -1..=1 {
-                    if let Some(&ci) = self.lookup.get(&morton(c + IVec3::new(dx, dy, dz))) {
+                    if let Some(&ci) = self.lookup.get(&lookup_key(c + IVec3::new(dx, dy, dz))) {
                         let cell = self.cells[ci as usize];
                         out[n] = (cell.start, cell.end);
                         n += 1;
@@ -214,6 +247,10 @@ pub struct NeighborList {
     pub index: Vec<u32>,
     /// grad_i W(x_i - x_j) per pair (1/m^4), packed; read it with [`NeighborList::gradient`].
     pub grad: Vec<PackedVec3>,
+    /// W(|x_i - x_j|) per pair (1/m^3), the value `CubicSpline::w` gives, when the build was
+    /// asked for it (the passes that smooth with W: micropolar spin, XSPH); empty otherwise, so
+    /// the 4 bytes per pair are spent only where a scene uses them.
+    pub w: Vec<Real>,
 }
 
 impl NeighborList {
@@ -291,18 +328,22 @@ impl Candidates {
         self.hits.resize(m + 1, 0);
     }
 
-    /// Calls `f(j)` for every candidate `j` closer to `p` than `sqrt(radius2)` except `skip`
-    /// (the query point itself), in gathered order. The test is strict,
+    /// Appends to `out` every candidate closer to `p` than `sqrt(radius2)` except `skip` (the
+    /// query point itself), in gathered order. The test is strict,
     /// `(dx dx + dy dy) + dz dz < radius2` with `d = p - x_j`, summed in that order: the order of
     /// glam's `length_squared`, which the kernel passes use, so the lists are the pairs whose
-    /// squared distance, as every pass computes it, is below `radius2`.
+    /// squared distance, as every pass computes it, is below `radius2`. The hits are ascending
+    /// (the ranges are gathered in order of their start), so the query point is found by
+    /// bisection and the rest copied around it, instead of testing and pushing pair by pair.
     #[inline]
-    fn visit(&mut self, p: Vec3, skip: Option<usize>, radius2: Real, mut f: impl FnMut(usize)) {
-        for &j in self.within(p, radius2) {
-            let j = j as usize;
-            if skip != Some(j) {
-                f(j);
+    fn append(&mut self, p: Vec3, skip: Option<usize>, radius2: Real, out: &mut Vec<u32>) {
+        let hits = self.within(p, radius2);
+        match skip.map(|s| hits.binary_search(&(s as u32))) {
+            Some(Ok(own)) => {
+                out.extend_from_slice(&hits[..own]);
+                out.extend_from_slice(&hits[own + 1..]);
             }
+            _ => out.extend_from_slice(hits),
         }
     }
 
@@ -480,10 +521,12 @@ pub fn build(
         same_set,
         weights,
         velocities,
+        false,
     )
 }
 
-/// [`build`] into the allocations of `stale`, the list of the last step.
+/// [`build`] into the allocations of `stale`, the list of the last step; with `kernel_values`
+/// the list also keeps W per pair ([`NeighborList::w`]).
 #[allow(clippy::too_many_arguments)]
 pub fn rebuild(
     stale: NeighborList,
@@ -495,6 +538,7 @@ pub fn rebuild(
     same_set: bool,
     weights: Option<&[Real]>,
     velocities: Option<&[Vec3]>,
+    kernel_values: bool,
 ) -> (NeighborList, Vec<Real>, Vec<Vec3>) {
     // The buffers of pass 1 are sized for the stale list's pairs per point, plus a margin (a
     // buffer that fills up grows); 40 without a stale list.
@@ -506,6 +550,7 @@ pub fn rebuild(
         mut offsets,
         mut index,
         mut grad,
+        w: mut values,
     } = stale;
     let h2 = kernel.support() * kernel.support();
     let avx2 = avx2_available();
@@ -539,7 +584,7 @@ pub fn rebuild(
                 }
                 for i in cell.start as usize..cell.end as usize {
                     let before = found.len();
-                    near.visit(queries[i], own(i), h2, |j| found.push(j as u32));
+                    near.append(queries[i], own(i), h2, &mut found);
                     out[i - base] = (found.len() - before) as u32;
                 }
             }
@@ -566,6 +611,14 @@ pub fn rebuild(
 
     // Pass 2: the gradients, the kernel sums and the curl sums, each task into its own slices.
     reuse(&mut grad, total);
+    if kernel_values {
+        reuse(&mut values, total);
+        values.resize(total, 0.0);
+    } else {
+        values = Vec::new();
+    }
+    // Without kernel values every task gets an empty slice, as for the curls below.
+    let value_bounds: Vec<usize> = pair_bounds.iter().map(|&b| b.min(values.len())).collect();
     let mut sums = vec![0.0; queries.len()];
     // Without velocities there are no curls: every task gets an empty slice.
     let curl_len = if velocities.is_some() {
@@ -584,7 +637,8 @@ pub fn rebuild(
         ))
         .zip(split_at_bounds(&mut sums, &bounds))
         .zip(split_at_bounds(&mut curls, &curl_bounds))
-        .for_each(|((((cells, index), grad), sums), curls)| {
+        .zip(split_at_bounds(&mut values, &value_bounds))
+        .for_each(|(((((cells, index), grad), sums), curls), values)| {
             let base = cells[0].start as usize;
             let end = cells[cells.len() - 1].end as usize;
             let mut slot = 0;
@@ -602,6 +656,9 @@ pub fn rebuild(
                     let j = j as usize;
                     let g = CubicSpline::gradient_from(pairs.d[t], pairs.r[t], pairs.f[t]);
                     grad[slot].write(PackedVec3::from(g));
+                    if kernel_values {
+                        values[slot] = kernel.w_from_factors(pairs.r[t], pairs.w[t]);
+                    }
                     slot += 1;
                     sum += pairs.w[t] * weights.map_or(1.0, |w| w[j]);
                     if let Some(v) = velocities {
@@ -629,6 +686,7 @@ pub fn rebuild(
             offsets,
             index,
             grad,
+            w: values,
         },
         sums,
         curls,

@@ -343,14 +343,17 @@ impl World {
         let h = self.params.kernel.support();
         self.remove_escaped();
         let fluid = &mut self.state.fluid;
-        let perm = neighbors::z_order(&fluid.x, h);
+        let (perm, keys) = neighbors::z_order_keyed(&fluid.x, h);
         if perm.iter().enumerate().any(|(k, &p)| p as usize != k) {
             fluid.permute(&perm);
         }
-        let grid = Grid::build(&fluid.x, h);
+        let grid = Grid::from_sorted_keys(&fluid.x, &keys, h);
         let k = &self.params.kernel;
         // With the Rankine refinement the curl sum of Eq. (6) rides along in the same pass.
         let velocities = self.params.turbulence.rankine().map(|_| fluid.v.as_slice());
+        // The passes that smooth with W read it from the list instead of evaluating it per pair.
+        let kernel_values = self.params.turbulence.micropolar().is_some()
+            || self.params.viscosity.model == ViscosityModel::Xsph;
         let (fluid_list, w_fluid, curl) = neighbors::rebuild(
             stale.fluid,
             k,
@@ -361,6 +364,7 @@ impl World {
             true,
             None,
             velocities,
+            kernel_values,
         );
         let (boundary_list, w_boundary, _) = neighbors::rebuild(
             stale.boundary,
@@ -372,6 +376,7 @@ impl World {
             false,
             Some(&self.boundary.psi),
             None,
+            false,
         );
         self.nb = Neighborhood {
             fluid: fluid_list,
@@ -588,8 +593,8 @@ impl World {
         let (p, f) = (&self.params, &self.state.fluid);
         // XSPH advects with the smoothed velocity.
         let smoothed = (p.viscosity.model == ViscosityModel::Xsph).then(|| {
-            let (nu, k) = (p.viscosity.coefficient, &p.kernel);
-            viscosity::xsph(nu, k, p.mass, &f.x, &f.v, &self.rho, &self.nb)
+            let nu = p.viscosity.coefficient;
+            viscosity::xsph(nu, p.mass, &f.v, &self.rho, &self.nb)
         });
         let v = smoothed.as_deref().unwrap_or(&f.v);
         let v_adv = v.par_iter().zip(&acc).map(|(&v, &a)| v + a * dt).collect();
@@ -604,9 +609,7 @@ impl World {
         if let Some(mp) = p.turbulence.micropolar() {
             let f = &mut self.state.fluid;
             mp.step(
-                &p.kernel,
                 p.mass,
-                &f.x,
                 &f.v,
                 &self.rho,
                 &self.nb,

@@ -14,7 +14,6 @@
 //! fluid's own angular velocity; nu_t > 0 then drives the flow with the curl of the spin field.
 //! Unlike the Rankine refinement, nothing bounds the energy this exchange adds.
 
-use crate::primitives::kernel::CubicSpline;
 use crate::sim::solids::boundary::BoundaryModel;
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
@@ -34,13 +33,13 @@ pub struct Micropolar {
 
 impl Micropolar {
     /// Adds the micropolar linear acceleration to `acc` (m/s^2) and advances the angular
-    /// velocities `spin` (rad/s) by `dt` (s), both from the state at the start of the step.
+    /// velocities `spin` (rad/s) by `dt` (s), both from the state at the start of the step. The
+    /// fluid list must carry the kernel values W_ij of the zeta smoothing
+    /// ([`crate::primitives::neighbors::NeighborList::w`]).
     #[allow(clippy::too_many_arguments)]
     pub fn step(
         &self,
-        kernel: &CubicSpline,
         mass: Real,
-        x: &[Vec3],
         v: &[Vec3],
         rho: &[Real],
         nb: &Neighborhood,
@@ -51,6 +50,9 @@ impl Micropolar {
     ) {
         let (nu_t, inv_theta, zeta) = (self.nu_t, self.inverse_inertia, self.zeta);
         let old: &[Vec3] = spin;
+        // The neighbours' volumes m/rho_j (m^3), one division per particle instead of per pair
+        // (the same quotient, so the same bits).
+        let volume: Vec<Real> = rho.par_iter().map(|&r| mass / r).collect();
         let next: Vec<Vec3> = acc
             .par_iter_mut()
             .enumerate()
@@ -66,7 +68,7 @@ impl Micropolar {
                     let dw = w_i - old[j];
                     spin_curl += dw.cross(g) * mass;
                     curl += (v[i] - v[j]).cross(g) * mass;
-                    smooth += dw * (mass / rho[j] * kernel.w((x[i] - x[j]).length()));
+                    smooth += dw * (volume[j] * nb.fluid.w[k]);
                 }
                 for k in nb.boundary.range(i) {
                     let b = nb.boundary.index[k] as usize;
