@@ -5,10 +5,10 @@
 //!   cargo bench --bench sim_reference [-- --rounds N --end-time S --threads T --no-peer]
 //!
 //! Prints a table (median of the rounds) and writes every run to
-//! `target/bench/sim_reference.csv`. Each round runs rankine's configurations in an order
-//! rotated by one from the last round's, so that no configuration always runs first or last on
-//! a host whose speed drifts; the models' costs are the medians of the per-round ratios, each
-//! ratio taken within one round. The peer runs from a Python virtual environment with
+//! `target/bench/sim_reference.csv`. Each round runs rankine's configurations and the peer's two
+//! methods in an order rotated by one from the last round's, so that over several rounds no run
+//! is always first or last on a host whose speed drifts; the models' costs and the ratios to the
+//! peer are the medians of the per-round ratios, each ratio taken within one round. The peer runs from a Python virtual environment with
 //! `pysplishsplash` (created under `target/peers/venv` on first use, or `RANKINE_PEER_VENV`).
 //! Timing covers the stepping only (no setup, no output), wall clock, at the given thread count.
 
@@ -214,9 +214,15 @@ fn peer(python: &Path, method: &str, end_time: f64, threads: usize) -> Option<Ru
     })
 }
 
+/// The median; of an even count, the mean of the two middle values.
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    v[v.len() / 2]
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 fn main() {
@@ -229,13 +235,16 @@ fn main() {
     let mut runs: Vec<Run> = Vec::new();
     for round in 0..o.rounds {
         eprintln!("round {}/{}", round + 1, o.rounds);
-        for k in 0..OURS.len() {
-            let (label, kind, model) = OURS[(k + round) % OURS.len()];
-            let run = pool.install(|| ours(label, kind, model, o.end_time));
-            runs.push(Run { round, ..run });
-        }
-        if let Some(p) = &python {
-            for method in ["iisph", "dfsph"] {
+        // Rankine's configurations, then the peer's two methods (when the peer is there), in an
+        // order rotated by `round`.
+        let jobs = OURS.len() + if python.is_some() { 2 } else { 0 };
+        for k in 0..jobs {
+            let job = (k + round) % jobs;
+            if let Some(&(label, kind, model)) = OURS.get(job) {
+                let run = pool.install(|| ours(label, kind, model, o.end_time));
+                runs.push(Run { round, ..run });
+            } else if let Some(p) = &python {
+                let method = ["iisph", "dfsph"][job - OURS.len()];
                 match peer(p, method, o.end_time, o.threads) {
                     Some(r) => runs.push(Run { round, ..r }),
                     None => eprintln!("peer {method} run failed"),
@@ -309,7 +318,6 @@ fn main() {
             100.0 * rs.iter().map(|r| r.max_err_sampled).fold(0.0, f64::max)
         );
     }
-    let (plain, refined) = (med["rankine IISPH"], med["rankine IISPH + Rankine"]);
     // `a` over `b` in every round that has both, and their median.
     let per_round = |a: &str, b: &str| -> (f64, Vec<f64>) {
         let ns = |tool: &str, round: usize| {
@@ -347,13 +355,14 @@ fn main() {
             list(&rounds, &|x| format!("{x:.3}"))
         );
     }
-    if let Some(p) = med.get("SPlisHSPlasH IISPH") {
+    if med.contains_key("SPlisHSPlasH IISPH") {
         let (m, rounds) = per_round("rankine IISPH", "SPlisHSPlasH IISPH");
+        let (m_refined, _) = per_round("rankine IISPH + Rankine", "SPlisHSPlasH IISPH");
         println!(
-            "rankine IISPH over SPlisHSPlasH IISPH per particle-step: {m:.3} (rounds {}); speed-up {:.2}x (plain), {:.2}x (with refinement)",
+            "rankine IISPH over SPlisHSPlasH IISPH per particle-step: {m:.3} (median of the rounds' ratios; rounds {}); speed-up {:.2}x (plain), {:.2}x (with refinement)",
             list(&rounds, &|x| format!("{x:.3}")),
-            p / plain,
-            p / refined
+            1.0 / m,
+            1.0 / m_refined
         );
     }
     println!("runs written to {}", csv.display());

@@ -47,7 +47,17 @@ fn brute(points: &[Vec3], targets: &[Vec3], h: Real, same: bool) -> Vec<BTreeSet
 fn ours(k: &CubicSpline, points: &[Vec3], targets: &[Vec3], same: bool) -> Vec<BTreeSet<usize>> {
     let h = k.support();
     let (pp, keys) = neighbors::z_order_keyed(points, h);
-    assert_eq!(pp, neighbors::z_order(points, h), "the two sorts agree");
+    // The permutation of an unstable sort of (key, index) pairs, the unique z-order.
+    let mut reference: Vec<(u64, u32)> = points
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| (neighbors::morton(neighbors::cell_of(x, 1.0 / h)), i as u32))
+        .collect();
+    reference.sort_unstable();
+    assert!(
+        pp.iter().zip(&reference).all(|(&p, &(_, i))| p == i),
+        "the stable sort is the unique z-order"
+    );
     let tp = if same {
         pp.clone()
     } else {
@@ -71,6 +81,10 @@ fn ours(k: &CubicSpline, points: &[Vec3], targets: &[Vec3], same: bool) -> Vec<B
     let (list, sums, _) = neighbors::rebuild(stale, k, &ps, &pg, &ts, &tg, same, None, None, true);
     let mut out = vec![BTreeSet::new(); points.len()];
     for i in 0..ps.len() {
+        assert!(
+            list.of(i).windows(2).all(|p| p[0] < p[1]),
+            "neighbours of {i} strictly ascending (no duplicates)"
+        );
         let mut w = 0.0;
         for (slot, &j) in list.range(i).zip(list.of(i)) {
             let d = ps[i] - ts[j as usize];
@@ -153,4 +167,54 @@ fn lattice_interior_has_26_neighbours() {
     let b = brute(&pts, &pts, h, true);
     assert_eq!(b[4 * 81 + 4 * 9 + 4].len(), 26);
     assert_eq!(ours(&k, &pts, &pts, true), b);
+}
+
+/// XSPH smooths with the kernel values the list stores: the same bits as the per-pair kernel
+/// evaluated from the positions, summed in the same order.
+#[test]
+fn stored_kernel_values_serve_xsph_as_the_per_pair_kernel() {
+    use rankine::sim::{viscosity, Neighborhood};
+    let k = CubicSpline::new(0.04);
+    let pts = random_points(2000, 5);
+    let (perm, keys) = neighbors::z_order_keyed(&pts, 0.04);
+    let x = neighbors::permute(&pts, &perm);
+    let grid = Grid::from_sorted_keys(&x, &keys, 0.04);
+    let (fluid, _, _) = neighbors::rebuild(
+        Default::default(),
+        &k,
+        &x,
+        &grid,
+        &x,
+        &grid,
+        true,
+        None,
+        None,
+        true,
+    );
+    let nb = Neighborhood {
+        boundary: neighbors::NeighborList {
+            offsets: vec![0; x.len() + 1],
+            ..Default::default()
+        },
+        fluid,
+    };
+    let v: Vec<Vec3> = x.iter().map(|p| Vec3::new(p.y, -p.x, 0.3 * p.z)).collect();
+    let rho: Vec<Real> = (0..x.len()).map(|i| 990.0 + (i % 17) as Real).collect();
+    let (eps, mass) = (0.05, 0.008);
+    let smoothed = viscosity::xsph(eps, mass, &v, &rho, &nb);
+    for i in 0..x.len() {
+        let mut sum = Vec3::ZERO;
+        for &j in nb.fluid.of(i) {
+            let j = j as usize;
+            sum += (v[j] - v[i]) * ((mass / rho[j]) * k.w((x[i] - x[j]).length()));
+        }
+        let expected = v[i] + sum * eps;
+        for c in 0..3 {
+            assert_eq!(
+                smoothed[i][c].to_bits(),
+                expected[c].to_bits(),
+                "particle {i}"
+            );
+        }
+    }
 }

@@ -207,7 +207,7 @@ impl Grid {
     }
 
     /// Particle ranges of the (up to 27) occupied cells around cell coordinate `c`, in a fixed
-    /// order. Returns how many were written into `out`.
+    /// order, each once. Returns how many were written into `out`.
     #[inline]
     pub fn around(&self, c: IVec3, out: &mut [(u32, u32); 27]) -> usize {
         let mut n = 0;
@@ -222,9 +222,18 @@ impl Grid {
                 }
             }
         }
-        // Ranges sorted by start so that neighbours appear in increasing index order.
+        // Ranges sorted by start so that neighbours appear in increasing index order, and each
+        // cell once: at the clamp of the coordinates (2^20 cells from the origin) two offsets
+        // reach the same cell.
         out[..n].sort_unstable();
-        n
+        let mut unique = 0;
+        for k in 0..n {
+            if unique == 0 || out[k] != out[unique - 1] {
+                out[unique] = out[k];
+                unique += 1;
+            }
+        }
+        unique
     }
 }
 
@@ -249,7 +258,7 @@ pub struct NeighborList {
     pub grad: Vec<PackedVec3>,
     /// W(|x_i - x_j|) per pair (1/m^3), the value `CubicSpline::w` gives, when the build was
     /// asked for it (the passes that smooth with W: micropolar spin, XSPH); empty otherwise, so
-    /// the 4 bytes per pair are spent only where a scene uses them.
+    /// its 4 bytes per pair (8 in double precision) are spent only where a scene uses them.
     pub w: Vec<Real>,
 }
 
@@ -332,12 +341,14 @@ impl Candidates {
     /// query point itself), in gathered order. The test is strict,
     /// `(dx dx + dy dy) + dz dz < radius2` with `d = p - x_j`, summed in that order: the order of
     /// glam's `length_squared`, which the kernel passes use, so the lists are the pairs whose
-    /// squared distance, as every pass computes it, is below `radius2`. The hits are ascending
-    /// (the ranges are gathered in order of their start), so the query point is found by
-    /// bisection and the rest copied around it, instead of testing and pushing pair by pair.
+    /// squared distance, as every pass computes it, is below `radius2`. The hits are strictly
+    /// ascending (the ranges are disjoint, each once, gathered in order of their start; see
+    /// [`Grid::around`]), so the query point is found by bisection and the rest copied around
+    /// it, instead of testing and pushing pair by pair.
     #[inline]
     fn append(&mut self, p: Vec3, skip: Option<usize>, radius2: Real, out: &mut Vec<u32>) {
         let hits = self.within(p, radius2);
+        debug_assert!(hits.windows(2).all(|w| w[0] < w[1]), "hits not ascending");
         match skip.map(|s| hits.binary_search(&(s as u32))) {
             Some(Ok(own)) => {
                 out.extend_from_slice(&hits[..own]);
@@ -499,7 +510,8 @@ const CELLS_PER_TASK: usize = 16;
 /// reference dam break this is 12 % faster and at 75,000 particles takes a third less peak
 /// memory, with the same lists. [`rebuild`] writes into the last step's allocations, which stay
 /// resident through pass 1; its task buffers are therefore sized from that list's pairs per
-/// point (4 bytes per pair on top of the lists' 16, at the peak).
+/// point (4 bytes per pair on top of the lists' 16, or 20 with kernel values, at the peak; in
+/// single precision).
 #[allow(clippy::too_many_arguments)]
 pub fn build(
     kernel: &CubicSpline,

@@ -343,11 +343,14 @@ impl World {
         let h = self.params.kernel.support();
         self.remove_escaped();
         let fluid = &mut self.state.fluid;
-        let (perm, keys) = neighbors::z_order_keyed(&fluid.x, h);
-        if perm.iter().enumerate().any(|(k, &p)| p as usize != k) {
-            fluid.permute(&perm);
-        }
-        let grid = Grid::from_sorted_keys(&fluid.x, &keys, h);
+        let grid = {
+            let (perm, keys) = neighbors::z_order_keyed(&fluid.x, h);
+            if perm.iter().enumerate().any(|(k, &p)| p as usize != k) {
+                fluid.permute(&perm);
+            }
+            // The keys and the permutation go before the lists, the stage's memory peak.
+            Grid::from_sorted_keys(&fluid.x, &keys, h)
+        };
         let k = &self.params.kernel;
         // With the Rankine refinement the curl sum of Eq. (6) rides along in the same pass.
         let velocities = self.params.turbulence.rankine().map(|_| fluid.v.as_slice());

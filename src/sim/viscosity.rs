@@ -95,6 +95,11 @@ pub fn artificial(
 /// XSPH-smoothed velocities with coefficient `eps` (dimensionless). The fluid list must carry
 /// the kernel values ([`crate::primitives::neighbors::NeighborList::w`]).
 pub fn xsph(eps: Real, mass: Real, v: &[Vec3], rho: &[Real], nb: &Neighborhood) -> Vec<Vec3> {
+    assert_eq!(
+        nb.fluid.w.len(),
+        nb.fluid.pairs(),
+        "XSPH needs the fluid list built with kernel values (neighbors::rebuild with kernel_values)"
+    );
     (0..v.len())
         .into_par_iter()
         .with_min_len(256)

@@ -48,6 +48,11 @@ impl Micropolar {
         acc: &mut [Vec3],
         dt: Real,
     ) {
+        assert_eq!(
+            nb.fluid.w.len(),
+            nb.fluid.pairs(),
+            "micropolar SPH needs the fluid list built with kernel values (neighbors::rebuild with kernel_values)"
+        );
         let (nu_t, inv_theta, zeta) = (self.nu_t, self.inverse_inertia, self.zeta);
         let old: &[Vec3] = spin;
         // The neighbours' volumes m/rho_j (m^3), one division per particle instead of per pair
