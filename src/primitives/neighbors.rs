@@ -281,6 +281,19 @@ impl NeighborList {
         &self.index[self.range(i)]
     }
 
+    /// The pairs of query particle `i`: (neighbour index j, grad_i W(x_i - x_j) in 1/m^4), in
+    /// list order. The passes iterate over these two slices, cut once per particle: indexing
+    /// both per pair through [`NeighborList::range`] made every pair reload the lists' pointers
+    /// and lengths and test two bounds, a fifth of the instructions of the viscosity pass (perf).
+    #[inline(always)]
+    pub fn pairs_of(&self, i: usize) -> impl Iterator<Item = (usize, Vec3)> + '_ {
+        let r = self.range(i);
+        self.index[r.clone()]
+            .iter()
+            .zip(&self.grad[r])
+            .map(|(&j, &g)| (j as usize, Vec3::from(g)))
+    }
+
     /// Total number of pairs.
     pub fn pairs(&self) -> usize {
         self.index.len()
@@ -664,19 +677,29 @@ pub fn rebuild(
                 pairs.evaluate(kernel, xi, targets, near);
                 let mut sum = 0.0;
                 let mut curl = Vec3::ZERO;
-                for (t, &j) in near.iter().enumerate() {
-                    let j = j as usize;
-                    let g = CubicSpline::gradient_from(pairs.d[t], pairs.r[t], pairs.f[t]);
-                    grad[slot].write(PackedVec3::from(g));
-                    if kernel_values {
-                        values[slot] = kernel.w_from_factors(pairs.r[t], pairs.w[t]);
-                    }
-                    slot += 1;
-                    sum += pairs.w[t] * weights.map_or(1.0, |w| w[j]);
-                    if let Some(v) = velocities {
-                        curl += (v[i] - v[j]).cross(g);
+                let n = near.len();
+                // The pair slices cut once per point: indexed per pair, every pair tested five
+                // bounds and reloaded the buffers' pointers.
+                let (d, r, w, f) = (&pairs.d[..n], &pairs.r[..n], &pairs.w[..n], &pairs.f[..n]);
+                let out = &mut grad[slot..slot + n];
+                if kernel_values {
+                    for ((value, &r), &w) in values[slot..slot + n].iter_mut().zip(r).zip(w) {
+                        *value = kernel.w_from_factors(r, w);
                     }
                 }
+                let vi = velocities.map(|v| v[i]);
+                for (((((&j, &d), &r), &w), &f), out) in
+                    near.iter().zip(d).zip(r).zip(w).zip(f).zip(out)
+                {
+                    let j = j as usize;
+                    let g = CubicSpline::gradient_from(d, r, f);
+                    out.write(PackedVec3::from(g));
+                    sum += w * weights.map_or(1.0, |w| w[j]);
+                    if let (Some(v), Some(vi)) = (velocities, vi) {
+                        curl += (vi - v[j]).cross(g);
+                    }
+                }
+                slot += n;
                 sums[i - base] = sum;
                 if velocities.is_some() {
                     curls[i - base] = curl;

@@ -345,7 +345,7 @@ impl World {
         let fluid = &mut self.state.fluid;
         let grid = {
             let (perm, keys) = neighbors::z_order_keyed(&fluid.x, h);
-            if perm.iter().enumerate().any(|(k, &p)| p as usize != k) {
+            if perm.par_iter().enumerate().any(|(k, &p)| p as usize != k) {
                 fluid.permute(&perm);
             }
             // The keys and the permutation go before the lists, the stage's memory peak.
@@ -387,7 +387,7 @@ impl World {
         };
         let (m, w0) = (self.params.mass, k.w_zero());
         self.rho = w_fluid
-            .iter()
+            .par_iter()
             .zip(&w_boundary)
             .map(|(&wf, &wb)| m * (w0 + wf) + wb)
             .collect();
@@ -395,7 +395,7 @@ impl World {
         self.vorticity_fresh = !curl.is_empty();
         if self.vorticity_fresh {
             self.omega = curl
-                .iter()
+                .par_iter()
                 .zip(&self.rho)
                 .map(|(&c, &rho)| c * (m / rho))
                 .collect();

@@ -46,9 +46,8 @@ pub fn akinci(
         .with_min_len(256)
         .map(|i| {
             let mut n = Vec3::ZERO;
-            for k in nb.fluid.range(i) {
-                let j = nb.fluid.index[k] as usize;
-                n += nb.fluid.gradient(k) * (mass / rho[j]);
+            for (j, g) in nb.fluid.pairs_of(i) {
+                n += g * (mass / rho[j]);
             }
             n * h
         })

@@ -48,27 +48,25 @@ pub fn artificial(
     // The viscous sum (and, with `want_curl`, the curl sum) of particle i.
     let sums = |i: usize, want_curl: bool| {
         let (mut sum, mut rot) = (Vec3::ZERO, Vec3::ZERO);
+        let (xi, vi) = (x[i], v[i]);
         if c != 0.0 || want_curl {
-            for k in nb.fluid.range(i) {
-                let j = nb.fluid.index[k] as usize;
-                let vij = v[i] - v[j];
+            for (j, g) in nb.fluid.pairs_of(i) {
+                let vij = vi - v[j];
                 if want_curl {
-                    rot += vij.cross(nb.fluid.gradient(k));
+                    rot += vij.cross(g);
                 }
                 if c != 0.0 {
-                    let xij = x[i] - x[j];
-                    sum += nb.fluid.gradient(k)
-                        * (c * volume[j] * vij.dot(xij) / (xij.length_squared() + eps));
+                    let xij = xi - x[j];
+                    sum += g * (c * volume[j] * vij.dot(xij) / (xij.length_squared() + eps));
                 }
             }
         }
         if cb != 0.0 {
-            for k in nb.boundary.range(i) {
-                let b = nb.boundary.index[k] as usize;
-                let xib = x[i] - bnd.x[b];
-                let vib = v[i] - bnd.v[b];
-                sum += nb.boundary.gradient(k)
-                    * (cb * (bnd.psi[b] / rho[i]) * vib.dot(xib) / (xib.length_squared() + eps));
+            for (b, g) in nb.boundary.pairs_of(i) {
+                let xib = xi - bnd.x[b];
+                let vib = vi - bnd.v[b];
+                sum +=
+                    g * (cb * (bnd.psi[b] / rho[i]) * vib.dot(xib) / (xib.length_squared() + eps));
             }
         }
         (sum, rot * (mass / rho[i]))
@@ -104,12 +102,13 @@ pub fn xsph(eps: Real, mass: Real, v: &[Vec3], rho: &[Real], nb: &Neighborhood) 
         .into_par_iter()
         .with_min_len(256)
         .map(|i| {
-            let mut sum = Vec3::ZERO;
-            for k in nb.fluid.range(i) {
-                let j = nb.fluid.index[k] as usize;
-                sum += (v[j] - v[i]) * ((mass / rho[j]) * nb.fluid.w[k]);
+            let (mut sum, vi) = (Vec3::ZERO, v[i]);
+            let r = nb.fluid.range(i);
+            for (&j, &w_ij) in nb.fluid.index[r.clone()].iter().zip(&nb.fluid.w[r]) {
+                let j = j as usize;
+                sum += (v[j] - vi) * ((mass / rho[j]) * w_ij);
             }
-            v[i] + sum * eps
+            vi + sum * eps
         })
         .collect()
 }

@@ -91,14 +91,13 @@ impl Dfsph {
             .for_each(|(i, alpha)| {
                 let mut sum = Vec3::ZERO;
                 let mut sq = 0.0;
-                for k in nb.fluid.range(i) {
-                    let g = nb.fluid.gradient(k) * v_fluid;
+                for (_, g) in nb.fluid.pairs_of(i) {
+                    let g = g * v_fluid;
                     sum += g;
                     sq += g.length_squared();
                 }
-                for k in nb.boundary.range(i) {
-                    sum +=
-                        nb.boundary.gradient(k) * (bnd.psi[nb.boundary.index[k] as usize] / rho0);
+                for (b, g) in nb.boundary.pairs_of(i) {
+                    sum += g * (bnd.psi[b] / rho0);
                 }
                 let d = sum.length_squared() + sq;
                 *alpha = if d > 1e-30 { 1.0 / d } else { 0.0 };
@@ -238,21 +237,18 @@ impl Dfsph {
         let inv_dt2 = 1.0 / (dt * dt);
         reduce::update_sum_max(&mut self.kappa, |i, kappa| {
             let vi = v0[i] + a[i] * dt;
-            let fr = nb.fluid.range(i);
-            let br = nb.boundary.range(i);
-            if target == Target::Divergence && fr.len() + br.len() < MIN_DIVERGENCE_NEIGHBOURS {
+            let count = nb.fluid.range(i).len() + nb.boundary.range(i).len();
+            if target == Target::Divergence && count < MIN_DIVERGENCE_NEIGHBOURS {
                 *kappa = 0.0;
                 return 0.0;
             }
             let mut div = 0.0;
-            for k in fr {
-                let j = nb.fluid.index[k] as usize;
-                div += (vi - v0[j] - a[j] * dt).dot(nb.fluid.gradient(k));
+            for (j, g) in nb.fluid.pairs_of(i) {
+                div += (vi - v0[j] - a[j] * dt).dot(g);
             }
             div *= v_fluid;
-            for k in br {
-                let b = nb.boundary.index[k] as usize;
-                div += (vi - bnd.v[b]).dot(nb.boundary.gradient(k)) * (bnd.psi[b] / rho0);
+            for (b, g) in nb.boundary.pairs_of(i) {
+                div += (vi - bnd.v[b]).dot(g) * (bnd.psi[b] / rho0);
             }
             let e = (base[i] + dt * div).max(0.0);
             *kappa = e * alpha[i] * inv_dt2;
@@ -272,14 +268,12 @@ impl Dfsph {
             .for_each(|(i, (a, ks))| {
                 let ki = kappa[i];
                 let mut acc = Vec3::ZERO;
-                for k in nb.fluid.range(i) {
-                    acc -=
-                        nb.fluid.gradient(k) * (v_fluid * (ki + kappa[nb.fluid.index[k] as usize]));
+                for (j, g) in nb.fluid.pairs_of(i) {
+                    acc -= g * (v_fluid * (ki + kappa[j]));
                 }
                 if ki != 0.0 {
-                    for k in nb.boundary.range(i) {
-                        acc -= nb.boundary.gradient(k)
-                            * (ki * bnd.psi[nb.boundary.index[k] as usize] / rho0);
+                    for (b, g) in nb.boundary.pairs_of(i) {
+                        acc -= g * (ki * bnd.psi[b] / rho0);
                     }
                 }
                 *a += acc;

@@ -183,30 +183,25 @@ impl Iisph {
             .with_min_len(256)
             .for_each(|(i, (a_ii, rho_adv, p_i))| {
                 let inv_rho2 = 1.0 / (rho[i] * rho[i]);
-                let fr = nb.fluid.range(i);
-                let br = nb.boundary.range(i);
                 let mut d_ii = Vec3::ZERO;
                 let mut div = 0.0;
-                for k in fr.clone() {
-                    let g = nb.fluid.gradient(k);
+                let vi = v_adv[i];
+                for (j, g) in nb.fluid.pairs_of(i) {
                     d_ii -= g * (m * inv_rho2);
-                    div += m * (v_adv[i] - v_adv[nb.fluid.index[k] as usize]).dot(g);
+                    div += m * (vi - v_adv[j]).dot(g);
                 }
-                for k in br.clone() {
-                    let g = nb.boundary.gradient(k);
-                    let b = nb.boundary.index[k] as usize;
+                for (b, g) in nb.boundary.pairs_of(i) {
                     d_ii -= g * (bnd.psi[b] * inv_rho2);
-                    div += bnd.psi[b] * (v_adv[i] - bnd.v[b]).dot(g);
+                    div += bnd.psi[b] * (vi - bnd.v[b]).dot(g);
                 }
                 d_ii *= dt2;
                 let mut a = 0.0;
-                for k in fr {
-                    let g = nb.fluid.gradient(k);
+                for (_, g) in nb.fluid.pairs_of(i) {
                     let d_ji = g * (dt2 * m * inv_rho2);
                     a += m * (d_ii - d_ji).dot(g);
                 }
-                for k in br {
-                    a += bnd.psi[nb.boundary.index[k] as usize] * d_ii.dot(nb.boundary.gradient(k));
+                for (b, g) in nb.boundary.pairs_of(i) {
+                    a += bnd.psi[b] * d_ii.dot(g);
                 }
                 *a_ii = a;
                 *rho_adv = rho[i] + dt * div;
@@ -236,12 +231,12 @@ impl Iisph {
             .with_min_len(256)
             .for_each(|(i, a)| {
                 let mut acc = Vec3::ZERO;
-                for k in nb.fluid.range(i) {
-                    acc -= nb.fluid.gradient(k) * (m * (pr[i] + pr[nb.fluid.index[k] as usize]));
+                let pi = pr[i];
+                for (j, g) in nb.fluid.pairs_of(i) {
+                    acc -= g * (m * (pi + pr[j]));
                 }
-                for k in nb.boundary.range(i) {
-                    acc -=
-                        nb.boundary.gradient(k) * (bnd.psi[nb.boundary.index[k] as usize] * pr[i]);
+                for (b, g) in nb.boundary.pairs_of(i) {
+                    acc -= g * (bnd.psi[b] * pi);
                 }
                 *a = acc;
             });
@@ -265,11 +260,11 @@ impl Iisph {
         reduce::update_sum_max(&mut self.p_next, |i, out| {
             let ai = a_p[i];
             let mut ap = 0.0;
-            for k in nb.fluid.range(i) {
-                ap += m * (ai - a_p[nb.fluid.index[k] as usize]).dot(nb.fluid.gradient(k));
+            for (j, g) in nb.fluid.pairs_of(i) {
+                ap += m * (ai - a_p[j]).dot(g);
             }
-            for k in nb.boundary.range(i) {
-                ap += bnd.psi[nb.boundary.index[k] as usize] * ai.dot(nb.boundary.gradient(k));
+            for (b, g) in nb.boundary.pairs_of(i) {
+                ap += bnd.psi[b] * ai.dot(g);
             }
             let rho_star = rho_adv[i] + dt2 * ap;
             *out = if a_ii[i].abs() > 1.0e-30 {

@@ -216,12 +216,10 @@ pub fn fluid_forces(
                 if pi == 0.0 {
                     continue;
                 }
-                for k in boundary.range(i) {
-                    let b = boundary.index[k] as usize;
+                for (b, g) in boundary.pairs_of(i) {
                     let Some(slot) = free[body[b] as usize] else {
                         continue;
                     };
-                    let g = boundary.gradient(k);
                     let f = DVec3::new(g.x as f64, g.y as f64, g.z as f64)
                         * (mass * psi[b] as f64 * pi);
                     let xb = DVec3::new(bx[b].x as f64, bx[b].y as f64, bx[b].z as f64);

@@ -28,9 +28,8 @@ pub fn accelerate(
         .with_min_len(256)
         .for_each(|(i, a)| {
             let mut eta = Vec3::ZERO;
-            for k in nb.fluid.range(i) {
-                let j = nb.fluid.index[k] as usize;
-                eta += nb.fluid.gradient(k) * ((mass / rho[j]) * omega[j].length());
+            for (j, g) in nb.fluid.pairs_of(i) {
+                eta += g * ((mass / rho[j]) * omega[j].length());
             }
             let len = eta.length();
             if len > 1e-12 {

@@ -67,19 +67,17 @@ impl Micropolar {
                 let mut spin_curl = Vec3::ZERO;
                 let mut curl = Vec3::ZERO;
                 let mut smooth = Vec3::ZERO;
-                for k in nb.fluid.range(i) {
-                    let j = nb.fluid.index[k] as usize;
-                    let g = nb.fluid.gradient(k);
+                let vi = v[i];
+                let values = &nb.fluid.w[nb.fluid.range(i)];
+                for ((j, g), &w_ij) in nb.fluid.pairs_of(i).zip(values) {
                     let dw = w_i - old[j];
                     spin_curl += dw.cross(g) * mass;
-                    curl += (v[i] - v[j]).cross(g) * mass;
-                    smooth += dw * (volume[j] * nb.fluid.w[k]);
+                    curl += (vi - v[j]).cross(g) * mass;
+                    smooth += dw * (volume[j] * w_ij);
                 }
-                for k in nb.boundary.range(i) {
-                    let b = nb.boundary.index[k] as usize;
-                    let g = nb.boundary.gradient(k);
+                for (b, g) in nb.boundary.pairs_of(i) {
                     spin_curl += w_i.cross(g) * bnd.psi[b];
-                    curl += (v[i] - bnd.v[b]).cross(g) * bnd.psi[b];
+                    curl += (vi - bnd.v[b]).cross(g) * bnd.psi[b];
                 }
                 let inv_rho = 1.0 / rho[i];
                 *a += spin_curl * (nu_t * inv_rho);

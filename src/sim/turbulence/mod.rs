@@ -19,9 +19,9 @@ pub fn vorticity(mass: Real, v: &[Vec3], rho: &[Real], nb: &Neighborhood, out: &
         .enumerate()
         .with_min_len(256)
         .for_each(|(i, w)| {
-            let mut sum = Vec3::ZERO;
-            for k in nb.fluid.range(i) {
-                sum += (v[i] - v[nb.fluid.index[k] as usize]).cross(nb.fluid.gradient(k));
+            let (mut sum, vi) = (Vec3::ZERO, v[i]);
+            for (j, g) in nb.fluid.pairs_of(i) {
+                sum += (vi - v[j]).cross(g);
             }
             *w = sum * (mass / rho[i]);
         });

@@ -159,10 +159,10 @@ pub fn velocity_correction(
     nb: &Neighborhood,
     rc2: Real,
 ) -> Vec3 {
-    let mut dv = Vec3::ZERO;
+    let (mut dv, xi) = (Vec3::ZERO, x[i]);
     for &j in nb.fluid.of(i) {
         let j = j as usize;
-        let xij = x[i] - x[j];
+        let xij = xi - x[j];
         let r2 = xij.length_squared();
         let f = if r2 <= rc2 { 0.5 } else { 0.5 * rc2 / r2 };
         dv += d_omega[j].cross(xij) * f;
