@@ -131,6 +131,27 @@ fn fluid_boundary_lists_equal_brute_force() {
     );
 }
 
+/// The grid's two cell indexes give the same lists: a compact block is looked up densely; the
+/// same block with a few points 50 m away (a box of 10^7 cells for about 600 occupied ones) falls
+/// back to the hash map. Both match brute force, and the block's lists are the same in both.
+#[test]
+fn dense_and_hashed_cell_indexes_find_the_same_neighbours() {
+    let k = CubicSpline::new(0.04);
+    let block = random_points(2000, 3);
+    let mut spread = block.clone();
+    spread.extend((0..30).map(|i| Vec3::new(50.0, 0.01 * i as Real, 50.0)));
+    for (pts, dense) in [(&block, true), (&spread, false)] {
+        let order = neighbors::z_order(pts, 0.04);
+        let sorted = neighbors::permute(pts, &order);
+        assert_eq!(Grid::build(&sorted, 0.04).dense(), dense);
+    }
+    let compact = ours(&k, &block, &block, true);
+    let sparse = ours(&k, &spread, &spread, true);
+    assert_eq!(compact, brute(&block, &block, 0.04, true));
+    assert_eq!(sparse, brute(&spread, &spread, 0.04, true));
+    assert_eq!(&sparse[..block.len()], &compact[..]);
+}
+
 /// On an already z-sorted set the sort is the identity, and the lists still match brute force.
 #[test]
 fn z_sorted_set_is_stable_and_exact() {

@@ -1,6 +1,7 @@
 //! Neighbour search after Ihmsen et al. 2011 ("A parallel SPH implementation on multi-core CPUs"):
 //! a uniform cell grid with cell size = kernel support radius, stored **compactly** (only occupied
-//! cells, found through a hash map), particles sorted in z-order (Morton order of their cell) so
+//! cells, found through a dense index over their bounding box, or a hash map where that box would
+//! be mostly empty), particles sorted in z-order (Morton order of their cell) so
 //! that a cell's particles are contiguous in memory, and neighbour lists in compressed sparse row
 //! (CSR) form built once per time step and reused by every solver pass.
 //!
@@ -82,6 +83,97 @@ fn lookup_key(c: IVec3) -> u64 {
     f(c.x) | (f(c.y) << 21) | (f(c.z) << 42)
 }
 
+/// The cell coordinates as [`lookup_key`] and [`morton`] see them: biased and clamped to 21 bits
+/// per axis.
+#[inline(always)]
+fn clamped(c: IVec3) -> IVec3 {
+    (c + IVec3::splat(COORD_BIAS)).clamp(IVec3::ZERO, IVec3::splat(COORD_MAX))
+}
+
+/// The dense cell index is used while its bounding box holds at most this many slots per
+/// occupied cell (plus [`DENSE_MIN_SLOTS`]): 4 bytes per slot, so at most 32 bytes per occupied
+/// cell, about 4 bytes per particle at the default support. A splash spread thin over a large
+/// domain falls back to the hash map, whose memory follows the occupied cells alone.
+const DENSE_SLOTS_PER_CELL: u64 = 8;
+/// Slots the dense index may always use, whatever the number of occupied cells (16 KiB).
+const DENSE_MIN_SLOTS: u64 = 4096;
+
+/// How a grid finds the occupied cell at given coordinates. The dense form is an array lookup;
+/// the hash map took a third of the neighbour search's cell lookups (`Grid::around`, 27 per
+/// cell; perf, reference dam break). Both give the same cell for the same coordinates.
+#[derive(Clone, Debug)]
+enum CellIndex {
+    /// Cell numbers over the box `lo..lo + dims` of clamped coordinates ([`clamped`]), x
+    /// fastest; `u32::MAX` where no cell is occupied.
+    Dense {
+        lo: IVec3,
+        dims: IVec3,
+        slots: Vec<u32>,
+    },
+    /// Cell numbers by [`lookup_key`].
+    Hashed(FxHashMap<u64, u32>),
+}
+
+impl Default for CellIndex {
+    fn default() -> Self {
+        Self::Hashed(FxHashMap::default())
+    }
+}
+
+impl CellIndex {
+    /// The index of `cells`, dense when their bounding box is small enough.
+    fn new(cells: &[Cell]) -> Self {
+        let Some(first) = cells.first() else {
+            return Self::default();
+        };
+        let (mut lo, mut hi) = (clamped(first.coord), clamped(first.coord));
+        for c in cells {
+            let k = clamped(c.coord);
+            lo = lo.min(k);
+            hi = hi.max(k);
+        }
+        let dims = hi - lo + IVec3::ONE;
+        let volume = dims.x as u64 * dims.y as u64 * dims.z as u64;
+        if volume <= DENSE_SLOTS_PER_CELL * cells.len() as u64 + DENSE_MIN_SLOTS {
+            let mut slots = vec![u32::MAX; volume as usize];
+            for (n, c) in cells.iter().enumerate() {
+                slots[Self::slot(clamped(c.coord) - lo, dims)] = n as u32;
+            }
+            Self::Dense { lo, dims, slots }
+        } else {
+            Self::Hashed(
+                cells
+                    .iter()
+                    .enumerate()
+                    .map(|(n, c)| (lookup_key(c.coord), n as u32))
+                    .collect(),
+            )
+        }
+    }
+
+    /// The slot of box offset `k` (inside the box) in a dense index of `dims`.
+    #[inline(always)]
+    fn slot(k: IVec3, dims: IVec3) -> usize {
+        ((k.z as usize * dims.y as usize) + k.y as usize) * dims.x as usize + k.x as usize
+    }
+
+    /// The number of the occupied cell at coordinates `c`, if any.
+    #[inline(always)]
+    fn find(&self, c: IVec3) -> Option<u32> {
+        match self {
+            Self::Dense { lo, dims, slots } => {
+                let k = clamped(c) - *lo;
+                if k.cmplt(IVec3::ZERO).any() || k.cmpge(*dims).any() {
+                    return None;
+                }
+                let n = slots[Self::slot(k, *dims)];
+                (n != u32::MAX).then_some(n)
+            }
+            Self::Hashed(map) => map.get(&lookup_key(c)).copied(),
+        }
+    }
+}
+
 /// Applies a permutation: `out[k] = v[perm[k]]`.
 pub fn permute<T: Copy + Send + Sync>(v: &[T], perm: &[u32]) -> Vec<T> {
     perm.par_iter().map(|&p| v[p as usize]).collect()
@@ -100,7 +192,7 @@ struct Cell {
 pub struct Grid {
     inv_cell: Real,
     cells: Vec<Cell>,
-    lookup: FxHashMap<u64, u32>,
+    lookup: CellIndex,
 }
 
 impl Grid {
@@ -120,7 +212,6 @@ impl Grid {
         assert_eq!(points.len(), keys.len(), "one key per point");
         let inv_cell = 1.0 / cell;
         let mut cells: Vec<Cell> = Vec::new();
-        let mut lookup = FxHashMap::default();
         let mut last_key = u64::MAX;
         for (i, &key) in keys.iter().enumerate() {
             if key != last_key {
@@ -130,7 +221,6 @@ impl Grid {
                 );
                 let c = cell_of(points[i], inv_cell);
                 debug_assert_eq!(morton(c), key, "the key is not the point's");
-                lookup.insert(lookup_key(c), cells.len() as u32);
                 cells.push(Cell {
                     coord: c,
                     start: i as u32,
@@ -141,6 +231,7 @@ impl Grid {
                 cells.last_mut().expect("a cell was pushed").end = i as u32 + 1;
             }
         }
+        let lookup = CellIndex::new(&cells);
         Self {
             inv_cell,
             cells,
@@ -180,6 +271,12 @@ impl Grid {
             .map(|c| (c.coord, c.start as usize, c.end as usize))
     }
 
+    /// Whether the grid finds its cells through the dense index over their bounding box (false:
+    /// through the hash map, for a point set spread thin).
+    pub fn dense(&self) -> bool {
+        matches!(self.lookup, CellIndex::Dense { .. })
+    }
+
     /// The coordinate of the cell that holds `x` (the same as the grid's own).
     pub fn cell(&self, x: Vec3) -> IVec3 {
         cell_of(x, self.inv_cell)
@@ -193,7 +290,7 @@ impl Grid {
         for z in a.z..=b.z {
             for y in a.y..=b.y {
                 for x in a.x..=b.x {
-                    if let Some(&ci) = self.lookup.get(&lookup_key(IVec3::new(x, y, z))) {
+                    if let Some(ci) = self.lookup.find(IVec3::new(x, y, z)) {
                         let c = self.cells[ci as usize];
                         found.push((c.start, c.end));
                     }
@@ -214,7 +311,7 @@ impl Grid {
         for dz in -1..=1 {
             for dy in -1..=1 {
                 for dx in -1..=1 {
-                    if let Some(&ci) = self.lookup.get(&lookup_key(c + IVec3::new(dx, dy, dz))) {
+                    if let Some(ci) = self.lookup.find(c + IVec3::new(dx, dy, dz)) {
                         let cell = self.cells[ci as usize];
                         out[n] = (cell.start, cell.end);
                         n += 1;
@@ -224,8 +321,18 @@ impl Grid {
         }
         // Ranges sorted by start so that neighbours appear in increasing index order, and each
         // cell once: at the clamp of the coordinates (2^20 cells from the origin) two offsets
-        // reach the same cell.
-        out[..n].sort_unstable();
+        // reach the same cell. By insertion: the offsets run z, y, x from the most significant
+        // of Morton's interleaved bits, so the ranges arrive nearly in order, and the library
+        // sort's setup for 27 elements was 1.6 % of a step (perf, reference dam break).
+        for k in 1..n {
+            let range = out[k];
+            let mut m = k;
+            while m > 0 && out[m - 1] > range {
+                out[m] = out[m - 1];
+                m -= 1;
+            }
+            out[m] = range;
+        }
         let mut unique = 0;
         for k in 0..n {
             if unique == 0 || out[k] != out[unique - 1] {
@@ -327,7 +434,7 @@ struct Candidates {
     z: Vec<Real>,
     index: Vec<u32>,
     r2: Vec<Real>,
-    /// The filter's output; one slot longer than the candidates, see [`Candidates::within`].
+    /// The output of [`Candidates::within_portable`], one slot longer than the candidates.
     hits: Vec<u32>,
 }
 
@@ -354,13 +461,33 @@ impl Candidates {
     /// query point itself), in gathered order. The test is strict,
     /// `(dx dx + dy dy) + dz dz < radius2` with `d = p - x_j`, summed in that order: the order of
     /// glam's `length_squared`, which the kernel passes use, so the lists are the pairs whose
-    /// squared distance, as every pass computes it, is below `radius2`. The hits are strictly
-    /// ascending (the ranges are disjoint, each once, gathered in order of their start; see
-    /// [`Grid::around`]), so the query point is found by bisection and the rest copied around
-    /// it, instead of testing and pushing pair by pair.
+    /// squared distance, as every pass computes it, is below `radius2`. The AVX2 form packs the
+    /// hits straight into `out`, with the query point masked out of its lane. The portable form
+    /// collects them in [`Candidates::hits`]; they are strictly ascending (the ranges are
+    /// disjoint, each once, gathered in order of their start; see [`Grid::around`]), so the
+    /// query point is found by bisection and the rest copied around it.
     #[inline]
     fn append(&mut self, p: Vec3, skip: Option<usize>, radius2: Real, out: &mut Vec<u32>) {
-        let hits = self.within(p, radius2);
+        // A short buffer is not worth the call into the AVX2 form (it is not inlined).
+        #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+        if self.avx2 && self.index.len() >= 16 {
+            let len = out.len();
+            out.reserve(self.index.len());
+            let skip = skip.map_or(u32::MAX, |s| s as u32);
+            // SAFETY: `avx2` is set only where the processor has AVX2 and POPCNT; `out` has room
+            // for as many more indices as there are candidates, the most the filter writes, and
+            // the first `found` of them are written.
+            unsafe {
+                let found = self.within_avx2(p, radius2, skip, out.as_mut_ptr().add(len));
+                out.set_len(len + found);
+            }
+            debug_assert!(
+                out[len..].windows(2).all(|w| w[0] < w[1]),
+                "hits not ascending"
+            );
+            return;
+        }
+        let hits = self.within_portable(p, radius2);
         debug_assert!(hits.windows(2).all(|w| w[0] < w[1]), "hits not ascending");
         match skip.map(|s| hits.binary_search(&(s as u32))) {
             Some(Ok(own)) => {
@@ -379,21 +506,8 @@ impl Candidates {
         }
     }
 
-    /// The indices of the candidates closer to `p` than `sqrt(radius2)`, in gathered order.
-    #[inline]
-    fn within(&mut self, p: Vec3, radius2: Real) -> &[u32] {
-        // A short buffer is not worth the call into the AVX2 form (it is not inlined).
-        #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
-        if self.avx2 && self.index.len() >= 16 {
-            // SAFETY: `avx2` is set only where the processor has AVX2 and POPCNT.
-            let found = unsafe { self.within_avx2(p, radius2) };
-            return &self.hits[..found];
-        }
-        self.within_portable(p, radius2)
-    }
-
-    /// [`Candidates::within`] in portable code: a distance loop the compiler vectorises and a
-    /// branch-free scalar compaction.
+    /// The indices of the candidates closer to `p` than `sqrt(radius2)`, in gathered order: a
+    /// distance loop the compiler vectorises and a branch-free scalar compaction.
     #[inline]
     fn within_portable(&mut self, p: Vec3, radius2: Real) -> &[u32] {
         let m = self.index.len();
@@ -411,34 +525,36 @@ impl Candidates {
         &self.hits[..found]
     }
 
-    /// [`Candidates::within`] eight candidates at a time, returning how many indices it wrote to
-    /// the front of `hits`. The squared distance is the portable form's, ((dx dx + dy dy) + dz dz)
-    /// in the same order without fused multiply-adds, so the two forms find the same candidates;
-    /// the compaction packs the indices that pass with one permutation per eight candidates
-    /// ([`COMPACTION`]), where the portable form spends a dependent store and add on each. Written
-    /// by hand: no compiler turns a compaction into a vector permutation, and it was a third of
-    /// the neighbour search (perf, reference dam break).
+    /// [`Candidates::within_portable`] eight candidates at a time, without the candidate `skip`
+    /// (`u32::MAX` for none), written to `out`; returns how many indices it wrote. The squared
+    /// distance is the portable form's, ((dx dx + dy dy) + dz dz) in the same order without fused
+    /// multiply-adds, so the two forms find the same candidates; the compaction packs the indices
+    /// that pass with one permutation per eight candidates ([`COMPACTION`]), where the portable
+    /// form spends a dependent store and add on each. Written by hand: no compiler turns a
+    /// compaction into a vector permutation, and it was a third of the neighbour search (perf,
+    /// reference dam break).
     ///
     /// # Safety
-    /// The processor must support AVX2 and POPCNT.
+    /// The processor must support AVX2 and POPCNT, and `out` must be valid for writes of as many
+    /// `u32` as there are candidates.
     #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
     #[target_feature(enable = "avx2,popcnt")]
-    unsafe fn within_avx2(&mut self, p: Vec3, radius2: Real) -> usize {
+    unsafe fn within_avx2(&self, p: Vec3, radius2: Real, skip: u32, out: *mut u32) -> usize {
         use std::arch::x86_64::*;
         let m = self.index.len();
         let (x, y, z, index) = (&self.x[..m], &self.y[..m], &self.z[..m], &self.index[..m]);
-        let hits = &mut self.hits[..m + 1];
         let (px, py, pz) = (
             _mm256_set1_ps(p.x),
             _mm256_set1_ps(p.y),
             _mm256_set1_ps(p.z),
         );
         let limit = _mm256_set1_ps(radius2);
+        let own = _mm256_set1_epi32(skip as i32);
         let mut found = 0;
         let mut k = 0;
         while k + 8 <= m {
             // SAFETY: lanes k..k + 8 lie inside the four slices of length m, and the store
-            // writes lanes found..found + 8 of `hits`, with found <= k.
+            // writes `out[found..found + 8]`, with found <= k, inside the m slots of `out`.
             unsafe {
                 let dx = _mm256_sub_ps(px, _mm256_loadu_ps(x.as_ptr().add(k)));
                 let dy = _mm256_sub_ps(py, _mm256_loadu_ps(y.as_ptr().add(k)));
@@ -447,23 +563,25 @@ impl Candidates {
                     _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
                     _mm256_mul_ps(dz, dz),
                 );
-                let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(d2, limit)) as usize;
+                let indices = _mm256_loadu_si256(index.as_ptr().add(k) as *const __m256i);
+                let near = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(d2, limit));
+                let itself =
+                    _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(indices, own)));
+                let mask = (near & !itself) as usize;
                 let lanes = _mm256_cvtepu8_epi32(_mm_loadl_epi64(
                     COMPACTION.as_ptr().add(mask) as *const __m128i
                 ));
-                let packed = _mm256_permutevar8x32_epi32(
-                    _mm256_loadu_si256(index.as_ptr().add(k) as *const __m256i),
-                    lanes,
-                );
-                _mm256_storeu_si256(hits.as_mut_ptr().add(found) as *mut __m256i, packed);
+                let packed = _mm256_permutevar8x32_epi32(indices, lanes);
+                _mm256_storeu_si256(out.add(found) as *mut __m256i, packed);
                 found += mask.count_ones() as usize;
             }
             k += 8;
         }
         for k in k..m {
             let (dx, dy, dz) = (p.x - x[k], p.y - y[k], p.z - z[k]);
-            hits[found] = index[k];
-            found += (dx * dx + dy * dy + dz * dz < radius2) as usize;
+            // SAFETY: found <= k < m.
+            unsafe { out.add(found).write(index[k]) };
+            found += (dx * dx + dy * dy + dz * dz < radius2 && index[k] != skip) as usize;
         }
         found
     }
@@ -627,23 +745,31 @@ pub fn rebuild(
 
     // The task buffers into the final index array, each into its own slice; then they go.
     let pair_bounds: Vec<usize> = bounds.iter().map(|&q| offsets[q] as usize).collect();
+    // Into the spare capacity: a zero fill first was 3 MB per step at 22,500 particles.
     reuse(&mut index, total);
-    index.resize(total, 0);
-    split_at_bounds(&mut index, &pair_bounds)
+    split_at_bounds(&mut index.spare_capacity_mut()[..total], &pair_bounds)
         .into_par_iter()
         .zip(found)
-        .for_each(|(slice, found)| slice.copy_from_slice(&found));
+        .for_each(|(slice, found)| {
+            slice.write_copy_of_slice(&found);
+        });
+    // SAFETY: the task slices partition the first `total` elements of the spare capacity, and
+    // each was written whole (`write_copy_of_slice` panics on a length mismatch).
+    unsafe {
+        index.set_len(total);
+    }
 
     // Pass 2: the gradients, the kernel sums and the curl sums, each task into its own slices.
     reuse(&mut grad, total);
-    if kernel_values {
+    let value_len = if kernel_values {
         reuse(&mut values, total);
-        values.resize(total, 0.0);
+        total
     } else {
         values = Vec::new();
-    }
+        0
+    };
     // Without kernel values every task gets an empty slice, as for the curls below.
-    let value_bounds: Vec<usize> = pair_bounds.iter().map(|&b| b.min(values.len())).collect();
+    let value_bounds: Vec<usize> = pair_bounds.iter().map(|&b| b.min(value_len)).collect();
     let mut sums = vec![0.0; queries.len()];
     // Without velocities there are no curls: every task gets an empty slice.
     let curl_len = if velocities.is_some() {
@@ -662,7 +788,10 @@ pub fn rebuild(
         ))
         .zip(split_at_bounds(&mut sums, &bounds))
         .zip(split_at_bounds(&mut curls, &curl_bounds))
-        .zip(split_at_bounds(&mut values, &value_bounds))
+        .zip(split_at_bounds(
+            &mut values.spare_capacity_mut()[..value_len],
+            &value_bounds,
+        ))
         .for_each(|(((((cells, index), grad), sums), curls), values)| {
             let base = cells[0].start as usize;
             let end = cells[cells.len() - 1].end as usize;
@@ -684,7 +813,7 @@ pub fn rebuild(
                 let out = &mut grad[slot..slot + n];
                 if kernel_values {
                     for ((value, &r), &w) in values[slot..slot + n].iter_mut().zip(r).zip(w) {
-                        *value = kernel.w_from_factors(r, w);
+                        value.write(kernel.w_from_factors(r, w));
                     }
                 }
                 let vi = velocities.map(|v| v[i]);
@@ -707,14 +836,18 @@ pub fn rebuild(
             }
             // The counts of pass 1 are its buffer's lengths, so every slot was written once.
             assert!(
-                slot == index.len() && slot == grad.len(),
+                slot == index.len()
+                    && slot == grad.len()
+                    && (!kernel_values || slot == values.len()),
                 "the neighbour passes disagree"
             );
         });
-    // SAFETY: the task slices partition the first `total` elements of the gradients' spare
-    // capacity, and every task wrote each of its slots (the assertion above).
+    // SAFETY: the task slices partition the first `total` elements of the gradients' (and, with
+    // kernel values, the values') spare capacity, and every task wrote each of its slots (the
+    // assertion above).
     unsafe {
         grad.set_len(total);
+        values.set_len(value_len);
     }
     (
         NeighborList {
@@ -863,9 +996,18 @@ mod tests {
                     (p - Vec3::new(radius, 0.0, 0.0)).length_squared(),
                 ] {
                     let portable = near.within_portable(p, r2).to_vec();
-                    // SAFETY: checked above.
-                    let found = unsafe { near.within_avx2(p, r2) };
-                    assert_eq!(&near.hits[..found], &portable[..], "m = {m}");
+                    let mut out = vec![0u32; m];
+                    // SAFETY: checked above; `out` has a slot per candidate.
+                    let found = unsafe { near.within_avx2(p, r2, u32::MAX, out.as_mut_ptr()) };
+                    assert_eq!(&out[..found], &portable[..], "m = {m}");
+                    // With a candidate to skip, every one of the hits in turn.
+                    for &own in &portable {
+                        // SAFETY: as above.
+                        let found = unsafe { near.within_avx2(p, r2, own, out.as_mut_ptr()) };
+                        let rest: Vec<u32> =
+                            portable.iter().copied().filter(|&j| j != own).collect();
+                        assert_eq!(&out[..found], &rest[..], "m = {m}, skipping {own}");
+                    }
                     let exact: Vec<u32> = (0..m as u32)
                         .filter(|&j| (p - targets[j as usize]).length_squared() < r2)
                         .collect();
