@@ -471,15 +471,24 @@ impl Candidates {
         // A short buffer is not worth the call into the AVX2 form (it is not inlined).
         #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
         if self.avx2 && self.index.len() >= 16 {
-            let len = out.len();
-            out.reserve(self.index.len());
+            let (len, m) = (out.len(), self.index.len());
             let skip = skip.map_or(u32::MAX, |s| s as u32);
-            // SAFETY: `avx2` is set only where the processor has AVX2 and POPCNT; `out` has room
-            // for as many more indices as there are candidates, the most the filter writes, and
-            // the first `found` of them are written.
-            unsafe {
-                let found = self.within_avx2(p, radius2, skip, out.as_mut_ptr().add(len));
-                out.set_len(len + found);
+            if out.capacity() - len >= m {
+                // SAFETY: `avx2` is set only where the processor has AVX2 and POPCNT; `out` has
+                // room for as many more indices as there are candidates, the most the filter
+                // writes, and the first `found` of them are written.
+                unsafe {
+                    let found = self.within_avx2(p, radius2, skip, out.as_mut_ptr().add(len));
+                    out.set_len(len + found);
+                }
+            } else {
+                // Near the end of the buffer, whose size follows the pairs expected (reserving
+                // room for every candidate there doubled the buffers: +35 B per particle at
+                // 1 M), through `hits` and a copy.
+                let hits = self.hits.as_mut_ptr();
+                // SAFETY: as above, `hits` holding a slot per candidate and one more.
+                let found = unsafe { self.within_avx2(p, radius2, skip, hits) };
+                out.extend_from_slice(&self.hits[..found]);
             }
             debug_assert!(
                 out[len..].windows(2).all(|w| w[0] < w[1]),
