@@ -99,8 +99,8 @@ const DENSE_SLOTS_PER_CELL: u64 = 8;
 const DENSE_MIN_SLOTS: u64 = 4096;
 
 /// How a grid finds the occupied cell at given coordinates. The dense form is an array lookup;
-/// the hash map took a third of the neighbour search's cell lookups (`Grid::around`, 27 per
-/// cell; perf, reference dam break). Both give the same cell for the same coordinates.
+/// through the hash map, the 27 lookups per cell of `Grid::around` were 3.4 % of a step (perf,
+/// reference dam break). Both give the same cell for the same coordinates.
 #[derive(Clone, Debug)]
 enum CellIndex {
     /// Cell numbers over the box `lo..lo + dims` of clamped coordinates ([`clamped`]), x
