@@ -45,8 +45,8 @@ fn spread(v: u64) -> u64 {
 /// domain (particles outside the declared domain are removed before they get there).
 #[inline]
 pub fn morton(c: IVec3) -> u64 {
-    let f = |v: i32| ((v + COORD_BIAS).clamp(0, COORD_MAX)) as u64;
-    spread(f(c.x)) | (spread(f(c.y)) << 1) | (spread(f(c.z)) << 2)
+    let k = clamped(c).as_u64vec3();
+    spread(k.x) | (spread(k.y) << 1) | (spread(k.z) << 2)
 }
 
 /// The permutation that sorts `points` in z-order of their cells (ties kept in index order, so the
@@ -79,8 +79,8 @@ pub fn z_order_keyed(points: &[Vec3], cell: Real) -> (Vec<u32>, Vec<u64>) {
 /// times per cell.
 #[inline(always)]
 fn lookup_key(c: IVec3) -> u64 {
-    let f = |v: i32| ((v + COORD_BIAS).clamp(0, COORD_MAX)) as u64;
-    f(c.x) | (f(c.y) << 21) | (f(c.z) << 42)
+    let k = clamped(c).as_u64vec3();
+    k.x | (k.y << 21) | (k.z << 42)
 }
 
 /// The cell coordinates as [`lookup_key`] and [`morton`] see them: biased and clamped to 21 bits
