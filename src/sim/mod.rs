@@ -352,8 +352,12 @@ impl World {
             Grid::from_sorted_keys(&fluid.x, &keys, h)
         };
         let k = &self.params.kernel;
-        // With the Rankine refinement the curl sum of Eq. (6) rides along in the same pass.
-        let velocities = self.params.turbulence.rankine().map(|_| fluid.v.as_slice());
+        // With the Rankine refinement the curl sum of Eq. (6) rides along in the same pass. Not
+        // under DFSPH: its divergence solve changes the velocities before the refinement reads
+        // the vorticity, which is then summed anew from them.
+        let curl_now = self.params.turbulence.rankine().is_some()
+            && !matches!(self.params.pressure, Pressure::Dfsph(_));
+        let velocities = curl_now.then_some(fluid.v.as_slice());
         // The passes that smooth with W read it from the list instead of evaluating it per pair.
         let kernel_values = self.params.turbulence.micropolar().is_some()
             || self.params.viscosity.model == ViscosityModel::Xsph;
