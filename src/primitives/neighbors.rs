@@ -692,12 +692,9 @@ pub fn rebuild(
     velocities: Option<&[Vec3]>,
     kernel_values: bool,
 ) -> (NeighborList, Vec<Real>, Vec<Vec3>) {
-    // The buffers of pass 1 are sized for the stale list's pairs per point, plus a margin (a
-    // buffer that fills up grows); 40 without a stale list.
-    let per_point = match stale.offsets.len() {
-        0 | 1 => 40,
-        n => stale.index.len().div_ceil(n - 1) + 2,
-    };
+    // Without a stale list the buffers of pass 1 are sized for 40 pairs per point (a buffer that
+    // fills up grows).
+    let per_point = 40;
     let NeighborList {
         mut offsets,
         mut index,
@@ -718,30 +715,45 @@ pub fn rebuild(
 
     // Pass 1: the neighbours of every query point, each task's in one index buffer of its own.
     let mut counts = vec![0u32; queries.len()];
+    // Each task's buffer is sized for the pairs its query points had in the stale list, plus a
+    // margin: the step's sort moves few points across task bounds. Sized for the average pairs
+    // per point, the buffers of the bulk, which has more, grew by copying; that and candidate
+    // buffers allocated anew for every task took 5-8 % of the stage (reference dam break).
+    let stale_offsets = &offsets;
+    let capacity = |lo: usize, hi: usize| match stale_offsets.get(hi) {
+        Some(&end) => {
+            let pairs = (end - stale_offsets[lo]) as usize;
+            pairs + pairs / 32 + 64
+        }
+        None => (hi - lo) * per_point,
+    };
     let found: Vec<Vec<u32>> = tasks
         .par_iter()
         .zip(split_at_bounds(&mut counts, &bounds))
-        .map(|(cells, out)| {
-            let mut ranges = [(0u32, 0u32); 27];
-            let mut near = Candidates::new(avx2);
-            let base = cells[0].start as usize;
-            let mut found = Vec::with_capacity(out.len() * per_point);
-            for cell in *cells {
-                let n = tgrid.around(cell.coord, &mut ranges);
-                near.gather(targets, &ranges[..n]);
-                if near.index.is_empty() {
-                    // No target near this cell (most cells, for the boundary list): the counts
-                    // stay zero.
-                    continue;
+        // The candidate buffers are reused by every task of a rayon job.
+        .map_init(
+            || Candidates::new(avx2),
+            |near, (cells, out)| {
+                let mut ranges = [(0u32, 0u32); 27];
+                let base = cells[0].start as usize;
+                let mut found = Vec::with_capacity(capacity(base, base + out.len()));
+                for cell in *cells {
+                    let n = tgrid.around(cell.coord, &mut ranges);
+                    near.gather(targets, &ranges[..n]);
+                    if near.index.is_empty() {
+                        // No target near this cell (most cells, for the boundary list): the counts
+                        // stay zero.
+                        continue;
+                    }
+                    for i in cell.start as usize..cell.end as usize {
+                        let before = found.len();
+                        near.append(queries[i], own(i), h2, &mut found);
+                        out[i - base] = (found.len() - before) as u32;
+                    }
                 }
-                for i in cell.start as usize..cell.end as usize {
-                    let before = found.len();
-                    near.append(queries[i], own(i), h2, &mut found);
-                    out[i - base] = (found.len() - before) as u32;
-                }
-            }
-            found
-        })
+                found
+            },
+        )
         .collect();
     offsets.clear();
     offsets.reserve_exact(queries.len() + 1);
