@@ -341,6 +341,10 @@ impl World {
         // fresh pages for them every step.
         let stale = std::mem::take(&mut self.nb);
         let h = self.params.kernel.support();
+        // With the Rankine refinement the curl sum of Eq. (6) rides along in pass 2. Not under
+        // DFSPH: its divergence solve changes the velocities before the refinement reads the
+        // vorticity, which is then summed anew from them.
+        let curl_now = self.refines() && !self.dfsph_active();
         self.remove_escaped();
         let fluid = &mut self.state.fluid;
         let grid = {
@@ -352,11 +356,6 @@ impl World {
             Grid::from_sorted_keys(&fluid.x, &keys, h)
         };
         let k = &self.params.kernel;
-        // With the Rankine refinement the curl sum of Eq. (6) rides along in the same pass. Not
-        // under DFSPH: its divergence solve changes the velocities before the refinement reads
-        // the vorticity, which is then summed anew from them.
-        let curl_now = self.params.turbulence.rankine().is_some()
-            && !matches!(self.params.pressure, Pressure::Dfsph(_));
         let velocities = curl_now.then_some(fluid.v.as_slice());
         // The passes that smooth with W read it from the list instead of evaluating it per pair.
         let kernel_values = self.params.turbulence.micropolar().is_some()
