@@ -692,9 +692,6 @@ pub fn rebuild(
     velocities: Option<&[Vec3]>,
     kernel_values: bool,
 ) -> (NeighborList, Vec<Real>, Vec<Vec3>) {
-    // Without a stale list the buffers of pass 1 are sized for 40 pairs per point (a buffer that
-    // fills up grows).
-    let per_point = 40;
     let NeighborList {
         mut offsets,
         mut index,
@@ -719,13 +716,14 @@ pub fn rebuild(
     // margin: the step's sort moves few points across task bounds. Sized for the average pairs
     // per point, the buffers of the bulk, which has more, grew by copying; that and candidate
     // buffers allocated anew for every task took 5-8 % of the stage (reference dam break).
+    // Points the stale list does not cover get 40 pairs each; a buffer that fills up grows.
     let stale_offsets = &offsets;
     let capacity = |lo: usize, hi: usize| match stale_offsets.get(hi) {
         Some(&end) => {
             let pairs = (end - stale_offsets[lo]) as usize;
             pairs + pairs / 32 + 64
         }
-        None => (hi - lo) * per_point,
+        None => (hi - lo) * 40,
     };
     let found: Vec<Vec<u32>> = tasks
         .par_iter()
