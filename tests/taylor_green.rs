@@ -224,12 +224,13 @@ fn the_sealed_box_is_not_pressed_at_the_solver_tolerance() {
 
 /// Open defect (`cargo test --release -- --ignored`): the issue asks that plain IISPH's energy at
 /// a fixed time not fall as dt is refined. At the default tolerance (0.1 %) it still does
-/// (2026-12-20: E/E0 at 1 s 0.0907, 0.0641, 0.0357 at dt 5, 2.5, 1.25 ms). At 0.01 % it does not
-/// (0.0354, 0.0391, 0.0393): the larger steps keep more because their projection stops further
-/// from convergence (docs/study.md). Measured 2026-12-21: a colder warm start keeps more at every
-/// dt but still falls (p0 = 0: 0.0972, 0.0795, 0.0532), and relaxing only the density drift the
-/// last solve did not predict changes nothing (within 0.5 %): the error each step corrects is
-/// the last solve's residual.
+/// (2026-12-20: E/E0 at 1 s 0.0907, 0.0641, 0.0357 at dt 5, 2.5, 1.25 ms): the larger steps keep
+/// more because their projection stops further from convergence. At 0.01 % it happens not to
+/// (0.0354, 0.0391, 0.0393), but the converged solve (0.001 % and 0.0005 %, 2026-12-23) falls
+/// again: 0.0215, 0.0212, 0.0190 (docs/study.md, "The converged projection"). Measured
+/// 2026-12-21: a colder warm start keeps more at every dt but still falls (p0 = 0: 0.0972,
+/// 0.0795, 0.0532), and relaxing only the density drift the last solve did not predict changes
+/// nothing (within 0.5 %): the error each step corrects is the last solve's residual.
 #[test]
 #[ignore = "open defect: at the default tolerance plain IISPH loses more energy at smaller dt (docs/study.md)"]
 fn plain_energy_does_not_fall_as_dt_is_refined() {
