@@ -28,7 +28,11 @@ pub struct Scene {
     /// Gravitational acceleration (m/s^2), Z-up. Default [0, 0, -9.81].
     #[serde(default = "defaults::gravity")]
     pub gravity: [f64; 3],
-    /// Kernel support radius as a multiple of the particle radius. Default 4.
+    /// Kernel support radius as a multiple of the particle radius. Default 4. Wider supports keep
+    /// decaying vortices much better (a Taylor-Green vortex with the pressure solve converged
+    /// keeps 0.021 of its energy after 1 s at 4, 0.087 at 5 and 0.140 at 5.5, analytic 0.139;
+    /// docs/study.md), with 2 (at 5) to 2.6 (at 5.5) times the neighbours and 1.3 to 1.9 times
+    /// the cost per step.
     #[serde(default = "defaults::support_factor")]
     pub support_factor: f64,
     /// Output and duration.
