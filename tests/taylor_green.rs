@@ -130,7 +130,9 @@ fn beta_one_closes_a_quarter_of_the_gap_for_20d_cells() {
 /// 0.1116 at 0.1 s; plain 0.2602 and 0.0480). At a 12 d wavelength the lattice gain is about
 /// 0.5, so the refinement gives back half of all the loss, the physical viscous loss included,
 /// which it cannot tell from the numerical one; plain IISPH loses only 1.23 times the viscous
-/// rate there, so any give-back above a fifth overshoots (docs/study.md).
+/// rate there, so any give-back above a fifth overshoots (docs/study.md). With the solve
+/// converged (tolerance 0.001 %, 2026-12-23) it does not overshoot (beta 1 0.3129 and 0.0464,
+/// plain 0.1999 and 0.0123) but closes only 34 % of the gap at 0.1 s.
 #[test]
 #[ignore = "open defect: beta 1 overshoots the viscous decay on 6 d cells (docs/study.md)"]
 fn beta_one_closes_half_the_gap_for_6d_cells_without_overshoot() {
