@@ -9,8 +9,19 @@ const SCENE: &str = "particle_radius = 0.01\n[output]\nfps = 20\nend_time = 0.3\
 
 #[test]
 fn frames_are_identical_at_one_and_two_threads() {
+    identical_at_one_and_two_threads(SCENE);
+}
+
+/// The same with particle shifting on (`solver.shifting`): a per-particle map over the lists,
+/// no reduction, so it must not depend on the thread count either.
+#[test]
+fn frames_are_identical_at_one_and_two_threads_with_shifting() {
+    identical_at_one_and_two_threads(&format!("{SCENE}[solver]\nshifting = 4.0\n"));
+}
+
+fn identical_at_one_and_two_threads(text: &str) {
     let dir = common::tempdir();
-    let scene = common::write(dir.path(), "s.toml", SCENE);
+    let scene = common::write(dir.path(), "s.toml", text);
     let mut frames = Vec::new();
     let mut stats = Vec::new();
     for threads in ["1", "2"] {

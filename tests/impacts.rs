@@ -47,3 +47,38 @@ fn the_impact_guard_holds_every_step_at_its_bound() {
         worst * 100.0
     );
 }
+
+/// Largest compression measured after any step of the reference dam break up to `end` s, with
+/// particle shifting coefficient `shifting` (0: off).
+fn largest_compression(shifting: f64, end: f64) -> f64 {
+    let mut scene = common::shipped("dam_break.toml");
+    scene.output.end_time = end;
+    scene.solver.shifting = shifting;
+    let mut world = World::new(&scene).expect("world");
+    let mut worst = 0.0f64;
+    while world.time() < end - 1e-9 {
+        let r = world.step(end - world.time()).expect("stable");
+        worst = worst.max(r.max_density_error);
+    }
+    worst
+}
+
+/// Particle shifting (`solver.shifting`) moves particles after the pressure solve, so it could
+/// compress them where the solve did not look. Its diffusion coefficient is capped at a quarter
+/// of the lattice's monotone limit (`sim::shifting`); uncapped, the dam break's impact took it
+/// to 11 times that limit and its largest measured compression to 5.4 %. With the cap, through
+/// the impact (0.45 s, measured 2026-12-23) the largest measured compression is lower than plain
+/// IISPH's, not higher: 2.21 % against 4.26 %.
+#[test]
+fn shifting_does_not_harden_the_dam_break_impact() {
+    let (plain, shifted) = (
+        largest_compression(0.0, 0.45),
+        largest_compression(4.0, 0.45),
+    );
+    println!(
+        "dam break to 0.45 s, largest measured compression: plain {:.3} %, shifting 4 {:.3} %",
+        plain * 100.0,
+        shifted * 100.0
+    );
+    assert!(shifted <= plain, "shifted {shifted} > plain {plain}");
+}

@@ -19,11 +19,23 @@ const D: f64 = 0.01;
 /// Kinetic energy E(t)/E(0) at `times` (s) and the analytic viscous decay there, for `n` x `n`
 /// cells of side `cell` d under turbulence `model` with core control `beta`.
 fn taylor_green(cell: f64, n: usize, model: &str, beta: f64, times: &[f64]) -> Vec<(f64, f64)> {
+    taylor_green_shifted(cell, n, model, beta, 0.0, times)
+}
+
+/// [`taylor_green`] with particle shifting coefficient `shifting` (`solver.shifting`; 0: off).
+fn taylor_green_shifted(
+    cell: f64,
+    n: usize,
+    model: &str,
+    beta: f64,
+    shifting: f64,
+    times: &[f64],
+) -> Vec<(f64, f64)> {
     let (lc, depth) = (cell * D, 6.0 * D);
     let l = n as f64 * lc;
     let scene = common::scene(&format!(
         "particle_radius = {r}\ngravity = [0.0, 0.0, 0.0]\n[output]\nend_time = {end}\n\
-         [viscosity]\nmodel = \"artificial\"\ncoefficient = {NU}\n[solver]\ndt = 0.0025\n\
+         [viscosity]\nmodel = \"artificial\"\ncoefficient = {NU}\n[solver]\ndt = 0.0025\nshifting = {shifting}\n\
          [turbulence]\nmodel = \"{model}\"\nbeta = {beta}\n\
          [[fluid]]\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l}, {l}, {depth}]\n\
          [[boundary]]\nshape = \"container\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l}, {l}, {depth}]\n",
@@ -132,7 +144,9 @@ fn beta_one_closes_a_quarter_of_the_gap_for_20d_cells() {
 /// which it cannot tell from the numerical one; plain IISPH loses only 1.23 times the viscous
 /// rate there, so any give-back above a fifth overshoots (docs/study.md). With the solve
 /// converged (tolerance 0.001 %, 2026-12-23) it does not overshoot (beta 1 0.3129 and 0.0464,
-/// plain 0.1999 and 0.0123) but closes only 34 % of the gap at 0.1 s.
+/// plain 0.1999 and 0.0123) but closes only 34 % of the gap at 0.1 s. Particle shifting meets
+/// this target without the refinement (77 %, `shifting_keeps_the_vortex_below_the_viscous_decay`);
+/// shifting and beta 1 together overshoot by twice the analytic decay (docs/study.md).
 #[test]
 #[ignore = "open defect: beta 1 overshoots the viscous decay on 6 d cells (docs/study.md)"]
 fn beta_one_closes_half_the_gap_for_6d_cells_without_overshoot() {
@@ -252,4 +266,49 @@ fn plain_energy_does_not_fall_as_dt_is_refined() {
         kept.windows(2).all(|p| p[1] >= p[0]),
         "energy at 1 s falls as dt is refined: {kept:?}"
     );
+}
+
+/// Particle shifting (`solver.shifting`, `sim::shifting`) keeps the particles evenly arranged,
+/// and with them the vortex that plain IISPH turns into particle noise. At A = 4 (measured
+/// 2026-12-23): on the 20 d cell E/E0 at 1 s is 0.0974 against plain 0.0641 (analytic 0.1389);
+/// on 6 d cells 0.0970 at 0.1 s against plain 0.0480 (analytic 0.1116). Asserted: more than plain
+/// at every sample, never above the analytic decay, and on 6 d cells at least half of plain's
+/// gap closed at 0.1 s (the issue's target for the refinement on these cells; 77 % measured).
+#[test]
+fn shifting_keeps_the_vortex_below_the_viscous_decay() {
+    for (cell, n, times) in [
+        (20.0, 1, vec![0.25, 0.5, 0.75, 1.0]),
+        (6.0, 4, vec![0.05, 0.1]),
+    ] {
+        let plain = taylor_green(cell, n, "none", 0.0, &times);
+        let shifted = taylor_green_shifted(cell, n, "none", 0.0, 4.0, &times);
+        for ((t, p), s) in times.iter().zip(&plain).zip(&shifted) {
+            println!(
+                "Taylor-Green {cell} d cells, t {t}: E/E0 plain {:.4}, shifting 4 {:.4} (analytic {:.4})",
+                p.0, s.0, s.1
+            );
+        }
+        for ((t, p), s) in times.iter().zip(&plain).zip(&shifted) {
+            assert!(
+                s.0 > p.0,
+                "{cell} d, t {t} s: shifted {} <= plain {}",
+                s.0,
+                p.0
+            );
+            assert!(
+                s.0 <= s.1,
+                "{cell} d, t {t} s: shifted {} above the viscous decay {}",
+                s.0,
+                s.1
+            );
+        }
+        if cell == 6.0 {
+            let gap = closed_gap(&[plain, shifted]);
+            println!(
+                "Taylor-Green 6 d cells: shifting closes {:.1} % of the gap",
+                100.0 * gap
+            );
+            assert!(gap >= 0.5);
+        }
+    }
 }

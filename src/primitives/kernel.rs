@@ -132,6 +132,23 @@ impl CubicSpline {
         }
     }
 
+    /// dW/dr (1/m^4) and d^2W/dr^2 (1/m^5) at a distance `r` (m), in double precision, for the
+    /// linear analyses on the seeding lattice (zero beyond the support):
+    ///   dW/dq = l q (3q - 2), d^2W/dq^2 = l (6q - 2)     for q <= 1/2
+    ///   dW/dq = -l (1 - q)^2, d^2W/dq^2 = 2 l (1 - q)    for 1/2 < q <= 1,   l = 48/(pi h^3).
+    pub fn radial_derivatives(&self, r: f64) -> (f64, f64) {
+        let h = self.h as f64;
+        let (q, l) = (r / h, 48.0 / (std::f64::consts::PI * h * h * h));
+        let (d1, d2) = if q <= 0.5 {
+            (l * q * (3.0 * q - 2.0), l * (6.0 * q - 2.0))
+        } else if q <= 1.0 {
+            (-l * (1.0 - q) * (1.0 - q), 2.0 * l * (1.0 - q))
+        } else {
+            (0.0, 0.0)
+        };
+        (d1 / h, d2 / (h * h))
+    }
+
     /// grad_i W(x_i - x_j) given `x = x_i - x_j` and its length `r` (1/m^4).
     #[inline(always)]
     pub fn grad_w(&self, x: Vec3, r: Real) -> Vec3 {

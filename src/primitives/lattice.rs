@@ -1,7 +1,8 @@
 //! The neighbourhood of one site of the seeding lattice (the cubic lattice of spacing d = 2r that
 //! fluid is seeded on, at rest density), for the linear analyses of solver operators on it: the
 //! Rankine refinement's feedback gain (`sim::turbulence::rankine::gain`) and the relaxed Jacobi's
-//! stability limit (`sim::pressure::iisph::jacobi_limit`).
+//! stability limit (`sim::pressure::iisph::jacobi_limit`) and the particle shift's diffusion limit
+//! (`sim::shifting::diffusion_limit`).
 
 use crate::primitives::kernel::CubicSpline;
 use glam::DVec3;
@@ -59,4 +60,22 @@ impl SiteNeighbourhood {
             volume: 1.0 / sum,
         }
     }
+}
+
+/// The largest value of `f(k)` over a 25^3 grid of wavevectors k (1/m) on the Brillouin zone
+/// [0, pi/s]^3 of the lattice of spacing `s` (m), for a function that is even in each component
+/// of k and symmetric under their permutations (cubic lattice): only the wedge a >= b >= c of
+/// the grid is visited, which holds every value. 0 when every value is at most 0.
+pub fn largest_over_zone(s: f64, mut f: impl FnMut(DVec3) -> f64) -> f64 {
+    const STEPS: usize = 25;
+    let step = std::f64::consts::PI / s / (STEPS - 1) as f64;
+    let mut largest = 0.0f64;
+    for a in 0..STEPS {
+        for b in 0..=a {
+            for c in 0..=b {
+                largest = largest.max(f(DVec3::new(a as f64, b as f64, c as f64) * step));
+            }
+        }
+    }
+    largest
 }

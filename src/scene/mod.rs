@@ -157,6 +157,11 @@ pub enum SurfaceTensionModel {
     Akinci,
 }
 
+/// Whether a value is zero (the scene leaves such optional coefficients out when it is recorded).
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
 /// Pressure solver parameters (IISPH, Ihmsen et al. 2014).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
@@ -178,6 +183,15 @@ pub struct Solver {
     /// can be several times larger, because the prediction is linear in the particle motion.
     /// Default 0 (off); it must exceed `peak_density_error` and `max_avg_density_error`.
     pub max_compression: f64,
+    /// Particle shifting coefficient A (dimensionless): after each step every fluid particle
+    /// moves down the concentration gradient by -D grad C with D = min(A d |v| dt, D_max)
+    /// (Skillen et al. 2013; D_max from the lattice stability of the shift, `sim::shifting`).
+    /// It keeps the particles evenly arranged, which keeps vortices that plain IISPH turns into
+    /// particle noise (docs/study.md). Typical values 1-8 (4 measured in docs/study.md); 0 turns
+    /// it off. Default 0 (off). Left out of the scene as recorded when 0, so that caches and
+    /// checkpoints written before the field existed keep their scene fingerprint and resume.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub shifting: f64,
     /// Minimum pressure iterations per step. Default 2.
     pub min_iterations: u32,
     /// Maximum pressure iterations per step. Default 100.
@@ -230,6 +244,7 @@ impl Default for Solver {
             max_avg_density_error: 0.001,
             peak_density_error: 0.01,
             max_compression: 0.0,
+            shifting: 0.0,
             min_iterations: 2,
             max_iterations: 100,
             divergence_tolerance: 0.001,

@@ -4,6 +4,11 @@ use super::*;
 
 type Problems = Vec<(String, String, String)>;
 
+/// Largest `solver.shifting` accepted: from A = 50 on, D = A d |v| dt reaches the stability cap
+/// D_max (`sim::shifting`) once a particle moves 0.1 % of a spacing per step, so larger values
+/// only mean "always at the cap".
+const MAX_SHIFTING: f64 = 50.0;
+
 struct Checker {
     out: Problems,
 }
@@ -320,6 +325,16 @@ fn check_solver(c: &mut Checker, s: &Scene) {
                 sv.max_compression, sv.peak_density_error, sv.max_avg_density_error
             ),
             "use a larger value, such as twice peak_density_error",
+        );
+    }
+    if !(sv.shifting.is_finite() && (0.0..=MAX_SHIFTING).contains(&sv.shifting)) {
+        c.fail(
+            "solver.shifting",
+            format!(
+                "must be a coefficient in 0..{MAX_SHIFTING} (0 turns shifting off), got {}",
+                sv.shifting
+            ),
+            "use 4 or leave it out",
         );
     }
     if sv.max_iterations == 0 {

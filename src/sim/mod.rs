@@ -10,6 +10,7 @@ pub mod pressure;
 pub mod reduce;
 pub mod seed;
 mod setup;
+pub mod shifting;
 pub mod solids;
 pub mod surface_tension;
 pub mod turbulence;
@@ -720,16 +721,31 @@ impl World {
         let f = &mut self.state.fluid;
         let now = self.state.time;
         let jets: Vec<&Nozzle> = self.nozzles.iter().filter(|n| n.active(now)).collect();
+        let p = &self.params;
+        // Shifting reads the neighbour lists and densities of x^n, which the step still holds.
+        let concentration = shifting::Concentration {
+            rho: &self.rho,
+            mass: p.mass,
+            rho0: p.rho0,
+            boundary_psi: &self.boundary.psi,
+            nb: &self.nb,
+        };
         (&mut f.x, &mut f.v)
             .into_par_iter()
             .enumerate()
             .with_min_len(1024)
-            .for_each(|(i, (x, v))| {
-                *v = match jets.iter().find(|n| n.guides(*x)) {
-                    Some(n) => n.velocity(),
-                    None => v_adv[i] + a_p[i] * dt,
-                };
-                *x += *v * dt;
+            .for_each(|(i, (x, v))| match jets.iter().find(|n| n.guides(*x)) {
+                Some(n) => {
+                    *v = n.velocity();
+                    *x += *v * dt;
+                }
+                None => {
+                    *v = v_adv[i] + a_p[i] * dt;
+                    *x += *v * dt;
+                    if let Some(s) = &p.shifting {
+                        *x += s.displacement(i, v.length(), dt, &concentration);
+                    }
+                }
             });
         self.state.time += dt_s;
         self.state.steps += 1;

@@ -38,6 +38,8 @@ pub struct Params {
     pub max_speed: f64,
     /// Impact guard: largest measured compression after a step (fraction of rho0); 0 = off.
     pub max_compression: f64,
+    /// Particle shifting (`solver.shifting` > 0), if on.
+    pub shifting: Option<crate::sim::shifting::Shifting>,
     /// Instability guard on rho/rho0.
     pub max_density_ratio: f64,
     /// Whether leaked particles are put back out of solids.
@@ -220,6 +222,8 @@ impl Params {
             domain: d.domain,
             max_speed: d.max_speed,
             max_compression: sv.max_compression,
+            shifting: (sv.shifting > 0.0)
+                .then(|| crate::sim::shifting::Shifting::new(sv.shifting, &d.kernel, 2.0 * r)),
             max_density_ratio: sv.max_density_ratio,
             leak_guard: sv.leak_guard,
             leak_depth: d.leak_depth,

@@ -36,8 +36,9 @@ use std::path::{Path, PathBuf};
 /// vorticity (1/s): the mean over frames of the mean |omega|, the largest 99th percentile, and
 /// the mean over frames of the wake box's mean |omega| (empty without `[wake]`);
 /// `frame_density_error` the largest compression at the output frames (fraction; only with the
-/// speed-accuracy chart, where it is compared with the peer's, sampled the same way).
-pub const STUDY_HEADER: &str = "variant,label,status,turbulence,solver,tolerance,resolution,particle_radius,particles,end_time,simulated_time,steps,wall_seconds,wall_per_simulated_second,ns_per_particle_step,pressure_iterations,avg_density_error,max_density_error,front_error,kinetic_initial,kinetic_max,kinetic_final,rotational_max,total_initial,total_final,total_rise,vorticity_mean_avg,vorticity_p99_max,wake_vorticity_mean,frame_density_error";
+/// speed-accuracy chart, where it is compared with the peer's, sampled the same way); `shifting`
+/// the particle shifting coefficient `solver.shifting` (0: off; empty for a peer).
+pub const STUDY_HEADER: &str = "variant,label,status,turbulence,solver,tolerance,resolution,particle_radius,particles,end_time,simulated_time,steps,wall_seconds,wall_per_simulated_second,ns_per_particle_step,pressure_iterations,avg_density_error,max_density_error,front_error,kinetic_initial,kinetic_max,kinetic_final,rotational_max,total_initial,total_final,total_rise,vorticity_mean_avg,vorticity_p99_max,wake_vorticity_mean,frame_density_error,shifting";
 
 /// Columns of `series.csv`: one row per variant and frame; `front` is Z = front / width and
 /// `wake_vorticity` the wake box's mean |omega| (1/s), empty when not measured.
@@ -58,6 +59,8 @@ pub struct VariantResult {
     pub solver: String,
     /// Pressure solver tolerance (fraction).
     pub tolerance: f64,
+    /// Particle shifting coefficient `solver.shifting` (0: off).
+    pub shifting: f64,
     /// Resolution factor.
     pub resolution: f64,
     /// Particle radius (m).
@@ -361,6 +364,7 @@ fn measure(study: &Study, v: &Variant, scene: &Scene, dir: &Path) -> Result<Vari
         turbulence: enum_name(&scene.turbulence.model),
         solver: enum_name(&scene.solver.kind),
         tolerance: scene.solver.max_avg_density_error,
+        shifting: scene.solver.shifting,
         resolution: v.resolution.unwrap_or(study.resolution),
         particle_radius: scene.particle_radius,
         end_time: scene.output.end_time,
@@ -473,6 +477,7 @@ fn study_table(results: &[VariantResult], peers: &[peer::PeerResult]) -> String 
             format!("{:.6e}", max_of(&s.vorticity_p99)),
             opt(wake),
             opt(r.frame_density_error),
+            format!("{}", r.shifting),
         ];
         text.push_str(&fields.join(","));
         text.push('\n');

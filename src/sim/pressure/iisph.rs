@@ -26,7 +26,7 @@
 //! impact on a few particles is resolved rather than averaged away.
 
 use crate::primitives::kernel::CubicSpline;
-use crate::primitives::lattice::SiteNeighbourhood;
+use crate::primitives::lattice::{largest_over_zone, SiteNeighbourhood};
 use crate::sim::pressure::SolveStats;
 use crate::sim::reduce;
 use crate::sim::solids::boundary::BoundaryModel;
@@ -51,7 +51,7 @@ pub const JACOBI_MARGIN: f64 = 0.75;
 /// iteration converges only for omega < 2 / max_k lambda(k). On the lattice the limit is 0.71 at
 /// a support of 4 r, 0.46 at 5 r and 0.27 at 6 r: the paper's 0.5 diverges from about 5 r on
 /// (a hydrostatic column then blew up within 8 steps). The maximum is searched on a 25^3 grid
-/// over the Brillouin zone [0, pi/s]^3 (lambda is even in each component of k), on the lattice
+/// over the Brillouin zone [0, pi/s]^3 ([`largest_over_zone`]; lambda is even in each component of k), on the lattice
 /// neighbourhood the Rankine gain analysis uses ([`SiteNeighbourhood`]; its pairs on the
 /// support sphere have zero gradient and add nothing).
 pub fn jacobi_limit(kernel: &CubicSpline, s: f64) -> f64 {
@@ -60,24 +60,14 @@ pub fn jacobi_limit(kernel: &CubicSpline, s: f64) -> f64 {
     if diagonal <= 0.0 {
         return 1.0;
     }
-    const STEPS: usize = 25;
-    let step = std::f64::consts::PI / s / (STEPS - 1) as f64;
-    let mut largest = 0.0f64;
-    // lambda is also symmetric under permutations of k's components (cubic lattice): the wedge
-    // a >= b >= c holds every value of the grid.
-    for a in 0..STEPS {
-        for b in 0..=a {
-            for c in 0..=b {
-                let k = DVec3::new(a as f64, b as f64, c as f64) * step;
-                let sum = site
-                    .offsets
-                    .iter()
-                    .zip(&site.grad)
-                    .fold(DVec3::ZERO, |acc, (x, g)| acc + *g * k.dot(*x).sin());
-                largest = largest.max(sum.length_squared() / diagonal);
-            }
-        }
-    }
+    let largest = largest_over_zone(s, |k| {
+        let sum = site
+            .offsets
+            .iter()
+            .zip(&site.grad)
+            .fold(DVec3::ZERO, |acc, (x, g)| acc + *g * k.dot(*x).sin());
+        sum.length_squared() / diagonal
+    });
     if largest > 0.0 {
         2.0 / largest
     } else {
