@@ -1,7 +1,7 @@
 //! Scaling benchmark: the reference dam break at three particle counts, on 1 and on T threads.
 //!
 //!   cargo bench --bench scaling [-- --rounds N --threads T --end-time S --resolutions 1,2.07,3.54
-//!                                   --all-single]
+//!                                   --all-single --speedup-end-time S2]
 //!
 //! Each run is `rankine simulate scenes/dam_break.toml --resolution F --end-time S` as a child
 //! process (the scene as shipped: IISPH with the Rankine refinement at beta 0.6). The default
@@ -18,10 +18,14 @@
 //! - the neighbour stage's share of the stepping time (the `--log info` stage timers);
 //! - peak RSS (wait4) and peak RSS per fluid particle.
 //!
-//! The last lines give the cost ratio of the largest size to the smallest, and the memory per
+//! The last lines give the cost ratio of the largest size to the smallest, the memory per
 //! particle between the two largest sizes (the difference in RSS over the difference in
-//! particles, which removes the fixed part: binary, boundary, thread stacks). Every run is written
-//! to target/bench/scaling.csv.
+//! particles, which removes the fixed part: binary, boundary, thread stacks), and the thread
+//! speed-up at the smallest size over a longer window, `--speedup-end-time` (default 0.3 s, 300
+//! steps; 0 skips it): in the 40 steps of 0.04 s at 22,500 particles the first neighbour builds,
+//! which allocate and fault in the lists' pages, are a large part of the time and do not scale
+//! (BENCHMARKS.md, 2026-12-23), so that window measures start-up more than the step. Every run
+//! is written to target/bench/scaling.csv (its `end_time` column tells the two windows apart).
 
 #[path = "common/child.rs"]
 mod child;
@@ -71,9 +75,11 @@ fn main() {
             .map(|f| f.parse().expect("--resolutions F,F,..."))
             .collect()
     });
+    let speedup_end: f64 = flag(&s.args, "--speedup-end-time")
+        .map_or(0.3, |v| v.parse().expect("--speedup-end-time S"));
     let scene = s.root.join("scenes/dam_break.toml");
     let out = s.dir.join("out");
-    let simulate = |resolution: f64, threads: usize| -> Sim {
+    let simulate = |resolution: f64, threads: usize, end: f64| -> Sim {
         let mut c = Command::new(&s.bin);
         c.arg("simulate")
             .arg(&scene)
@@ -111,7 +117,7 @@ fn main() {
     };
     let largest = resolutions.iter().cloned().fold(0.0, f64::max);
     let mut csv = String::from(
-        "resolution,threads,round,fluid_particles,ns_per_particle_step,neighbor_share,wall_s,peak_rss_mb\n",
+        "resolution,threads,round,fluid_particles,ns_per_particle_step,neighbor_share,wall_s,peak_rss_mb,end_time\n",
     );
     // runs[size][thread count] = the rounds
     let mut runs: Vec<Vec<Vec<Sim>>> = resolutions
@@ -129,13 +135,27 @@ fn main() {
                     round + 1,
                     s.rounds
                 );
-                let r = simulate(resolution, threads);
-                csv.push_str(&format!(
-                    "{resolution},{threads},{round},{},{:.1},{:.4},{:.2},{:.1}\n",
-                    r.fluid, r.ns, r.neighbor_share, r.measure.wall, r.measure.rss_mb
-                ));
+                let r = simulate(resolution, threads, end);
+                csv.push_str(&row(resolution, threads, round, &r, end));
                 runs[a][b].push(r);
             }
+        }
+    }
+    // The speed-up over the longer window: the smallest size, T threads then 1, each round.
+    let smallest = resolutions.iter().cloned().fold(f64::INFINITY, f64::min);
+    let mut long: Vec<(f64, f64)> = Vec::new();
+    if speedup_end > 0.0 && thread_counts.len() > 1 {
+        for round in 0..s.rounds {
+            eprintln!(
+                "scaling bench: round {}/{}, speed-up at resolution {smallest} over {speedup_end} s",
+                round + 1,
+                s.rounds
+            );
+            let many = simulate(smallest, s.threads, speedup_end);
+            let one = simulate(smallest, 1, speedup_end);
+            csv.push_str(&row(smallest, s.threads, round, &many, speedup_end));
+            csv.push_str(&row(smallest, 1, round, &one, speedup_end));
+            long.push((many.ns, one.ns));
         }
     }
     std::fs::write(s.root.join("target/bench/scaling.csv"), csv).unwrap();
@@ -178,4 +198,22 @@ fn main() {
         let marginal = (rss(last) - rss(last - 1)) * 1048576.0 / (fluid(last) - fluid(last - 1));
         println!("memory per particle between the two largest sizes: {marginal:.0} B");
     }
+    if !long.is_empty() {
+        let speedups: Vec<f64> = long.iter().map(|(many, one)| one / many).collect();
+        println!(
+            "thread speed-up at resolution {smallest} over {speedup_end} s: {:.2} (rounds {}; {t} threads {:.0} ns, 1 thread {:.0} ns per particle-step)",
+            median(speedups.clone()),
+            speedups.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(", "),
+            median(long.iter().map(|l| l.0).collect()),
+            median(long.iter().map(|l| l.1).collect()),
+        );
+    }
+}
+
+/// One line of scaling.csv.
+fn row(resolution: f64, threads: usize, round: usize, r: &Sim, end: f64) -> String {
+    format!(
+        "{resolution},{threads},{round},{},{:.1},{:.4},{:.2},{:.1},{end}\n",
+        r.fluid, r.ns, r.neighbor_share, r.measure.wall, r.measure.rss_mb
+    )
 }

@@ -66,9 +66,10 @@ fn largest_compression(shifting: f64, end: f64) -> f64 {
 /// Particle shifting (`solver.shifting`) moves particles after the pressure solve, so it could
 /// compress them where the solve did not look. Its diffusion coefficient is capped at a quarter
 /// of the lattice's monotone limit (`sim::shifting`); uncapped, the dam break's impact took it
-/// to 11 times that limit and its largest measured compression to 5.4 %. With the cap, through
-/// the impact (0.45 s, measured 2026-12-23) the largest measured compression is lower than plain
-/// IISPH's, not higher: 2.21 % against 4.26 %.
+/// to 5.6 times that limit and its largest measured compression to 5.4 %. With the cap, through
+/// the impact (0.45 s, the shipped scene with its Rankine refinement, measured 2026-12-23) the
+/// largest measured compression is lower than without shifting, not higher: 2.21 % against
+/// 4.26 %.
 #[test]
 fn shifting_does_not_harden_the_dam_break_impact() {
     let (plain, shifted) = (

@@ -111,8 +111,8 @@ fn energy_rises_with_beta_and_stays_below_the_viscous_decay() {
     }
 }
 
-/// The gap between plain IISPH (the first run) and the analytic decay closed by the last run
-/// (beta 1) at the last sample.
+/// The gap between the first run (plain IISPH) and the analytic decay closed by the last run
+/// at the last sample.
 fn closed_gap(runs: &[Vec<(f64, f64)>]) -> f64 {
     let (plain, full) = (
         runs[0].last().unwrap(),
@@ -146,7 +146,8 @@ fn beta_one_closes_a_quarter_of_the_gap_for_20d_cells() {
 /// converged (tolerance 0.001 %, 2026-12-23) it does not overshoot (beta 1 0.3129 and 0.0464,
 /// plain 0.1999 and 0.0123) but closes only 34 % of the gap at 0.1 s. Particle shifting meets
 /// this target without the refinement (77 %, `shifting_keeps_the_vortex_below_the_viscous_decay`);
-/// shifting and beta 1 together overshoot by twice the analytic decay (docs/study.md).
+/// shifting and beta 1 together overshoot it, by up to twice the analytic decay at 0.1 s
+/// (docs/study.md).
 #[test]
 #[ignore = "open defect: beta 1 overshoots the viscous decay on 6 d cells (docs/study.md)"]
 fn beta_one_closes_half_the_gap_for_6d_cells_without_overshoot() {
@@ -246,7 +247,9 @@ fn the_sealed_box_is_not_pressed_at_the_solver_tolerance() {
 /// again: 0.0215, 0.0212, 0.0190 (docs/study.md, "The converged projection"). Measured
 /// 2026-12-21: a colder warm start keeps more at every dt but still falls (p0 = 0: 0.0972,
 /// 0.0795, 0.0532), and relaxing only the density drift the last solve did not predict changes
-/// nothing (within 0.5 %): the error each step corrects is the last solve's residual.
+/// nothing (within 0.5 %): the error each step corrects is the last solve's residual. Particle
+/// shifting (`solver.shifting` 4, 2026-12-23) keeps more at every dt but still falls: 0.1065,
+/// 0.0974, 0.0636 (converged 0.0791, 0.0676, 0.0519).
 #[test]
 #[ignore = "open defect: at the default tolerance plain IISPH loses more energy at smaller dt (docs/study.md)"]
 fn plain_energy_does_not_fall_as_dt_is_refined() {

@@ -1,8 +1,8 @@
 //! The neighbourhood of one site of the seeding lattice (the cubic lattice of spacing d = 2r that
-//! fluid is seeded on, at rest density), for the linear analyses of solver operators on it: the
-//! Rankine refinement's feedback gain (`sim::turbulence::rankine::gain`) and the relaxed Jacobi's
-//! stability limit (`sim::pressure::iisph::jacobi_limit`) and the particle shift's diffusion limit
-//! (`sim::shifting::diffusion_limit`).
+//! fluid is seeded on, at rest density), for the linear analyses of solver operators on it:
+//! - the Rankine refinement's feedback gain (`sim::turbulence::rankine::gain`);
+//! - the relaxed Jacobi's stability limit (`sim::pressure::iisph::jacobi_limit`);
+//! - the particle shift's diffusion limit (`sim::shifting::diffusion_limit`).
 
 use crate::primitives::kernel::CubicSpline;
 use glam::DVec3;

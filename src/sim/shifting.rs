@@ -11,7 +11,8 @@
 //!
 //! The displacement of fluid particle i in a step of dt seconds (m):
 //!
-//!   dr_i = -D_i grad C_i,   grad C_i = sum_j (m / rho_j) grad W_ij + sum_b (Psi_b / rho0) grad W_ib
+//!   dr_i = -D_i grad C_i,
+//!   grad C_i = sum_j (m / rho_j) grad W_ij + sum_b (Psi_b / rho0) grad W_ib   (1/m)
 //!
 //! with C the concentration (the volume-weighted kernel sum; fluid and boundary neighbours both
 //! count, so that particles are not drawn into the walls) and the diffusion coefficient (m^2)
@@ -23,10 +24,10 @@
 //! diffusion step of the concentration, C <- C - D M C for a displacement mode of the seeding
 //! lattice with the matrix M(k) = sum_y V H(y) (1 - cos k.y), H the Hessian of W (1/m^2 after
 //! the volume V). It damps every mode without overshoot only while D max_k lambda(M(k)) <= 1, and
-//! amplifies the lattice's checkerboard mode beyond 2 (measured: uncapped, the dam break's impact,
-//! at up to 6.6 m/s and dt 1 ms, took D to 2.6 d^2 and raised its largest compression). [`diffusion_limit`] computes
-//! 1 / max lambda when the world is built (0.235 d^2 at the default support), and D_max is
-//! [`DIFFUSION_MARGIN`] of it.
+//! amplifies the lattice's checkerboard mode beyond 2 (measured: uncapped, the dam break's
+//! impact, at up to 6.6 m/s and dt 1 ms, took D to 1.3 d^2 and raised its largest compression).
+//! [`diffusion_limit`] computes 1 / max lambda when the world is built (0.235 d^2 at the default
+//! support), and D_max is [`DIFFUSION_MARGIN`] of it.
 //!
 //! Where the concentration has a real gradient, at free surfaces and wall layers, the shift is
 //! a drift of its own rather than a smoothing of disorder; it is held to [`DRIFT_LIMIT`] times
@@ -42,10 +43,11 @@ use crate::{Real, Vec3};
 use glam::DMat3;
 
 /// D_max over the lattice's monotone diffusion limit [`diffusion_limit`]. Measured on the
-/// reference dam break (A = 4, before the drift limit was added; 2026-12-23): with D uncapped the
-/// largest measured compression reached 5.4 % (plain IISPH 4.3 %), at half the limit 2.8 %, at a
-/// quarter 2.0 %; on the Taylor-Green vortex (20 d cell, dt 2.5 ms) a quarter keeps 0.0986 of
-/// the energy at 1 s where the uncapped shift keeps 0.1009 (docs/study.md, "Particle shifting").
+/// reference dam break (A = 4, before the drift limit was added; 2026-12-23): with D uncapped
+/// (the shift only held below 0.1 d) the largest measured compression reached 5.4 % (4.3 %
+/// without shifting), at half the limit 2.8 %, at a quarter 2.0 %; on the Taylor-Green vortex
+/// (20 d cell, dt 2.5 ms) a quarter keeps 0.0987 of the energy at 1 s where the uncapped shift
+/// keeps 0.1009 (docs/study.md, "Particle shifting").
 pub const DIFFUSION_MARGIN: f64 = 0.25;
 
 /// Largest shift per step as a fraction kappa of the particle's own displacement |v| dt.

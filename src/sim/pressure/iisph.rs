@@ -51,9 +51,9 @@ pub const JACOBI_MARGIN: f64 = 0.75;
 /// iteration converges only for omega < 2 / max_k lambda(k). On the lattice the limit is 0.71 at
 /// a support of 4 r, 0.46 at 5 r and 0.27 at 6 r: the paper's 0.5 diverges from about 5 r on
 /// (a hydrostatic column then blew up within 8 steps). The maximum is searched on a 25^3 grid
-/// over the Brillouin zone [0, pi/s]^3 ([`largest_over_zone`]; lambda is even in each component of k), on the lattice
-/// neighbourhood the Rankine gain analysis uses ([`SiteNeighbourhood`]; its pairs on the
-/// support sphere have zero gradient and add nothing).
+/// over the Brillouin zone [0, pi/s]^3 ([`largest_over_zone`]; lambda is even in each component
+/// of k), on the lattice neighbourhood the Rankine gain analysis uses ([`SiteNeighbourhood`];
+/// its pairs on the support sphere have zero gradient and add nothing).
 pub fn jacobi_limit(kernel: &CubicSpline, s: f64) -> f64 {
     let site = SiteNeighbourhood::new(kernel, s);
     let diagonal: f64 = site.grad.iter().map(|g| g.length_squared()).sum();
