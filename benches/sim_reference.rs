@@ -1,6 +1,7 @@
 //! Reference-scene benchmark: every rankine model and solver against SPlisHSPlasH on the same dam
-//! break, alternating runs in one command: rankine IISPH plain, + Rankine refinement,
-//! + micropolar, + vorticity confinement, rankine DFSPH; SPlisHSPlasH IISPH and DFSPH.
+//! break, alternating runs in one command: rankine IISPH plain, plus the Rankine refinement,
+//! plus micropolar, plus vorticity confinement, plus particle shifting (`solver.shifting` 4),
+//! rankine DFSPH; SPlisHSPlasH IISPH and DFSPH.
 //!
 //!   cargo bench --bench sim_reference [-- --rounds N --end-time S --threads T --no-peer]
 //!
@@ -78,28 +79,54 @@ fn options() -> BenchOptions {
     o
 }
 
-/// What each rankine run of a round uses, in order.
-const OURS: [(&str, SolverKind, TurbulenceModel); 5] = [
-    ("rankine IISPH", SolverKind::Iisph, TurbulenceModel::None),
+/// What each rankine run of a round uses, in order: label, solver, turbulence model and the
+/// particle shifting coefficient (`solver.shifting`, 0 = off).
+const OURS: [(&str, SolverKind, TurbulenceModel, f64); 6] = [
+    (
+        "rankine IISPH",
+        SolverKind::Iisph,
+        TurbulenceModel::None,
+        0.0,
+    ),
     (
         "rankine IISPH + Rankine",
         SolverKind::Iisph,
         TurbulenceModel::Rankine,
+        0.0,
     ),
     (
         "rankine IISPH + micropolar",
         SolverKind::Iisph,
         TurbulenceModel::Micropolar,
+        0.0,
     ),
     (
         "rankine IISPH + confinement",
         SolverKind::Iisph,
         TurbulenceModel::VorticityConfinement,
+        0.0,
     ),
-    ("rankine DFSPH", SolverKind::Dfsph, TurbulenceModel::None),
+    (
+        "rankine IISPH + shifting",
+        SolverKind::Iisph,
+        TurbulenceModel::None,
+        4.0,
+    ),
+    (
+        "rankine DFSPH",
+        SolverKind::Dfsph,
+        TurbulenceModel::None,
+        0.0,
+    ),
 ];
 
-fn ours(label: &str, kind: SolverKind, model: TurbulenceModel, end_time: f64) -> Run {
+fn ours(
+    label: &str,
+    kind: SolverKind,
+    model: TurbulenceModel,
+    shifting: f64,
+    end_time: f64,
+) -> Run {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/dam_break.toml");
     let mut scene = rankine::scene::load(&path).expect("reference scene");
     scene.output.end_time = end_time;
@@ -107,6 +134,7 @@ fn ours(label: &str, kind: SolverKind, model: TurbulenceModel, end_time: f64) ->
     scene.solver.max_avg_density_error = 0.001;
     scene.turbulence.model = model;
     scene.solver.kind = kind;
+    scene.solver.shifting = shifting;
     let mut world = World::new(&scene).expect("world");
     let (mut steps, mut its, mut avg_sum, mut max_err, mut max_sampled) =
         (0u64, 0u64, 0.0, 0.0f64, 0.0f64);
@@ -240,8 +268,8 @@ fn main() {
         let jobs = OURS.len() + if python.is_some() { 2 } else { 0 };
         for k in 0..jobs {
             let job = (k + round) % jobs;
-            if let Some(&(label, kind, model)) = OURS.get(job) {
-                let run = pool.install(|| ours(label, kind, model, o.end_time));
+            if let Some(&(label, kind, model, shifting)) = OURS.get(job) {
+                let run = pool.install(|| ours(label, kind, model, shifting, o.end_time));
                 runs.push(Run { round, ..run });
             } else if let Some(p) = &python {
                 let method = ["iisph", "dfsph"][job - OURS.len()];
@@ -338,8 +366,8 @@ fn main() {
     let list = |v: &[f64], f: &dyn Fn(f64) -> String| {
         v.iter().map(|&x| f(x)).collect::<Vec<_>>().join(", ")
     };
-    for (label, _, model) in OURS.iter().skip(1) {
-        if *model != TurbulenceModel::None {
+    for (label, kind, _, _) in OURS.iter().skip(1) {
+        if *kind == SolverKind::Iisph {
             let (m, rounds) = per_round(label, "rankine IISPH");
             println!(
                 "{label}: {:+.1} % per step over plain IISPH (median of the rounds' ratios; rounds {})",
