@@ -121,6 +121,16 @@ pub fn run_until(
     }
 }
 
+/// Kinetic energy (J) of `scenes/hydrostatic.toml`, a column at rest, after 2 s, with `edit`
+/// applied to the scene first.
+pub fn column_energy_after_2_s(edit: impl FnOnce(&mut Scene)) -> f64 {
+    let mut scene = shipped("hydrostatic.toml");
+    edit(&mut scene);
+    let mut w = rankine::sim::World::new(&scene).unwrap();
+    run_until(&mut w, 2.0, |_| {});
+    w.kinetic_energy()
+}
+
 /// A scene whose asset paths resolve against the shipped `scenes/` folder.
 pub fn scene_with_assets(text: &str) -> Scene {
     let mut s = scene(text);

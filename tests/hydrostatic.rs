@@ -189,16 +189,6 @@ fn settles(kind: SolverKind, support_factor: f64) -> Settled {
     }
 }
 
-/// Kinetic energy (J) of `scenes/hydrostatic.toml` after 2 s with particle shifting coefficient
-/// `shifting` (0: off).
-fn column_energy_after_2_s(shifting: f64) -> f64 {
-    let mut scene = common::shipped("hydrostatic.toml");
-    scene.solver.shifting = shifting;
-    let mut w = World::new(&scene).unwrap();
-    common::run_until(&mut w, 2.0, |_| {});
-    w.kinetic_energy()
-}
-
 /// Particle shifting leaves a column at rest at rest. At the free surface and along the walls
 /// the concentration has a real gradient, and a shift down it lifts fluid against gravity
 /// without work; without the drift limit (`sim::shifting::DRIFT_LIMIT`) the column at A = 4
@@ -207,7 +197,8 @@ fn column_energy_after_2_s(shifting: f64) -> f64 {
 /// refinement on the same column.
 #[test]
 fn column_stays_at_rest_with_shifting() {
-    let (plain, shifted) = (column_energy_after_2_s(0.0), column_energy_after_2_s(4.0));
+    let plain = common::column_energy_after_2_s(|_| {});
+    let shifted = common::column_energy_after_2_s(|scene| scene.solver.shifting = 4.0);
     println!("hydrostatic column after 2 s: kinetic energy {plain:.3e} J plain, {shifted:.3e} J with shifting 4");
     assert!(
         shifted <= 3.0 * plain,

@@ -105,12 +105,10 @@ fn wake_vorticity_rises_already_at_beta_0_2() {
 /// Kinetic energy (J) of `scenes/hydrostatic.toml` after 2 s, plain or with the refinement at
 /// beta 1.
 fn column_energy(model: rankine::scene::TurbulenceModel) -> f64 {
-    let mut scene = common::shipped("hydrostatic.toml");
-    scene.turbulence.model = model;
-    scene.turbulence.beta = 1.0;
-    let mut w = World::new(&scene).unwrap();
-    common::run_until(&mut w, 2.0, |_| {});
-    w.kinetic_energy()
+    common::column_energy_after_2_s(|scene| {
+        scene.turbulence.model = model;
+        scene.turbulence.beta = 1.0;
+    })
 }
 
 #[test]

@@ -6,8 +6,7 @@ type Problems = Vec<(String, String, String)>;
 
 /// Largest `solver.shifting` accepted: from A = 50 on, D = A d |v| dt reaches the stability cap
 /// D_max (`sim::shifting`) once a particle moves 0.12 % of a spacing per step (at the default
-/// support), so larger values
-/// only mean "always at the cap".
+/// support), so larger values only mean "always at the cap".
 const MAX_SHIFTING: f64 = 50.0;
 
 struct Checker {

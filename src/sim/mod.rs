@@ -734,17 +734,16 @@ impl World {
             .into_par_iter()
             .enumerate()
             .with_min_len(1024)
-            .for_each(|(i, (x, v))| match jets.iter().find(|n| n.guides(*x)) {
-                Some(n) => {
-                    *v = n.velocity();
-                    *x += *v * dt;
-                }
-                None => {
-                    *v = v_adv[i] + a_p[i] * dt;
-                    *x += *v * dt;
-                    if let Some(s) = &p.shifting {
-                        *x += s.displacement(i, v.length(), dt, &concentration);
-                    }
+            .for_each(|(i, (x, v))| {
+                let jet = jets.iter().find(|n| n.guides(*x));
+                *v = match jet {
+                    Some(n) => n.velocity(),
+                    None => v_adv[i] + a_p[i] * dt,
+                };
+                *x += *v * dt;
+                // Jets keep the nozzle's path: only free particles are shifted.
+                if let (None, Some(s)) = (jet, &p.shifting) {
+                    *x += s.displacement(i, v.length(), dt, &concentration);
                 }
             });
         self.state.time += dt_s;
