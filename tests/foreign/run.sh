@@ -21,8 +21,10 @@ fi
 
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
-# The wheel needs the system's libGLdispatch preloaded, even headless.
-gl="$(ldconfig -p | awk '/libGLdispatch.so.0 /{print $NF; exit}')"
+# The wheel needs the system's libGLdispatch preloaded, even headless. awk reads ldconfig's whole
+# output: leaving at the first match closed the pipe under ldconfig, whose SIGPIPE then failed the
+# pipeline (pipefail) and the script, at random (seen once in CI, rc 141).
+gl="$(ldconfig -p | awk '!found && /libGLdispatch.so.0 /{print $NF; found = 1}')"
 LD_PRELOAD="$gl" OMP_NUM_THREADS=2 "$venv/bin/python" "$repo/tests/data/foreign/make_splishsplash.py" "$work" >"$work/splishsplash.log" 2>&1 ||
     { tail -20 "$work/splishsplash.log" >&2; echo "foreign test: SPlisHSPlasH failed" >&2; exit 1; }
 ls "$work"
