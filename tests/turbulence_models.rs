@@ -8,37 +8,52 @@ use rankine::sim::World;
 use rankine::Vec3;
 
 /// Mean and median |omega| (1/s) of the fluid in the wake box behind the hemisphere of
-/// `scenes/river_hemisphere.toml` (x from just behind the dome, 1.05 m, to 1.6 m, before the
-/// sink; the tunnel's full width; the water's depth, 0.3 m), and the mean kinetic energy (J) of
-/// the whole fluid, over samples every 0.1 s from 1.5 s (the river has reached the sink) to 3 s,
-/// under the Rankine refinement with core control `beta` (0: plain IISPH).
-fn wake(beta: f64) -> (f64, f64, f64) {
+/// `scenes/river_hemisphere.toml`: x from just behind the dome, 1.05 m, to 1.6 m, before the
+/// sink; the tunnel's full width; the water's depth, 0.3 m.
+fn wake_vorticity(w: &mut World) -> (f64, f64) {
+    let (lo, hi) = (Vec3::new(1.05, 0.0, 0.0), Vec3::new(1.6, 0.4, 0.3));
+    let f = w.frame_fields().unwrap();
+    let mut mags: Vec<f64> =
+        f.x.iter()
+            .zip(f.omega)
+            .filter(|(x, _)| x.cmpge(lo).all() && x.cmple(hi).all())
+            .map(|(_, o)| o.length() as f64)
+            .collect();
+    assert!(
+        mags.len() > 100,
+        "only {} particles in the wake box",
+        mags.len()
+    );
+    mags.sort_by(f64::total_cmp);
+    (
+        mags.iter().sum::<f64>() / mags.len() as f64,
+        mags[mags.len() / 2],
+    )
+}
+
+/// The river of `scenes/river_hemisphere.toml` under the Rankine refinement with core control
+/// `beta` (0: plain IISPH).
+fn river(beta: f64) -> World {
     let mut scene = common::shipped("river_hemisphere.toml");
     if beta == 0.0 {
         scene.turbulence.model = rankine::scene::TurbulenceModel::None;
     }
     scene.turbulence.beta = beta;
-    let mut w = World::new(&scene).unwrap();
-    let (lo, hi) = (Vec3::new(1.05, 0.0, 0.0), Vec3::new(1.6, 0.4, 0.3));
+    World::new(&scene).unwrap()
+}
+
+/// Mean and median wake vorticity ([`wake_vorticity`], 1/s) and the mean kinetic energy (J) of
+/// the whole fluid, over samples every 0.1 s from 1.5 s (the river has reached the sink) to 3 s,
+/// of the river at `beta`.
+fn wake(beta: f64) -> (f64, f64, f64) {
+    let mut w = river(beta);
     let (mut means, mut medians, mut energies) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..=15 {
         common::run_until(&mut w, 1.5 + 0.1 * k as f64, |_| {});
         energies.push(w.kinetic_energy());
-        let f = w.frame_fields().unwrap();
-        let mut mags: Vec<f64> =
-            f.x.iter()
-                .zip(f.omega)
-                .filter(|(x, _)| x.cmpge(lo).all() && x.cmple(hi).all())
-                .map(|(_, o)| o.length() as f64)
-                .collect();
-        assert!(
-            mags.len() > 100,
-            "only {} particles in the wake box",
-            mags.len()
-        );
-        mags.sort_by(f64::total_cmp);
-        means.push(mags.iter().sum::<f64>() / mags.len() as f64);
-        medians.push(mags[mags.len() / 2]);
+        let (mean, median) = wake_vorticity(&mut w);
+        means.push(mean);
+        medians.push(median);
     }
     let avg = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     (avg(&means), avg(&medians), avg(&energies))
@@ -87,19 +102,94 @@ fn assert_rises_with_beta(betas: &[f64], runs: &[(f64, f64, f64)]) {
     );
 }
 
-/// Open defect (`cargo test --release -- --ignored`): the same with beta 0.2 in the sweep, as the
-/// issue asks. At beta 0.2 the peak lattice gain is 0.04, and the expected rise (+0.2 % measured
-/// once) is below this chaotic flow's sensitivity to rounding: the same physics with the refined
-/// curl summed in another order gave 1.8748 and then 1.858 1/s against plain's 1.871 (2026-12-16).
-/// Measured on an ensemble of four runs that differ from plain only in rounding (2026-12-21,
-/// docs/study.md): their mean wake vorticity spreads by 0.5 % (sd) over this window and over
-/// windows up to 6 s long, and beta 0.2 lies 0 to 3.5 sd above them (0.03 sd in this window).
+/// Mean and median wake vorticity (1/s), averaged over samples every 0.01 s, while `w` runs
+/// on from `t0` (s) for 0.3 s.
+fn wake_segment(w: &mut World, t0: f64) -> (f64, f64) {
+    let n = 30;
+    let (mut mean, mut median) = (0.0, 0.0);
+    for k in 1..=n {
+        common::run_until(w, t0 + 0.01 * k as f64, |_| {});
+        let (a, b) = wake_vorticity(w);
+        mean += a / n as f64;
+        median += b / n as f64;
+    }
+    (mean, median)
+}
+
+/// The rise with beta down to beta 0.2 (the issue's sweep 0, 0.2, 0.6, 1), measured where the
+/// flow's rounding sensitivity cannot hide it: paired against plain IISPH from common states.
+///
+/// Beta 0.2 carries 4 % of beta 1's lattice gain (beta^2), and its rise in separate runs
+/// (under 1 %) is within the spread that rounding alone gives this chaotic wake over 1.5-3 s
+/// (0.5 % sd, docs/study.md). So the same window is cut into five 0.3 s segments; each starts
+/// from the plain run's state at 1.5, 1.8, 2.1, 2.4 and 2.7 s and runs plain, at beta 0.2, 0.6
+/// and 1, and as a control plain with velocities perturbed by 1e-6 m/s (rounding-sized). The
+/// control measures, in the same test, how far rounding moves these averages; beta 0.2 must
+/// stand at least ten times above it (measured: 200 to 550 times, docs/study.md).
 #[test]
-#[ignore = "open defect: at beta 0.2 the wake rise is below the flow's rounding sensitivity (docs/study.md)"]
-fn wake_vorticity_rises_already_at_beta_0_2() {
-    let betas = [0.0, 0.2, 0.6, 1.0];
-    let runs: Vec<(f64, f64, f64)> = betas.iter().map(|&b| wake(b)).collect();
-    assert_rises_with_beta(&betas, &runs);
+fn wake_vorticity_rises_from_beta_0_2_against_plain_from_the_same_states() {
+    let betas = [0.2, 0.6, 1.0];
+    let mut plain = river(0.0);
+    let mut branches: Vec<World> = betas.iter().map(|&b| river(b)).collect();
+    let mut control = river(0.0);
+    // Sums over the segments: plain, beta 0.2, 0.6, 1, control; (mean, median).
+    let mut sums = [(0.0, 0.0); 5];
+    for t0 in [1.5, 1.8, 2.1, 2.4, 2.7] {
+        common::run_until(&mut plain, t0, |_| {});
+        let start = plain.state().clone();
+        let mut seg = Vec::new();
+        for b in &mut branches {
+            b.restore(start.clone()).unwrap();
+            seg.push(wake_segment(b, t0));
+        }
+        let mut perturbed = start.clone();
+        for (i, v) in perturbed.fluid.v.iter_mut().enumerate() {
+            v.x += 1e-6 * ((i % 7) as rankine::Real - 3.0);
+        }
+        control.restore(perturbed).unwrap();
+        seg.push(wake_segment(&mut control, t0));
+        seg.insert(0, wake_segment(&mut plain, t0));
+        let rel = |k: usize| {
+            (
+                100.0 * (seg[k].0 / seg[0].0 - 1.0),
+                100.0 * (seg[k].1 / seg[0].1 - 1.0),
+            )
+        };
+        println!(
+            "river wake from {t0} s for 0.3 s: plain mean / median |omega| {:.4} / {:.4} 1/s; beta 0.2 {:+.3} / {:+.3} %, beta 0.6 {:+.3} / {:+.3} %, beta 1 {:+.3} / {:+.3} %, control {:+.4} / {:+.4} %",
+            seg[0].0, seg[0].1, rel(1).0, rel(1).1, rel(2).0, rel(2).1, rel(3).0, rel(3).1, rel(4).0, rel(4).1
+        );
+        // Beta 0.2 keeps more than plain in every segment, not only on average.
+        assert!(
+            seg[1].0 > seg[0].0 && seg[1].1 > seg[0].1,
+            "from {t0} s beta 0.2 kept no more wake vorticity than plain: {:?} vs {:?}",
+            seg[1],
+            seg[0]
+        );
+        for (s, x) in sums.iter_mut().zip(&seg) {
+            s.0 += x.0;
+            s.1 += x.1;
+        }
+    }
+    for k in 1..4 {
+        assert!(
+            sums[k].0 > sums[k - 1].0 && sums[k].1 > sums[k - 1].1,
+            "wake vorticity did not rise from the {}th to the {}th of beta 0, 0.2, 0.6, 1: {:?}",
+            k,
+            k + 1,
+            sums
+        );
+    }
+    let rise = (sums[1].0 - sums[0].0, sums[1].1 - sums[0].1);
+    let noise = ((sums[4].0 - sums[0].0).abs(), (sums[4].1 - sums[0].1).abs());
+    println!(
+        "over the five segments: beta 0.2 rise {:.3e} / {:.3e} 1/s, rounding control {:.3e} / {:.3e} 1/s (mean / median, summed)",
+        rise.0, rise.1, noise.0, noise.1
+    );
+    assert!(
+        rise.0 >= 10.0 * noise.0 && rise.1 >= 10.0 * noise.1,
+        "beta 0.2's rise {rise:?} is not clear of the rounding control {noise:?}"
+    );
 }
 
 /// Kinetic energy (J) of `scenes/hydrostatic.toml` after 2 s, plain or with the refinement at
