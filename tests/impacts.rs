@@ -8,18 +8,34 @@
 use crate::common;
 use rankine::sim::{World, MAX_RETAKES};
 
-#[test]
-fn the_impact_guard_holds_every_step_at_its_bound() {
-    let end = 0.45;
-    let limit = 0.02;
+/// What the impact guard did over a run.
+struct Guarded {
+    steps: u32,
+    /// Steps whose first attempt exceeded the limit and was taken again.
+    retaken: u32,
+    /// Attempts thrown away, over all steps.
+    attempts: u32,
+    /// Largest compression measured after any accepted step (fraction of rho0).
+    worst: f64,
+}
+
+/// The reference dam break up to `end` s with the impact guard at `limit` and particle shifting
+/// coefficient `shifting` (0: off).
+fn guarded(limit: f64, shifting: f64, end: f64) -> Guarded {
     let mut scene = common::shipped("dam_break.toml");
     scene.output.end_time = end;
     scene.solver.max_compression = limit;
+    scene.solver.shifting = shifting;
     let mut world = World::new(&scene).expect("world");
-    let (mut retaken, mut worst, mut steps) = (0u32, 0.0f64, 0u32);
+    let mut g = Guarded {
+        steps: 0,
+        retaken: 0,
+        attempts: 0,
+        worst: 0.0,
+    };
     while world.time() < end - 1e-9 {
         let r = world.step(end - world.time()).expect("stable");
-        steps += 1;
+        g.steps += 1;
         assert!(
             r.retakes < MAX_RETAKES,
             "t = {:.4} s: the guard ran out of halvings ({} retakes, dt {:.2e} s, {:.2} %)",
@@ -28,23 +44,64 @@ fn the_impact_guard_holds_every_step_at_its_bound() {
             r.dt,
             r.max_density_error * 100.0
         );
-        retaken += u32::from(r.retakes > 0);
-        worst = worst.max(r.max_density_error);
+        g.retaken += u32::from(r.retakes > 0);
+        g.attempts += r.retakes;
+        g.worst = g.worst.max(r.max_density_error);
     }
+    g
+}
+
+#[test]
+fn the_impact_guard_holds_every_step_at_its_bound() {
+    let limit = 0.02;
+    let g = guarded(limit, 0.0, 0.45);
     println!(
-        "impact guard at {limit}: {steps} steps, {retaken} retaken, largest measured compression {:.3} %",
-        worst * 100.0
+        "impact guard at {limit}: {} steps, {} retaken, largest measured compression {:.3} %",
+        g.steps,
+        g.retaken,
+        g.worst * 100.0
     );
     // A step is taken again only when its measured compression exceeded the limit: the impact
     // did reach above 2 % at the scene's own time step.
     assert!(
-        retaken > 0,
+        g.retaken > 0,
         "no step exceeded the limit: the test saw no impact"
     );
     assert!(
-        worst <= limit,
+        g.worst <= limit,
         "the measured compression reached {:.3} %",
-        worst * 100.0
+        g.worst * 100.0
+    );
+}
+
+/// The guard's cost is its thrown-away attempts (each about 1.55 steps, BENCHMARKS.md). With
+/// particle shifting the impact stays near 2 % by itself (2.21 % at most, below), so the guard
+/// has almost nothing left to take again: through the impact (0.45 s) the guard alone threw
+/// away 38 attempts and with shifting 4 one, over the first second 70 and one (measured
+/// 2026-12-24, BENCHMARKS.md). The bound asserted is a tenth of the guard alone's attempts.
+#[test]
+fn shifting_leaves_the_impact_guard_almost_nothing_to_retake() {
+    let limit = 0.02;
+    let (alone, shifted) = (guarded(limit, 0.0, 0.45), guarded(limit, 4.0, 0.45));
+    println!(
+        "impact guard at {limit} to 0.45 s: alone {} steps, {} attempts thrown away, largest {:.3} %; with shifting 4 {} steps, {} attempts, largest {:.3} %",
+        alone.steps,
+        alone.attempts,
+        alone.worst * 100.0,
+        shifted.steps,
+        shifted.attempts,
+        shifted.worst * 100.0
+    );
+    assert!(
+        shifted.worst <= limit,
+        "the measured compression reached {:.3} % with shifting",
+        shifted.worst * 100.0
+    );
+    assert!(
+        10 * shifted.attempts <= alone.attempts,
+        "with shifting the guard threw away {} attempts, alone {}",
+        shifted.attempts,
+        alone.attempts
     );
 }
 
