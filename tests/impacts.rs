@@ -19,8 +19,8 @@ struct Guarded {
     worst: f64,
 }
 
-/// The reference dam break up to `end` s with the impact guard at `limit` and particle shifting
-/// coefficient `shifting` (0: off).
+/// The reference dam break up to `end` s with the impact guard at `limit` (largest measured
+/// compression, fraction of rho0; 0: off) and particle shifting coefficient `shifting` (0: off).
 fn guarded(limit: f64, shifting: f64, end: f64) -> Guarded {
     let mut scene = common::shipped("dam_break.toml");
     scene.output.end_time = end;
@@ -75,7 +75,8 @@ fn the_impact_guard_holds_every_step_at_its_bound() {
 }
 
 /// The guard's cost is its thrown-away attempts (each about 1.55 steps, BENCHMARKS.md). With
-/// particle shifting the impact stays near 2 % by itself (2.21 % at most, below), so the guard
+/// particle shifting the impact stays near 2 % by itself (2.21 % at most over the first second
+/// without the guard, BENCHMARKS.md), so the guard
 /// has almost nothing left to take again: through the impact (0.45 s) the guard alone threw
 /// away 38 attempts and with shifting 4 one, over the first second 70 and one (measured
 /// 2026-12-24, BENCHMARKS.md). The bound asserted is a tenth of the guard alone's attempts.
@@ -91,6 +92,12 @@ fn shifting_leaves_the_impact_guard_almost_nothing_to_retake() {
         shifted.steps,
         shifted.attempts,
         shifted.worst * 100.0
+    );
+    // The comparison needs an impact that the guard alone has to work on.
+    assert!(
+        alone.attempts >= 10,
+        "the guard alone threw away only {} attempts: the test saw no impact",
+        alone.attempts
     );
     assert!(
         shifted.worst <= limit,

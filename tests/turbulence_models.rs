@@ -116,24 +116,45 @@ fn wake_segment(w: &mut World, t0: f64) -> (f64, f64) {
     (mean, median)
 }
 
+/// A fixed pseudo-random number in [-1, 1] for particle `i` and component `c` (a hash, so the
+/// control below is the same in every run and at every thread count).
+fn pseudo_random(i: usize, c: u64) -> rankine::Real {
+    let mut h =
+        (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ c.wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+    h ^= h >> 29;
+    h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    h ^= h >> 32;
+    (h as f64 / u64::MAX as f64 * 2.0 - 1.0) as rankine::Real
+}
+
+/// Amplitude (m/s, per velocity component) of the control's random perturbation: 1e-4 m/s rms
+/// over the three components, the size of beta 0.2's own correction (its velocity differs from
+/// plain's by 8.4e-5 to 9.5e-5 m/s rms over the fluid after three refined steps from four of
+/// the five states below, and by 4.1e-3 m/s from the one at 2.4 s; measured 2026-12-24).
+const CONTROL_PERTURBATION: rankine::Real = 1e-4;
+
 /// The rise with beta down to beta 0.2 (the sweep 0, 0.2, 0.6, 1), measured where the
-/// flow's rounding sensitivity cannot hide it: paired against plain IISPH from common states.
+/// flow's chaos cannot hide it: paired against plain IISPH from common states.
 ///
 /// Beta 0.2 carries 4 % of beta 1's lattice gain (beta^2), and its rise in separate runs
 /// (under 1 %) is within the spread that rounding alone gives this chaotic wake over 1.5-3 s
 /// (0.5 % sd, docs/study.md). So the same window is cut into five 0.3 s segments; each starts
 /// from the plain run's state at 1.5, 1.8, 2.1, 2.4 and 2.7 s and runs plain, at beta 0.2, 0.6
-/// and 1, and as a control plain with velocities perturbed by 1e-6 m/s (rounding-sized). The
-/// control measures, in the same test, how far rounding moves these averages; beta 0.2 must
-/// stand at least ten times above it (measured: 200 to 550 times, docs/study.md).
+/// and 1, and a control: plain with every velocity perturbed at random by as much as beta 0.2
+/// changes it ([`CONTROL_PERTURBATION`]), but in no particular direction. The control measures,
+/// in the same test, how far a change of that size moves these averages by chaos alone; beta
+/// 0.2's rise must be at least five times the control's deviations summed over the segments
+/// (measured: 16.5 times for the mean, 32.6 for the median, docs/study.md).
 #[test]
 fn wake_vorticity_rises_from_beta_0_2_against_plain_from_the_same_states() {
     let betas = [0.2, 0.6, 1.0];
     let mut plain = river(0.0);
     let mut branches: Vec<World> = betas.iter().map(|&b| river(b)).collect();
     let mut control = river(0.0);
-    // Sums over the segments: plain, beta 0.2, 0.6, 1, control; (mean, median).
-    let mut sums = [(0.0, 0.0); 5];
+    // Sums over the segments: plain, beta 0.2, 0.6, 1; (mean, median).
+    let mut sums = [(0.0, 0.0); 4];
+    // The control's deviation from plain, |control - plain| summed over the segments.
+    let mut noise = (0.0, 0.0);
     for t0 in [1.5, 1.8, 2.1, 2.4, 2.7] {
         common::run_until(&mut plain, t0, |_| {});
         let start = plain.state().clone();
@@ -144,20 +165,27 @@ fn wake_vorticity_rises_from_beta_0_2_against_plain_from_the_same_states() {
         }
         let mut perturbed = start.clone();
         for (i, v) in perturbed.fluid.v.iter_mut().enumerate() {
-            v.x += 1e-6 * ((i % 7) as rankine::Real - 3.0);
+            *v += Vec3::new(
+                pseudo_random(i, 0),
+                pseudo_random(i, 1),
+                pseudo_random(i, 2),
+            ) * CONTROL_PERTURBATION;
         }
         control.restore(perturbed).unwrap();
-        seg.push(wake_segment(&mut control, t0));
+        let ctl = wake_segment(&mut control, t0);
         seg.insert(0, wake_segment(&mut plain, t0));
-        let rel = |k: usize| {
+        noise.0 += (ctl.0 - seg[0].0).abs();
+        noise.1 += (ctl.1 - seg[0].1).abs();
+        let rel = |x: (f64, f64)| {
             (
-                100.0 * (seg[k].0 / seg[0].0 - 1.0),
-                100.0 * (seg[k].1 / seg[0].1 - 1.0),
+                100.0 * (x.0 / seg[0].0 - 1.0),
+                100.0 * (x.1 / seg[0].1 - 1.0),
             )
         };
+        let (b02, b06, b1, c) = (rel(seg[1]), rel(seg[2]), rel(seg[3]), rel(ctl));
         println!(
             "river wake from {t0} s for 0.3 s: plain mean / median |omega| {:.4} / {:.4} 1/s; beta 0.2 {:+.3} / {:+.3} %, beta 0.6 {:+.3} / {:+.3} %, beta 1 {:+.3} / {:+.3} %, control {:+.4} / {:+.4} %",
-            seg[0].0, seg[0].1, rel(1).0, rel(1).1, rel(2).0, rel(2).1, rel(3).0, rel(3).1, rel(4).0, rel(4).1
+            seg[0].0, seg[0].1, b02.0, b02.1, b06.0, b06.1, b1.0, b1.1, c.0, c.1
         );
         // Beta 0.2 keeps more than plain in every segment, not only on average.
         assert!(
@@ -181,14 +209,13 @@ fn wake_vorticity_rises_from_beta_0_2_against_plain_from_the_same_states() {
         );
     }
     let rise = (sums[1].0 - sums[0].0, sums[1].1 - sums[0].1);
-    let noise = ((sums[4].0 - sums[0].0).abs(), (sums[4].1 - sums[0].1).abs());
     println!(
-        "over the five segments: beta 0.2 rise {:.3e} / {:.3e} 1/s, rounding control {:.3e} / {:.3e} 1/s (mean / median, summed)",
+        "over the five segments: beta 0.2 rise {:.3e} / {:.3e} 1/s, control deviation {:.3e} / {:.3e} 1/s (mean / median, summed)",
         rise.0, rise.1, noise.0, noise.1
     );
     assert!(
-        rise.0 >= 10.0 * noise.0 && rise.1 >= 10.0 * noise.1,
-        "beta 0.2's rise {rise:?} is not clear of the rounding control {noise:?}"
+        rise.0 >= 5.0 * noise.0 && rise.1 >= 5.0 * noise.1,
+        "beta 0.2's rise {rise:?} is not clear of the control's deviation {noise:?}"
     );
 }
 

@@ -851,7 +851,10 @@ impl World {
         &self.state
     }
 
-    /// Continues from a checkpointed state (same scene).
+    /// Continues from a checkpointed state: of the same scene, or of one that differs only in
+    /// its `[turbulence]` model (a state of plain IISPH continued under the refinement, as the
+    /// paired wake test does; without a previous step's vorticity the refinement's first step
+    /// adds nothing).
     pub fn restore(&mut self, state: WorldState) -> Result<(), Unstable> {
         let (lo, hi, speed) = state.guards;
         self.params.domain = (vec3(lo), vec3(hi));
