@@ -1,7 +1,8 @@
 //! Reference-scene benchmark: every rankine model and solver against SPlisHSPlasH on the same dam
 //! break, alternating runs in one command: rankine IISPH plain, plus the Rankine refinement,
 //! plus micropolar, plus vorticity confinement, plus particle shifting (`solver.shifting` 4),
-//! rankine DFSPH; SPlisHSPlasH IISPH and DFSPH.
+//! plus shifting with the impact guard (`solver.max_compression` 0.02, issue 16's impact
+//! settings), rankine DFSPH; SPlisHSPlasH IISPH and DFSPH.
 //!
 //!   cargo bench --bench sim_reference [-- --rounds N --end-time S --threads T --no-peer]
 //!
@@ -32,6 +33,8 @@ struct Run {
     max_err: f64,
     max_err_sampled: f64,
     turbulence_s: f64,
+    /// Attempts the impact guard threw away and took again with half the step (0 without it).
+    retaken: u64,
     /// The round the run belongs to (0-based).
     round: usize,
 }
@@ -79,71 +82,90 @@ fn options() -> BenchOptions {
     o
 }
 
-/// What each rankine run of a round uses, in order: label, solver, turbulence model and the
-/// particle shifting coefficient (`solver.shifting`, 0 = off).
-const OURS: [(&str, SolverKind, TurbulenceModel, f64); 6] = [
-    (
-        "rankine IISPH",
-        SolverKind::Iisph,
-        TurbulenceModel::None,
-        0.0,
-    ),
-    (
-        "rankine IISPH + Rankine",
-        SolverKind::Iisph,
-        TurbulenceModel::Rankine,
-        0.0,
-    ),
-    (
-        "rankine IISPH + micropolar",
-        SolverKind::Iisph,
-        TurbulenceModel::Micropolar,
-        0.0,
-    ),
-    (
-        "rankine IISPH + confinement",
-        SolverKind::Iisph,
-        TurbulenceModel::VorticityConfinement,
-        0.0,
-    ),
-    (
-        "rankine IISPH + shifting",
-        SolverKind::Iisph,
-        TurbulenceModel::None,
-        4.0,
-    ),
-    (
-        "rankine DFSPH",
-        SolverKind::Dfsph,
-        TurbulenceModel::None,
-        0.0,
-    ),
+/// One rankine configuration of a round.
+struct Config {
+    label: &'static str,
+    solver: SolverKind,
+    model: TurbulenceModel,
+    /// Particle shifting coefficient `solver.shifting` (0 = off).
+    shifting: f64,
+    /// Impact guard `solver.max_compression` (fraction of rho0; 0 = off).
+    max_compression: f64,
+}
+
+/// The rankine runs of a round, in order.
+const OURS: [Config; 7] = [
+    Config {
+        label: "rankine IISPH",
+        solver: SolverKind::Iisph,
+        model: TurbulenceModel::None,
+        shifting: 0.0,
+        max_compression: 0.0,
+    },
+    Config {
+        label: "rankine IISPH + Rankine",
+        solver: SolverKind::Iisph,
+        model: TurbulenceModel::Rankine,
+        shifting: 0.0,
+        max_compression: 0.0,
+    },
+    Config {
+        label: "rankine IISPH + micropolar",
+        solver: SolverKind::Iisph,
+        model: TurbulenceModel::Micropolar,
+        shifting: 0.0,
+        max_compression: 0.0,
+    },
+    Config {
+        label: "rankine IISPH + confinement",
+        solver: SolverKind::Iisph,
+        model: TurbulenceModel::VorticityConfinement,
+        shifting: 0.0,
+        max_compression: 0.0,
+    },
+    Config {
+        label: "rankine IISPH + shifting",
+        solver: SolverKind::Iisph,
+        model: TurbulenceModel::None,
+        shifting: 4.0,
+        max_compression: 0.0,
+    },
+    Config {
+        label: "rankine IISPH + shifting + guard",
+        solver: SolverKind::Iisph,
+        model: TurbulenceModel::None,
+        shifting: 4.0,
+        max_compression: 0.02,
+    },
+    Config {
+        label: "rankine DFSPH",
+        solver: SolverKind::Dfsph,
+        model: TurbulenceModel::None,
+        shifting: 0.0,
+        max_compression: 0.0,
+    },
 ];
 
-fn ours(
-    label: &str,
-    kind: SolverKind,
-    model: TurbulenceModel,
-    shifting: f64,
-    end_time: f64,
-) -> Run {
+fn ours(c: &Config, end_time: f64) -> Run {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/dam_break.toml");
     let mut scene = rankine::scene::load(&path).expect("reference scene");
     scene.output.end_time = end_time;
     scene.solver.dt = Some(0.001);
     scene.solver.max_avg_density_error = 0.001;
-    scene.turbulence.model = model;
-    scene.solver.kind = kind;
-    scene.solver.shifting = shifting;
+    scene.turbulence.model = c.model;
+    scene.solver.kind = c.solver;
+    scene.solver.shifting = c.shifting;
+    scene.solver.max_compression = c.max_compression;
     let mut world = World::new(&scene).expect("world");
-    let (mut steps, mut its, mut avg_sum, mut max_err, mut max_sampled) =
-        (0u64, 0u64, 0.0, 0.0f64, 0.0f64);
+    let (mut steps, mut its, mut avg_sum, mut max_err, mut max_sampled, mut retaken) =
+        (0u64, 0u64, 0.0, 0.0f64, 0.0f64, 0u64);
     let t0 = Instant::now();
     while world.time() < end_time - 1e-9 {
         let rep = world
             .step(end_time - world.time())
             .expect("reference scene is stable");
         steps += 1;
+        retaken += u64::from(rep.retakes);
         its += rep.solve.iterations as u64;
         avg_sum += rep.avg_density_error;
         max_err = max_err.max(rep.max_density_error);
@@ -154,7 +176,7 @@ fn ours(
     let wall = t0.elapsed().as_secs_f64();
     let n = world.particle_count();
     Run {
-        tool: label.to_string(),
+        tool: c.label.to_string(),
         fluid: n,
         boundary: world.boundary.len(),
         steps,
@@ -165,6 +187,7 @@ fn ours(
         max_err,
         max_err_sampled: max_sampled,
         turbulence_s: world.stage_times().turbulence.as_secs_f64(),
+        retaken,
         round: 0,
     }
 }
@@ -238,6 +261,7 @@ fn peer(python: &Path, method: &str, end_time: f64, threads: usize) -> Option<Ru
         max_err: f64::NAN,
         max_err_sampled: num("max_density_error_sampled"),
         turbulence_s: 0.0,
+        retaken: 0,
         round: 0,
     })
 }
@@ -268,8 +292,8 @@ fn main() {
         let jobs = OURS.len() + if python.is_some() { 2 } else { 0 };
         for k in 0..jobs {
             let job = (k + round) % jobs;
-            if let Some(&(label, kind, model, shifting)) = OURS.get(job) {
-                let run = pool.install(|| ours(label, kind, model, shifting, o.end_time));
+            if let Some(c) = OURS.get(job) {
+                let run = pool.install(|| ours(c, o.end_time));
                 runs.push(Run { round, ..run });
             } else if let Some(p) = &python {
                 let method = ["iisph", "dfsph"][job - OURS.len()];
@@ -282,10 +306,10 @@ fn main() {
     }
     let csv = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench/sim_reference.csv");
     std::fs::create_dir_all(csv.parent().unwrap()).unwrap();
-    let mut text = String::from("tool,threads,fluid_particles,boundary_particles,steps,wall_s,ns_per_particle_step,iterations,avg_density_error,max_density_error,max_density_error_every_50_steps,turbulence_s,round\n");
+    let mut text = String::from("tool,threads,fluid_particles,boundary_particles,steps,wall_s,ns_per_particle_step,iterations,avg_density_error,max_density_error,max_density_error_every_50_steps,turbulence_s,round,retaken_attempts\n");
     for r in &runs {
         text.push_str(&format!(
-            "{},{},{},{},{},{:.3},{:.1},{:.3},{:.6},{:.6},{:.6},{:.3},{}\n",
+            "{},{},{},{},{},{:.3},{:.1},{:.3},{:.6},{:.6},{:.6},{:.3},{},{}\n",
             r.tool,
             o.threads,
             r.fluid,
@@ -298,7 +322,8 @@ fn main() {
             r.max_err,
             r.max_err_sampled,
             r.turbulence_s,
-            r.round
+            r.round,
+            r.retaken
         ));
     }
     std::fs::write(&csv, text).unwrap();
@@ -308,7 +333,7 @@ fn main() {
         o.end_time, o.threads, o.rounds
     );
     println!(
-        "{:<28} {:>8} {:>8} {:>6} {:>9} {:>10} {:>7} {:>9} {:>9} {:>9}",
+        "{:<32} {:>8} {:>8} {:>6} {:>9} {:>10} {:>7} {:>9} {:>9} {:>9} {:>8}",
         "tool",
         "fluid",
         "boundary",
@@ -318,7 +343,8 @@ fn main() {
         "iters",
         "avg err",
         "max err",
-        "max@50"
+        "max@50",
+        "retakes"
     );
     let tools: Vec<String> = runs.iter().fold(Vec::new(), |mut v, r| {
         if !v.contains(&r.tool) {
@@ -333,7 +359,7 @@ fn main() {
         med.insert(t.clone(), ns);
         let r = rs[0];
         println!(
-            "{:<28} {:>8} {:>8} {:>6} {:>9.2} {:>10.0} {:>7.2} {:>8.3}% {:>8.2}% {:>8.2}%",
+            "{:<32} {:>8} {:>8} {:>6} {:>9.2} {:>10.0} {:>7.2} {:>8.3}% {:>8.2}% {:>8.2}% {:>8}",
             t,
             r.fluid,
             r.boundary,
@@ -343,7 +369,8 @@ fn main() {
             median(rs.iter().map(|r| r.iterations).collect()),
             100.0 * median(rs.iter().map(|r| r.avg_err).collect()),
             100.0 * rs.iter().map(|r| r.max_err).fold(f64::NAN, f64::max),
-            100.0 * rs.iter().map(|r| r.max_err_sampled).fold(0.0, f64::max)
+            100.0 * rs.iter().map(|r| r.max_err_sampled).fold(0.0, f64::max),
+            r.retaken
         );
     }
     // `a` over `b` in every round that has both, and their median.
@@ -366,8 +393,9 @@ fn main() {
     let list = |v: &[f64], f: &dyn Fn(f64) -> String| {
         v.iter().map(|&x| f(x)).collect::<Vec<_>>().join(", ")
     };
-    for (label, kind, _, _) in OURS.iter().skip(1) {
-        if *kind == SolverKind::Iisph {
+    for c in OURS.iter().skip(1) {
+        if c.solver == SolverKind::Iisph {
+            let label = c.label;
             let (m, rounds) = per_round(label, "rankine IISPH");
             println!(
                 "{label}: {:+.1} % per step over plain IISPH (median of the rounds' ratios; rounds {})",
