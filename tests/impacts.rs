@@ -51,10 +51,17 @@ fn guarded(limit: f64, shifting: f64, end: f64) -> Guarded {
     g
 }
 
+/// The impact guard at 2 % through the impact (0.45 s), without shifting: run once, read by
+/// the two tests below.
+fn guard_alone() -> &'static Guarded {
+    static RUN: std::sync::OnceLock<Guarded> = std::sync::OnceLock::new();
+    RUN.get_or_init(|| guarded(0.02, 0.0, 0.45))
+}
+
 #[test]
 fn the_impact_guard_holds_every_step_at_its_bound() {
     let limit = 0.02;
-    let g = guarded(limit, 0.0, 0.45);
+    let g = guard_alone();
     println!(
         "impact guard at {limit}: {} steps, {} retaken, largest measured compression {:.3} %",
         g.steps,
@@ -83,7 +90,7 @@ fn the_impact_guard_holds_every_step_at_its_bound() {
 #[test]
 fn shifting_leaves_the_impact_guard_almost_nothing_to_retake() {
     let limit = 0.02;
-    let (alone, shifted) = (guarded(limit, 0.0, 0.45), guarded(limit, 4.0, 0.45));
+    let (alone, shifted) = (guard_alone(), guarded(limit, 4.0, 0.45));
     println!(
         "impact guard at {limit} to 0.45 s: alone {} steps, {} attempts thrown away, largest {:.3} %; with shifting 4 {} steps, {} attempts, largest {:.3} %",
         alone.steps,
@@ -112,21 +119,6 @@ fn shifting_leaves_the_impact_guard_almost_nothing_to_retake() {
     );
 }
 
-/// Largest compression measured after any step of the reference dam break up to `end` s, with
-/// particle shifting coefficient `shifting` (0: off).
-fn largest_compression(shifting: f64, end: f64) -> f64 {
-    let mut scene = common::shipped("dam_break.toml");
-    scene.output.end_time = end;
-    scene.solver.shifting = shifting;
-    let mut world = World::new(&scene).expect("world");
-    let mut worst = 0.0f64;
-    while world.time() < end - 1e-9 {
-        let r = world.step(end - world.time()).expect("stable");
-        worst = worst.max(r.max_density_error);
-    }
-    worst
-}
-
 /// Particle shifting (`solver.shifting`) moves particles after the pressure solve, so it could
 /// compress them where the solve did not look. Its diffusion coefficient is capped at a quarter
 /// of the lattice's monotone limit (`sim::shifting`); uncapped, the dam break's impact took it
@@ -136,10 +128,8 @@ fn largest_compression(shifting: f64, end: f64) -> f64 {
 /// 4.26 %.
 #[test]
 fn shifting_does_not_harden_the_dam_break_impact() {
-    let (plain, shifted) = (
-        largest_compression(0.0, 0.45),
-        largest_compression(4.0, 0.45),
-    );
+    // The guard off: the largest compression the impact reaches by itself.
+    let (plain, shifted) = (guarded(0.0, 0.0, 0.45).worst, guarded(0.0, 4.0, 0.45).worst);
     println!(
         "dam break to 0.45 s, largest measured compression: plain {:.3} %, shifting 4 {:.3} %",
         plain * 100.0,
