@@ -6,8 +6,10 @@
 //!
 //!   cargo bench --bench sim_reference [-- --rounds N --end-time S --threads T --no-peer]
 //!
-//! Prints a table (median of the rounds) and writes every run to
-//! `target/bench/sim_reference.csv`. Each round runs rankine's configurations and the peer's two
+//! Prints a table (median of the rounds), the models' costs over plain IISPH by wall time and
+//! by the stage yardstick (each run's stage sum over its own pressure stage), and the
+//! neighbour stage's share of each configuration's stage sum, and writes every run, with its
+//! stage times, to `target/bench/sim_reference.csv`. Each round runs rankine's configurations and the peer's two
 //! methods in an order rotated by one from the last round's, so that over several rounds no run
 //! is always first or last on a host whose speed drifts; the models' costs and the ratios to the
 //! peer are the medians of the per-round ratios, each ratio taken within one round. The peer runs from a Python virtual environment with
@@ -33,6 +35,12 @@ struct Run {
     max_err: f64,
     max_err_sampled: f64,
     turbulence_s: f64,
+    /// rankine's per-stage wall times (s): neighbours, advection, pressure, integration
+    /// (`World::stage_times`; zero for the peer).
+    neighbors_s: f64,
+    advection_s: f64,
+    pressure_s: f64,
+    integration_s: f64,
     /// Attempts the impact guard threw away and took again with half the step (0 without it).
     retaken: u64,
     /// The round the run belongs to (0-based).
@@ -175,6 +183,7 @@ fn ours(c: &Config, end_time: f64) -> Run {
     }
     let wall = t0.elapsed().as_secs_f64();
     let n = world.particle_count();
+    let times = world.stage_times();
     Run {
         tool: c.label.to_string(),
         fluid: n,
@@ -186,7 +195,11 @@ fn ours(c: &Config, end_time: f64) -> Run {
         avg_err: avg_sum / steps as f64,
         max_err,
         max_err_sampled: max_sampled,
-        turbulence_s: world.stage_times().turbulence.as_secs_f64(),
+        turbulence_s: times.turbulence.as_secs_f64(),
+        neighbors_s: times.neighbors.as_secs_f64(),
+        advection_s: times.advection.as_secs_f64(),
+        pressure_s: times.pressure.as_secs_f64(),
+        integration_s: times.integration.as_secs_f64(),
         retaken,
         round: 0,
     }
@@ -261,9 +274,24 @@ fn peer(python: &Path, method: &str, end_time: f64, threads: usize) -> Option<Ru
         max_err: f64::NAN,
         max_err_sampled: num("max_density_error_sampled"),
         turbulence_s: 0.0,
+        neighbors_s: 0.0,
+        advection_s: 0.0,
+        pressure_s: 0.0,
+        integration_s: 0.0,
         retaken: 0,
         round: 0,
     })
+}
+
+impl Run {
+    /// The sum of rankine's stage times (s).
+    fn stage_sum(&self) -> f64 {
+        self.neighbors_s
+            + self.turbulence_s
+            + self.advection_s
+            + self.pressure_s
+            + self.integration_s
+    }
 }
 
 /// The median; of an even count, the mean of the two middle values.
@@ -306,10 +334,10 @@ fn main() {
     }
     let csv = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench/sim_reference.csv");
     std::fs::create_dir_all(csv.parent().unwrap()).unwrap();
-    let mut text = String::from("tool,threads,fluid_particles,boundary_particles,steps,wall_s,ns_per_particle_step,iterations,avg_density_error,max_density_error,max_density_error_every_50_steps,turbulence_s,round,retaken_attempts\n");
+    let mut text = String::from("tool,threads,fluid_particles,boundary_particles,steps,wall_s,ns_per_particle_step,iterations,avg_density_error,max_density_error,max_density_error_every_50_steps,turbulence_s,round,retaken_attempts,neighbors_s,advection_s,pressure_s,integration_s\n");
     for r in &runs {
         text.push_str(&format!(
-            "{},{},{},{},{},{:.3},{:.1},{:.3},{:.6},{:.6},{:.6},{:.3},{},{}\n",
+            "{},{},{},{},{},{:.3},{:.1},{:.3},{:.6},{:.6},{:.6},{:.3},{},{},{:.3},{:.3},{:.3},{:.3}\n",
             r.tool,
             o.threads,
             r.fluid,
@@ -323,7 +351,11 @@ fn main() {
             r.max_err_sampled,
             r.turbulence_s,
             r.round,
-            r.retaken
+            r.retaken,
+            r.neighbors_s,
+            r.advection_s,
+            r.pressure_s,
+            r.integration_s
         ));
     }
     std::fs::write(&csv, text).unwrap();
@@ -401,6 +433,54 @@ fn main() {
                 "{label}: {:+.1} % per step over plain IISPH (median of the rounds' ratios; rounds {})",
                 100.0 * (m - 1.0),
                 list(&rounds, &|x| format!("{:+.1} %", 100.0 * (x - 1.0)))
+            );
+        }
+    }
+    // The same costs by the stage yardstick: each run's stage sum over its own pressure stage.
+    // Under IISPH the pressure stage does the same work in every configuration (the same scene
+    // and fixed dt, iterations within a few per cent, printed above), so a host that slows
+    // during a run slows both, and the ratio of two runs is steadier than their wall times. It
+    // does not see what changes the pressure work itself: a retaken step repeats every stage,
+    // so the guard's retakes count only in the wall-time figure.
+    let stage_ratio = |a: &str, b: &str| -> (f64, Vec<f64>) {
+        let yardstick = |tool: &str, round: usize| {
+            runs.iter()
+                .find(|r| r.tool == tool && r.round == round && r.pressure_s > 0.0)
+                .map(|r| r.stage_sum() / r.pressure_s)
+        };
+        let ratios: Vec<f64> = (0..o.rounds)
+            .filter_map(|k| Some(yardstick(a, k)? / yardstick(b, k)?))
+            .collect();
+        let m = if ratios.is_empty() {
+            f64::NAN
+        } else {
+            median(ratios.clone())
+        };
+        (m, ratios)
+    };
+    for c in OURS.iter().skip(1) {
+        if c.solver == SolverKind::Iisph {
+            let label = c.label;
+            let (m, rounds) = stage_ratio(label, "rankine IISPH");
+            println!(
+                "{label}: {:+.1} % over plain IISPH by the stage yardstick (stage sum over pressure stage; rounds {})",
+                100.0 * (m - 1.0),
+                list(&rounds, &|x| format!("{:+.1} %", 100.0 * (x - 1.0)))
+            );
+        }
+    }
+    for c in OURS.iter() {
+        let shares: Vec<f64> = runs
+            .iter()
+            .filter(|r| r.tool == c.label && r.stage_sum() > 0.0)
+            .map(|r| r.neighbors_s / r.stage_sum())
+            .collect();
+        if !shares.is_empty() {
+            println!(
+                "{}: neighbour stage {:.1} % of the stage sum (median; rounds {})",
+                c.label,
+                100.0 * median(shares.clone()),
+                list(&shares, &|x| format!("{:.1} %", 100.0 * x))
             );
         }
     }
