@@ -154,7 +154,9 @@ impl std::ops::AddAssign for StageWork {
 /// Wall time spent per stage, accumulated over the run.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StageTimes {
-    /// Removal of escaped particles, z-order sort, neighbour lists, densities.
+    /// Removal of escaped particles, z-order sort, neighbour lists, densities (under IISPH with
+    /// the Rankine refinement or vorticity confinement also the vorticity, summed in the same
+    /// pass).
     pub neighbors: Duration,
     /// Vorticity and turbulence refinement.
     pub turbulence: Duration,
@@ -342,10 +344,12 @@ impl World {
         // fresh pages for them every step.
         let stale = std::mem::take(&mut self.nb);
         let h = self.params.kernel.support();
-        // With the Rankine refinement the curl sum of Eq. (6) rides along in pass 2. Not under
-        // DFSPH: its divergence solve changes the velocities before the refinement reads the
+        // With the Rankine refinement or vorticity confinement, the models that read the
+        // vorticity of the step's start, the curl sum of Eq. (6) rides along in pass 2. Not
+        // under DFSPH: its divergence solve changes the velocities before the models read the
         // vorticity, which is then summed anew from them.
-        let curl_now = self.refines() && !self.dfsph_active();
+        let curl_now = (self.refines() || self.params.turbulence.confinement().is_some())
+            && !self.dfsph_active();
         self.remove_escaped();
         let fluid = &mut self.state.fluid;
         let grid = {
