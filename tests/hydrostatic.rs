@@ -205,3 +205,30 @@ fn column_stays_at_rest_with_shifting() {
         "shifted {shifted} J vs plain {plain} J"
     );
 }
+
+/// Under DFSPH the column with shifting keeps bouncing at the default tolerance: 3.6 times plain
+/// DFSPH's kinetic energy after 2 s in `rankine simulate`'s run (docs/study.md, "Particle
+/// shifting"), because each shift's small density change is removed only down to the tolerance,
+/// step after step. At 0.01 %, the remedy `scenes/README.md` names, it settles as plain DFSPH
+/// does (measured 2026-12-24 by this test: 1.66e-4 J against 8.0e-5 J after 2 s, 2.1 times;
+/// the command line's run, whose steps end on the frame times, gave 1.4e-4 and 6.3e-5 J). The
+/// bound is the one of
+/// [`column_stays_at_rest_with_shifting`]: 3 times plain's settling noise, which the issue sets
+/// for the turbulence refinement on the same column.
+#[test]
+fn dfsph_column_stays_at_rest_with_shifting_at_a_tight_tolerance() {
+    let tight = |scene: &mut rankine::scene::Scene| {
+        scene.solver.kind = SolverKind::Dfsph;
+        scene.solver.max_avg_density_error = 1e-4;
+    };
+    let plain = common::column_energy_after_2_s(tight);
+    let shifted = common::column_energy_after_2_s(|scene| {
+        tight(scene);
+        scene.solver.shifting = 4.0;
+    });
+    println!("DFSPH column at 0.01 % after 2 s: kinetic energy {plain:.3e} J plain, {shifted:.3e} J with shifting 4");
+    assert!(
+        shifted <= 3.0 * plain,
+        "shifted {shifted} J vs plain {plain} J"
+    );
+}
