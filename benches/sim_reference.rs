@@ -405,15 +405,15 @@ fn main() {
             r.retaken
         );
     }
-    // `a` over `b` in every round that has both, and their median.
-    let per_round = |a: &str, b: &str| -> (f64, Vec<f64>) {
-        let ns = |tool: &str, round: usize| {
+    // `metric(a)` over `metric(b)` in every round that has both, and their median.
+    let per_round_of = |a: &str, b: &str, metric: &dyn Fn(&Run) -> Option<f64>| {
+        let value = |tool: &str, round: usize| {
             runs.iter()
                 .find(|r| r.tool == tool && r.round == round)
-                .map(|r| r.ns)
+                .and_then(metric)
         };
         let ratios: Vec<f64> = (0..o.rounds)
-            .filter_map(|k| Some(ns(a, k)? / ns(b, k)?))
+            .filter_map(|k| Some(value(a, k)? / value(b, k)?))
             .collect();
         let m = if ratios.is_empty() {
             f64::NAN
@@ -422,50 +422,33 @@ fn main() {
         };
         (m, ratios)
     };
+    // Cost per particle-step by wall time.
+    let per_round = |a: &str, b: &str| per_round_of(a, b, &|r: &Run| Some(r.ns));
+    // The stage yardstick: each run's stage sum over its own pressure stage. Under IISPH the
+    // pressure stage does the same work in every configuration (the same scene and fixed dt,
+    // iterations within a few per cent, printed above), so a host that slows during a run slows
+    // both, and the ratio of two runs is steadier than their wall times. It does not see what
+    // changes the pressure work itself: a retaken step repeats every stage, so the guard's
+    // retakes count only in the wall-time figure.
+    let yardstick = |r: &Run| (r.pressure_s > 0.0).then(|| r.stage_sum() / r.pressure_s);
     let list = |v: &[f64], f: &dyn Fn(f64) -> String| {
         v.iter().map(|&x| f(x)).collect::<Vec<_>>().join(", ")
     };
+    let percent = |x: f64| format!("{:+.1} %", 100.0 * (x - 1.0));
     for c in OURS.iter().skip(1) {
         if c.solver == SolverKind::Iisph {
             let label = c.label;
             let (m, rounds) = per_round(label, "rankine IISPH");
             println!(
-                "{label}: {:+.1} % per step over plain IISPH (median of the rounds' ratios; rounds {})",
-                100.0 * (m - 1.0),
-                list(&rounds, &|x| format!("{:+.1} %", 100.0 * (x - 1.0)))
+                "{label}: {} per step over plain IISPH (median of the rounds' ratios; rounds {})",
+                percent(m),
+                list(&rounds, &percent)
             );
-        }
-    }
-    // The same costs by the stage yardstick: each run's stage sum over its own pressure stage.
-    // Under IISPH the pressure stage does the same work in every configuration (the same scene
-    // and fixed dt, iterations within a few per cent, printed above), so a host that slows
-    // during a run slows both, and the ratio of two runs is steadier than their wall times. It
-    // does not see what changes the pressure work itself: a retaken step repeats every stage,
-    // so the guard's retakes count only in the wall-time figure.
-    let stage_ratio = |a: &str, b: &str| -> (f64, Vec<f64>) {
-        let yardstick = |tool: &str, round: usize| {
-            runs.iter()
-                .find(|r| r.tool == tool && r.round == round && r.pressure_s > 0.0)
-                .map(|r| r.stage_sum() / r.pressure_s)
-        };
-        let ratios: Vec<f64> = (0..o.rounds)
-            .filter_map(|k| Some(yardstick(a, k)? / yardstick(b, k)?))
-            .collect();
-        let m = if ratios.is_empty() {
-            f64::NAN
-        } else {
-            median(ratios.clone())
-        };
-        (m, ratios)
-    };
-    for c in OURS.iter().skip(1) {
-        if c.solver == SolverKind::Iisph {
-            let label = c.label;
-            let (m, rounds) = stage_ratio(label, "rankine IISPH");
+            let (m, rounds) = per_round_of(label, "rankine IISPH", &yardstick);
             println!(
-                "{label}: {:+.1} % over plain IISPH by the stage yardstick (stage sum over pressure stage; rounds {})",
-                100.0 * (m - 1.0),
-                list(&rounds, &|x| format!("{:+.1} %", 100.0 * (x - 1.0)))
+                "{label}: {} over plain IISPH by the stage yardstick (stage sum over pressure stage; rounds {})",
+                percent(m),
+                list(&rounds, &percent)
             );
         }
     }

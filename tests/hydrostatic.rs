@@ -212,9 +212,8 @@ fn column_stays_at_rest_with_shifting() {
 /// step after step. At 0.01 %, the remedy `scenes/README.md` names, it settles as plain DFSPH
 /// does (measured 2026-12-24 by this test: 1.66e-4 J against 8.0e-5 J after 2 s, 2.1 times;
 /// the command line's run, whose steps end on the frame times, gave 1.4e-4 and 6.3e-5 J). The
-/// bound is the one of
-/// [`column_stays_at_rest_with_shifting`]: 3 times plain's settling noise, which the issue sets
-/// for the turbulence refinement on the same column.
+/// bound is the one of [`column_stays_at_rest_with_shifting`]: 3 times plain's settling noise,
+/// which the issue sets for the turbulence refinement on the same column.
 #[test]
 fn dfsph_column_stays_at_rest_with_shifting_at_a_tight_tolerance() {
     let tight = |scene: &mut rankine::scene::Scene| {
