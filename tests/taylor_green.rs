@@ -147,7 +147,9 @@ fn beta_one_closes_a_quarter_of_the_gap_for_20d_cells() {
 /// plain 0.1999 and 0.0123) but closes only 34 % of the gap at 0.1 s. Particle shifting meets
 /// this target without the refinement (77 %, `shifting_keeps_the_vortex_below_the_viscous_decay`);
 /// shifting and beta 1 together overshoot it, by up to twice the analytic decay at 0.1 s
-/// (docs/study.md).
+/// (docs/study.md). A non-local induction, dv = curl psi with -lap psi = dOmega, meets it in a
+/// variant build (2026-12-24: 57 % at 0.1 s, never above; branch `experiment/rankine-potential`,
+/// docs/study.md "A non-local induction"), not shipped.
 #[test]
 #[ignore = "open defect: beta 1 overshoots the viscous decay on 6 d cells (docs/study.md)"]
 fn beta_one_closes_half_the_gap_for_6d_cells_without_overshoot() {
