@@ -31,6 +31,7 @@ fn rankine(beta: f64) -> Rankine {
         beta: beta as Real,
         unit_core: 1.0,
         oseen: Some((1.25643, 0.05)),
+        potential: None,
     }
 }
 
@@ -228,6 +229,18 @@ fn beta_zero_is_bit_identical_to_no_turbulence() {
 /// Every support factor the scene accepts (2.5..8, `support_factor`), at its ends and between.
 const SUPPORT_FACTORS: [f64; 6] = [2.5, 3.0, 4.0, 5.0, 6.0, 8.0];
 
+/// The 25^3 wavevectors (rad/m) of a grid over the positive octant of the Brillouin zone of the
+/// lattice of spacing `d` (m), [0, pi/d]^3: independent of the start-up searches' own points.
+fn octant_grid(d: f64) -> impl Iterator<Item = DVec3> {
+    let n = 24;
+    let step = std::f64::consts::PI / d / n as f64;
+    (0..=n).flat_map(move |a| {
+        (0..=n).flat_map(move |b| {
+            (0..=n).map(move |c| DVec3::new(a as f64, b as f64, c as f64) * step)
+        })
+    })
+}
+
 /// The lattice gain of the shipped core radius r_c = beta r_c* satisfies |g| <= beta^2 (+1e-3
 /// for the search's resolution) at every wavenumber: every mode's step factor s + g (1 - s)
 /// then has magnitude at most 1 for any s in [0, 1], so the refinement cannot amplify. Checked on an
@@ -246,21 +259,14 @@ fn lattice_gain_of_the_shipped_core_is_at_most_beta_squared() {
         );
         for beta in [0.2, 0.6, 1.0] {
             let rc = beta * unit;
-            let n = 24;
             let (mut hi, mut lo) = (f64::MIN, f64::MAX);
-            for a in 0..=n {
-                for b in 0..=n {
-                    for c in 0..=n {
-                        let k = DVec3::new(a as f64, b as f64, c as f64)
-                            * (std::f64::consts::PI / d / n as f64);
-                        for g in [
-                            gain::gain(&kernel, d, rc, k),
-                            gain::gain_with_edge(&kernel, d, rc, k),
-                        ] {
-                            hi = hi.max(g);
-                            lo = lo.min(g);
-                        }
-                    }
+            for k in octant_grid(d) {
+                for g in [
+                    gain::gain(&kernel, d, rc, k),
+                    gain::gain_with_edge(&kernel, d, rc, k),
+                ] {
+                    hi = hi.max(g);
+                    lo = lo.min(g);
                 }
             }
             println!(
@@ -281,6 +287,38 @@ fn lattice_gain_of_the_shipped_core_is_at_most_beta_squared() {
         assert!(
             (peak - 1.0).abs() < 1e-6,
             "support {f} r: peak |gain| at r_c* is {peak}"
+        );
+    }
+}
+
+/// The potential induction (`induction = "potential"`) cannot amplify either: its converged
+/// lattice gain, scaled by the factor the world computes at start-up, is at most beta^2 (+1e-3 for
+/// the start-up search's resolution) on an independent 25^3 grid over the positive octant of the
+/// zone, and its relaxed Jacobi sweep's factor 1 - w lambda_B / D stays at or above 0 (the ratio
+/// lambda_B / D at most 1 / w), the two conditions of the stability analysis in
+/// `rankine::potential`.
+#[test]
+fn potential_gain_is_at_most_beta_squared_and_its_sweep_does_not_overshoot() {
+    use rankine::sim::turbulence::rankine::potential::{Potential, RELAXATION};
+    let r = 0.01;
+    let d = 2.0 * r;
+    for f in SUPPORT_FACTORS {
+        let kernel = CubicSpline::new((f * r) as Real);
+        let scale = Potential::new(&kernel, d, 0.0).scale as f64;
+        let hi = octant_grid(d)
+            .map(|k| scale * gain::potential_gain(&kernel, d, k))
+            .fold(f64::MIN, f64::max);
+        let (diagonal, ratio) = gain::potential_diagonal(&kernel, d);
+        println!(
+            "support {f} r: potential scale {scale:.4}, largest scaled gain {hi:.4}, diagonal {:.3} / d^2, largest lambda_B / D {ratio:.3}",
+            diagonal * d * d
+        );
+        assert!(hi <= 1.0 + 1e-3, "support {f} r: scaled peak gain {hi}");
+        // 1e-9: rounding of the lattice sums. At 2.5 r only the six nearest neighbours are in
+        // the support, and the ratio is exactly 2 at the zone's corner (the factor 0 there).
+        assert!(
+            diagonal > 0.0 && ratio * RELAXATION as f64 <= 1.0 + 1e-9,
+            "support {f} r: the sweep's factor 1 - {RELAXATION} x {ratio} is negative"
         );
     }
 }

@@ -48,19 +48,7 @@ fn killed_run_resumes_bit_identically() {
     }
     let o = common::simulate(&scene, &resumed, &["--resume"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (a, b) = (
-        common::frame_bytes(&reference),
-        common::frame_bytes(&resumed),
-    );
-    assert_eq!(a.len(), 16);
-    assert_eq!(a.len(), b.len());
-    for (fa, fb) in a.iter().zip(&b) {
-        assert!(fa == fb, "{} differs after kill and resume", fa.0);
-    }
-    assert_eq!(
-        common::stats_without_wall(&reference),
-        common::stats_without_wall(&resumed)
-    );
+    assert_same_frames_and_stats(&reference, &resumed, 16, "kill and resume");
     // No temporary files are left behind by the writer in the final cache.
     let leftovers: Vec<_> = std::fs::read_dir(resumed.join("frames"))
         .unwrap()
@@ -166,6 +154,49 @@ fn truncated_frame_is_reported_with_its_name() {
     assert!(
         err.contains("frame_0001.ply") && err.contains("truncated"),
         "{err}"
+    );
+}
+
+/// The refinement's potential induction carries a per-particle vector potential psi from step
+/// to step; the checkpoint keeps it, so a run extended with `--resume --end-time` continues bit
+/// for bit (without psi in the checkpoint the first resumed step would start from psi = 0).
+#[test]
+fn resume_continues_the_potential_induction_bit_identically() {
+    let dir = common::tempdir();
+    let text = SCENE.replace(
+        "model = \"rankine\"\n",
+        "model = \"rankine\"\ninduction = \"potential\"\n",
+    );
+    assert!(text.contains("induction"));
+    let scene = common::write(dir.path(), "s.toml", &text);
+    let reference = dir.path().join("reference");
+    let o = common::simulate(&scene, &reference, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let resumed = dir.path().join("resumed");
+    let o = common::simulate(&scene, &resumed, &["--end-time", "0.2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = common::simulate(&scene, &resumed, &["--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_same_frames_and_stats(&reference, &resumed, 16, "resume");
+}
+
+/// The caches `reference` and `resumed` hold the same `frames` frame files, byte for byte, and
+/// the same stats.csv rows (wall time left out); `after` names what `resumed` went through.
+fn assert_same_frames_and_stats(
+    reference: &std::path::Path,
+    resumed: &std::path::Path,
+    frames: usize,
+    after: &str,
+) {
+    let (a, b) = (common::frame_bytes(reference), common::frame_bytes(resumed));
+    assert_eq!(a.len(), frames);
+    assert_eq!(a.len(), b.len());
+    for (fa, fb) in a.iter().zip(&b) {
+        assert!(fa == fb, "{} differs after {after}", fa.0);
+    }
+    assert_eq!(
+        common::stats_without_wall(reference),
+        common::stats_without_wall(resumed)
     );
 }
 

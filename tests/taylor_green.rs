@@ -19,7 +19,7 @@ const D: f64 = 0.01;
 /// Kinetic energy E(t)/E(0) at `times` (s) and the analytic viscous decay there, for `n` x `n`
 /// cells of side `cell` d under turbulence `model` with core control `beta`.
 fn taylor_green(cell: f64, n: usize, model: &str, beta: f64, times: &[f64]) -> Vec<(f64, f64)> {
-    taylor_green_shifted(cell, n, model, beta, 0.0, times)
+    taylor_green_with(cell, n, model, beta, "sum", 0.0, times)
 }
 
 /// [`taylor_green`] with particle shifting coefficient `shifting` (`solver.shifting`; 0: off).
@@ -31,12 +31,31 @@ fn taylor_green_shifted(
     shifting: f64,
     times: &[f64],
 ) -> Vec<(f64, f64)> {
+    taylor_green_with(cell, n, model, beta, "sum", shifting, times)
+}
+
+/// [`taylor_green`] with the refinement's `induction` (`turbulence.induction`, used when `model`
+/// is `"rankine"`) and particle shifting coefficient `shifting`.
+fn taylor_green_with(
+    cell: f64,
+    n: usize,
+    model: &str,
+    beta: f64,
+    induction: &str,
+    shifting: f64,
+    times: &[f64],
+) -> Vec<(f64, f64)> {
+    let induction = if model == "rankine" {
+        format!("induction = \"{induction}\"\n")
+    } else {
+        String::new()
+    };
     let (lc, depth) = (cell * D, 6.0 * D);
     let l = n as f64 * lc;
     let scene = common::scene(&format!(
         "particle_radius = {r}\ngravity = [0.0, 0.0, 0.0]\n[output]\nend_time = {end}\n\
          [viscosity]\nmodel = \"artificial\"\ncoefficient = {NU}\n[solver]\ndt = 0.0025\nshifting = {shifting}\n\
-         [turbulence]\nmodel = \"{model}\"\nbeta = {beta}\n\
+         [turbulence]\nmodel = \"{model}\"\nbeta = {beta}\n{induction}\
          [[fluid]]\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l}, {l}, {depth}]\n\
          [[boundary]]\nshape = \"container\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l}, {l}, {depth}]\n",
         r = 0.5 * D,
@@ -63,9 +82,23 @@ fn taylor_green_shifted(
 
 /// E/E0 at every sample time for each beta (beta 0 = plain IISPH, `model = "none"`).
 fn sweep(cell: f64, n: usize, betas: &[f64], times: &[f64]) -> Vec<Vec<(f64, f64)>> {
+    sweep_with("sum", cell, n, betas, times)
+}
+
+/// [`sweep`] with the refinement's `induction`.
+fn sweep_with(
+    induction: &str,
+    cell: f64,
+    n: usize,
+    betas: &[f64],
+    times: &[f64],
+) -> Vec<Vec<(f64, f64)>> {
     betas
         .iter()
-        .map(|&b| taylor_green(cell, n, if b == 0.0 { "none" } else { "rankine" }, b, times))
+        .map(|&b| {
+            let model = if b == 0.0 { "none" } else { "rankine" };
+            taylor_green_with(cell, n, model, b, induction, 0.0, times)
+        })
         .collect()
 }
 
@@ -87,6 +120,60 @@ fn energy_rises_with_beta_and_stays_below_the_viscous_decay() {
     let times = [0.25, 0.5, 0.75, 1.0];
     let runs = sweep(20.0, 1, &BETAS, &times);
     print("Taylor-Green 20 d cell", &BETAS, &times, &runs);
+    assert_rises_with_beta_below_the_decay(&times, &runs);
+}
+
+/// The same with the potential induction (`turbulence.induction = "potential"`; measured
+/// 2026-12-24: E/E0 at 1 s 0.0656 / 0.0791 / 0.1118 at beta 0.2 / 0.6 / 1, plain 0.0641,
+/// analytic 0.1389).
+#[test]
+fn potential_energy_rises_with_beta_and_stays_below_the_viscous_decay() {
+    let times = [0.25, 0.5, 0.75, 1.0];
+    let runs = sweep_with("potential", 20.0, 1, &BETAS, &times);
+    print("Taylor-Green 20 d cell, potential", &BETAS, &times, &runs);
+    assert_rises_with_beta_below_the_decay(&times, &runs);
+}
+
+/// The issue's full Taylor-Green acceptance, met by the potential induction at beta 1: at least
+/// a quarter of the gap to the analytic decay closed at 1 s on the 20 d cell, at least half at
+/// 0.1 s on 6 d cells, and never above the analytic decay at any sample (every 0.01 s on the 6 d
+/// cells, where the Rankine sum overshoots by 32 %). Measured 2026-12-24: 63.7 % and 55.9 %,
+/// largest E / analytic 0.858 and 0.963 (docs/study.md, "A non-local induction").
+#[test]
+fn potential_closes_both_gaps_without_overshoot() {
+    let coarse = [0.25, 0.5, 0.75, 1.0];
+    let fine: Vec<f64> = (1..=10).map(|k| 0.01 * k as f64).collect();
+    for (cell, n, times, target) in [(20.0, 1, &coarse[..], 0.25), (6.0, 4, &fine[..], 0.5)] {
+        let runs = sweep_with("potential", cell, n, &[0.0, 1.0], times);
+        print(
+            &format!("Taylor-Green {cell} d cells, potential"),
+            &[0.0, 1.0],
+            times,
+            &runs,
+        );
+        let gap = closed_gap(&runs);
+        println!(
+            "Taylor-Green {cell} d cells: the potential at beta 1 closes {:.1} % of the gap",
+            100.0 * gap
+        );
+        assert!(
+            gap >= target,
+            "{cell} d: closes {:.1} % of the gap",
+            100.0 * gap
+        );
+        for run in &runs {
+            for (&t, &(e, a)) in times.iter().zip(run) {
+                assert!(
+                    e <= a,
+                    "{cell} d: E/E0 {e} above the viscous decay {a} at {t} s"
+                );
+            }
+        }
+    }
+}
+
+/// Energy rises strictly with beta at every sample time, and no run passes the analytic decay.
+fn assert_rises_with_beta_below_the_decay(times: &[f64], runs: &[Vec<(f64, f64)>]) {
     for s in 0..times.len() {
         for b in 1..BETAS.len() {
             assert!(
@@ -99,7 +186,7 @@ fn energy_rises_with_beta_and_stays_below_the_viscous_decay() {
                 runs[b - 1][s].0
             );
         }
-        for (b, run) in BETAS.iter().zip(&runs) {
+        for (b, run) in BETAS.iter().zip(runs) {
             assert!(
                 run[s].0 <= run[s].1,
                 "beta {b} keeps {} at t = {} s, above the viscous decay {}",
@@ -147,9 +234,8 @@ fn beta_one_closes_a_quarter_of_the_gap_for_20d_cells() {
 /// plain 0.1999 and 0.0123) but closes only 34 % of the gap at 0.1 s. Particle shifting meets
 /// this target without the refinement (77 %, `shifting_keeps_the_vortex_below_the_viscous_decay`);
 /// shifting and beta 1 together overshoot it, by up to twice the analytic decay at 0.1 s
-/// (docs/study.md). A non-local induction, dv = curl psi with -lap psi = dOmega, meets it in a
-/// variant build (2026-12-24: 57 % at 0.1 s, never above; branch `experiment/rankine-potential`,
-/// docs/study.md "A non-local induction"), not shipped.
+/// (docs/study.md). The potential induction (`induction = "potential"`) meets it:
+/// `potential_closes_both_gaps_without_overshoot`.
 #[test]
 #[ignore = "open defect: beta 1 overshoots the viscous decay on 6 d cells (docs/study.md)"]
 fn beta_one_closes_half_the_gap_for_6d_cells_without_overshoot() {

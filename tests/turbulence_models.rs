@@ -46,7 +46,11 @@ fn river(beta: f64) -> World {
 /// the whole fluid, over samples every 0.1 s from 1.5 s (the river has reached the sink) to 3 s,
 /// of the river at `beta`.
 fn wake(beta: f64) -> (f64, f64, f64) {
-    let mut w = river(beta);
+    wake_of(river(beta))
+}
+
+/// [`wake`] of the world `w` (a river of [`river`] or [`river_potential`]).
+fn wake_of(mut w: World) -> (f64, f64, f64) {
     let (mut means, mut medians, mut energies) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..=15 {
         common::run_until(&mut w, 1.5 + 0.1 * k as f64, |_| {});
@@ -57,6 +61,32 @@ fn wake(beta: f64) -> (f64, f64, f64) {
     }
     let avg = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     (avg(&means), avg(&medians), avg(&energies))
+}
+
+/// The river of [`river`] with the potential induction (`turbulence.induction = "potential"`),
+/// declaring water's kinematic viscosity, 1e-6 m^2/s, as the physical one: the scene's
+/// 0.01 m^2/s artificial viscosity keeps the flow stable, and its loss is what the refinement
+/// restores (docs/study.md, "A non-local induction").
+fn river_potential(beta: f64) -> World {
+    let mut scene = common::shipped("river_hemisphere.toml");
+    if beta == 0.0 {
+        scene.turbulence.model = rankine::scene::TurbulenceModel::None;
+    } else {
+        scene.turbulence.induction = rankine::scene::Induction::Potential;
+        scene.turbulence.physical_nu = Some(1e-6);
+    }
+    scene.turbulence.beta = beta;
+    World::new(&scene).unwrap()
+}
+
+/// The wake acceptance with the potential induction (measured 2026-12-24 with the variant
+/// build: beta 1 +18.5 % mean and +27.9 % median wake vorticity over plain, kinetic energy
+/// -4.6 %; beta 0.6 +6.9 %).
+#[test]
+fn potential_wake_vorticity_rises_with_beta_at_the_same_energy() {
+    let betas = [0.0, 0.6, 1.0];
+    let runs: Vec<(f64, f64, f64)> = betas.iter().map(|&b| wake_of(river_potential(b))).collect();
+    assert_rises_with_beta(&betas, &runs);
 }
 
 /// The acceptance on the river wake, at beta 0, 0.6 and 1: mean and median wake
@@ -222,9 +252,18 @@ fn wake_vorticity_rises_from_beta_0_2_against_plain_from_the_same_states() {
 /// Kinetic energy (J) of `scenes/hydrostatic.toml` after 2 s, plain or with the refinement at
 /// beta 1.
 fn column_energy(model: rankine::scene::TurbulenceModel) -> f64 {
+    column_energy_with(model, rankine::scene::Induction::Sum)
+}
+
+/// [`column_energy`] with the refinement's `induction`.
+fn column_energy_with(
+    model: rankine::scene::TurbulenceModel,
+    induction: rankine::scene::Induction,
+) -> f64 {
     common::column_energy_after_2_s(|scene| {
         scene.turbulence.model = model;
         scene.turbulence.beta = 1.0;
+        scene.turbulence.induction = induction;
     })
 }
 
@@ -233,20 +272,27 @@ fn a_column_at_rest_stays_at_rest_with_refinement() {
     use rankine::scene::TurbulenceModel;
     let plain = column_energy(TurbulenceModel::None);
     let refined = column_energy(TurbulenceModel::Rankine);
-    println!("hydrostatic column after 2 s: kinetic energy {plain:.3e} J plain, {refined:.3e} J with the refinement at beta 1");
+    let potential = column_energy_with(
+        TurbulenceModel::Rankine,
+        rankine::scene::Induction::Potential,
+    );
+    println!("hydrostatic column after 2 s: kinetic energy {plain:.3e} J plain, {refined:.3e} J with the refinement at beta 1, {potential:.3e} J with its potential induction");
     // The bound: settling noise at most 3x plain's (the restoring vector sign pumped
     // this column to 0.12 J).
-    assert!(
-        refined <= 3.0 * plain,
-        "refined {refined} J vs plain {plain} J"
-    );
+    for e in [refined, potential] {
+        assert!(e <= 3.0 * plain, "refined {e} J vs plain {plain} J");
+    }
 }
 
 /// Largest fluid speed (m/s) over the first second of the reference dam break.
-fn dam_break_peak_speed(model: rankine::scene::TurbulenceModel) -> f64 {
+fn dam_break_peak_speed(
+    model: rankine::scene::TurbulenceModel,
+    induction: rankine::scene::Induction,
+) -> f64 {
     let mut scene = common::shipped("dam_break.toml");
     scene.turbulence.model = model;
     scene.turbulence.beta = 1.0;
+    scene.turbulence.induction = induction;
     let mut w = World::new(&scene).unwrap();
     let mut vmax: f64 = 0.0;
     common::run_until(&mut w, 1.0, |w| {
@@ -257,17 +303,18 @@ fn dam_break_peak_speed(model: rankine::scene::TurbulenceModel) -> f64 {
 
 #[test]
 fn dam_break_at_beta_one_is_stable_without_a_limiter() {
+    use rankine::scene::Induction;
     use rankine::scene::TurbulenceModel;
-    let plain = dam_break_peak_speed(TurbulenceModel::None);
-    let refined = dam_break_peak_speed(TurbulenceModel::Rankine);
-    println!("dam break over 1 s: largest speed {plain:.2} m/s plain, {refined:.2} m/s at beta 1");
+    let plain = dam_break_peak_speed(TurbulenceModel::None, Induction::Sum);
+    let refined = dam_break_peak_speed(TurbulenceModel::Rankine, Induction::Sum);
+    let potential = dam_break_peak_speed(TurbulenceModel::Rankine, Induction::Potential);
+    println!("dam break over 1 s: largest speed {plain:.2} m/s plain, {refined:.2} m/s at beta 1, {potential:.2} m/s with the potential induction");
     // An amplifying feedback grows without bound (the old operator's alternating-sign blow-up
     // reached 700 1/s vorticity, BENCHMARKS.md); a stable refinement may make splashes livelier
     // but keeps them of the flow's own speed: within twice plain IISPH's.
-    assert!(
-        refined < 2.0 * plain,
-        "beta 1 reached {refined} m/s, plain {plain} m/s"
-    );
+    for v in [refined, potential] {
+        assert!(v < 2.0 * plain, "beta 1 reached {v} m/s, plain {plain} m/s");
+    }
 }
 
 /// Kinetic energy at the end of the coarse blocks_fall scene (r = 2 cm) under `model`/`beta`,

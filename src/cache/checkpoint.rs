@@ -1,17 +1,18 @@
 //! The resume checkpoint: the complete persistent [`WorldState`] after an output frame, so that a
 //! killed run restarted with `--resume` continues bit for bit.
 //!
-//! Format (little endian): magic `RNKCKPT4`, u32 bytes per real (4 or 8), u32 scene fingerprint
+//! Format (little endian): magic `RNKCKPT6`, u32 bytes per real (4 or 8), u32 scene fingerprint
 //! (CRC-32 of the scene as run, end time left out: [`crate::simulate::scene_fingerprint`]),
 //! u64 frame, f64 time,
 //! u64 steps, u64 removed, u64 sunk, u64 emitted, u64 leak corrections, u64 nozzle count k and
 //! k f64 jet advances, u64 free-solid count f and 13 f64 per free solid (centre of mass,
 //! orientation quaternion xyzw, velocity, angular velocity), 7 f64 guards (domain min, max,
 //! speed limit), u8 has_omega_prev, u64 particle count n, then x (3n reals), v (3n),
-//! p (n), omega_prev (3n), spin (3n), u32 next particle id, n u32 particle ids, and a CRC-32 of
-//! everything before it. A torn or foreign file is rejected, never half-loaded. Version 4 files
-//! (no ids) and version 3 files (no ids, no scene fingerprint) still load; their particles get the
-//! ids 0..n in stored order. (Solid poses
+//! p (n), omega_prev (3n), spin (3n), u32 next particle id, n u32 particle ids, psi (3n), and a
+//! CRC-32 of everything before it. A torn or foreign file is rejected, never half-loaded. Version 5
+//! files (no psi: they were written before the refinement's potential induction existed) load
+//! with psi = 0; version 4 files (no ids, no psi) and version 3 files (no ids, no psi, no scene
+//! fingerprint) still load, and their particles get the ids 0..n in stored order. (Solid poses
 //! are not stored: they are functions of time.)
 
 use crate::sim::particles::Fluid;
@@ -19,8 +20,10 @@ use crate::sim::WorldState;
 use crate::{Real, Vec3};
 use std::io::{self, Write};
 
-const MAGIC: &[u8; 8] = b"RNKCKPT5";
-/// Version 4: the same without the particle ids.
+const MAGIC: &[u8; 8] = b"RNKCKPT6";
+/// Version 5: the same without psi.
+const MAGIC_V5: &[u8; 8] = b"RNKCKPT5";
+/// Version 4: the same as version 5 without the particle ids.
 const MAGIC_V4: &[u8; 8] = b"RNKCKPT4";
 /// Version 3: the same as version 4 without the scene fingerprint.
 const MAGIC_V3: &[u8; 8] = b"RNKCKPT3";
@@ -131,6 +134,7 @@ pub fn write(
     for id in &s.fluid.id {
         out.write_all(&id.to_le_bytes())?;
     }
+    put_vecs(&mut out, &s.fluid.psi)?;
     let crc = out.hasher.finalize();
     out.inner.write_all(&crc.to_le_bytes())
 }
@@ -140,12 +144,14 @@ impl Checkpoint {
     pub fn decode(bytes: &[u8]) -> Result<Self, CheckpointError> {
         let v3 = bytes.len() >= 8 && &bytes[..8] == MAGIC_V3;
         let v4 = bytes.len() >= 8 && &bytes[..8] == MAGIC_V4;
-        if bytes.len() >= 8 && &bytes[..7] == b"RNKCKPT" && &bytes[..8] != MAGIC && !v3 && !v4 {
+        let v5 = bytes.len() >= 8 && &bytes[..8] == MAGIC_V5;
+        let older = v3 || v4 || v5;
+        if bytes.len() >= 8 && &bytes[..7] == b"RNKCKPT" && &bytes[..8] != MAGIC && !older {
             return Err(CheckpointError::Format(
                 "written by an older rankine version; rerun with --force".into(),
             ));
         }
-        if bytes.len() < 8 || (&bytes[..8] != MAGIC && !v3 && !v4) {
+        if bytes.len() < 8 || (&bytes[..8] != MAGIC && !older) {
             return Err(CheckpointError::Format(
                 "not a rankine checkpoint (bad magic)".into(),
             ));
@@ -218,6 +224,11 @@ impl Checkpoint {
             let ids = (0..n).map(|_| r.u32()).collect::<Result<Vec<_>, _>>()?;
             (next, ids)
         };
+        let psi = if older {
+            vec![Vec3::ZERO; n]
+        } else {
+            r.vecs(n)?
+        };
         if r.at != body.len() {
             return Err(CheckpointError::Corrupt("trailing bytes".into()));
         }
@@ -241,6 +252,7 @@ impl Checkpoint {
                     p,
                     omega_prev,
                     spin,
+                    psi,
                     id,
                     next_id,
                 },
@@ -286,5 +298,55 @@ impl<'a> Cursor<'a> {
         Ok(r.chunks_exact(3)
             .map(|c| Vec3::new(c[0], c[1], c[2]))
             .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state() -> WorldState {
+        let mut fluid = Fluid::default();
+        for k in 0..3 {
+            fluid.push(Vec3::splat(k as Real), Vec3::new(1.0, 0.0, k as Real));
+        }
+        fluid.psi[1] = Vec3::new(0.5, -0.25, 2.0);
+        fluid.omega_prev[2] = Vec3::Z;
+        WorldState {
+            time: 0.5,
+            steps: 10,
+            has_omega_prev: true,
+            fluid,
+            ..Default::default()
+        }
+    }
+
+    /// The vector potential psi of the refinement's potential induction survives a checkpoint.
+    #[test]
+    fn psi_round_trips() {
+        let s = state();
+        let mut bytes = Vec::new();
+        write(Some(7), 3, &s, &mut bytes).unwrap();
+        let c = Checkpoint::decode(&bytes).unwrap();
+        assert_eq!(c.state, s);
+        assert_eq!((c.scene, c.frame), (Some(7), 3));
+    }
+
+    /// A version 5 file (the same without psi) still loads, with psi = 0 and the rest unchanged.
+    #[test]
+    fn version_5_loads_with_zero_psi() {
+        let s = state();
+        let mut bytes = Vec::new();
+        write(Some(7), 3, &s, &mut bytes).unwrap();
+        let psi_bytes = 3 * s.fluid.len() * std::mem::size_of::<Real>();
+        let body_end = bytes.len() - 4 - psi_bytes;
+        let mut v5 = bytes[..body_end].to_vec();
+        v5[..8].copy_from_slice(MAGIC_V5);
+        let crc = crc32fast::hash(&v5);
+        v5.extend_from_slice(&crc.to_le_bytes());
+        let c = Checkpoint::decode(&v5).unwrap();
+        let mut expected = s.clone();
+        expected.fluid.psi = vec![Vec3::ZERO; 3];
+        assert_eq!(c.state, expected);
     }
 }

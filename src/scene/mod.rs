@@ -278,6 +278,18 @@ pub struct Turbulence {
     /// step; `"oseen"`, Eq. (11) as a cap, r_c = beta min(sqrt(4 alpha nu dt), r_c*). Default
     /// `"lattice"`.
     pub core: CoreRadius,
+    /// How the dissipated vorticity is turned into velocity: `"sum"`, the Rankine sum of Eq. 15
+    /// over the kernel support (the paper's); `"potential"`, the cores' far fields superposed,
+    /// dv = curl psi with -lap psi = dOmega, which also restores long waves and keeps back the
+    /// loss of `physical_nu` (docs/study.md, "A non-local induction"). Default `"sum"`.
+    #[serde(skip_serializing_if = "Induction::is_sum")]
+    pub induction: Induction,
+    /// The part of the fluid's kinematic viscosity (m^2/s) that is physical: its loss is not
+    /// restored by `induction = "potential"`, the rest (the artificial viscosity that keeps
+    /// the flow stable) is. Default: the fluid's `viscosity.coefficient` under the artificial
+    /// viscosity (nothing of it restored), 0 otherwise. A river of water sets 1e-6.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub physical_nu: Option<f64>,
     /// Oseen parameter alpha, Eq. (10); used by `core = "oseen"`. Default 1.25643 (solves
     /// e^a = 1 + 2a).
     pub alpha: f64,
@@ -362,12 +374,33 @@ pub enum CoreRadius {
     Oseen,
 }
 
+/// How the Rankine refinement turns the dissipated vorticity into velocity.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Induction {
+    /// dv_i = sum_j 1/2 min(1, r_c^2 / r^2) dOmega_j x x_ij over the kernel support (Eq. 15).
+    #[default]
+    Sum,
+    /// dv = curl psi with -lap psi = dOmega (the Biot-Savart superposition of the cores).
+    Potential,
+}
+
+impl Induction {
+    /// Whether this is the default Rankine sum (left out of the serialised scene, so that the
+    /// fingerprint of a scene that does not use the potential is unchanged).
+    pub fn is_sum(&self) -> bool {
+        *self == Induction::Sum
+    }
+}
+
 impl Default for Turbulence {
     fn default() -> Self {
         Self {
             model: TurbulenceModel::None,
             beta: 0.6,
             core: CoreRadius::default(),
+            induction: Induction::default(),
+            physical_nu: None,
             alpha: 1.25643,
             nu: None,
             epsilon: 0.05,

@@ -499,6 +499,36 @@ fn check_turbulence(c: &mut Checker, s: &Scene) {
             "set turbulence.nu in m^2/s, or use the default core = \"lattice\"",
         );
     }
+    if let Some(nu) = t.physical_nu {
+        if !(nu.is_finite() && nu >= 0.0) {
+            c.fail(
+                "turbulence.physical_nu",
+                format!("must be zero or positive (m^2/s), got {nu}"),
+                "set it in m^2/s (1e-6 for water), or delete it to keep back the loss of viscosity.coefficient",
+            );
+        }
+        if t.induction != Induction::Potential {
+            c.fail(
+                "turbulence.physical_nu",
+                "is used only by induction = \"potential\"; with the default Rankine sum it would do nothing",
+                "delete turbulence.physical_nu, or set turbulence.induction = \"potential\"",
+            );
+        }
+    }
+    if t.induction == Induction::Potential && t.core == CoreRadius::Oseen {
+        c.fail(
+            "turbulence.core",
+            "sets the Rankine sum's core radius, and induction = \"potential\" has no core radius",
+            "delete turbulence.core (and turbulence.nu), or use the default induction = \"sum\"",
+        );
+    }
+    if t.induction == Induction::Potential && t.model != TurbulenceModel::Rankine {
+        c.fail(
+            "turbulence.induction",
+            "is a setting of the Rankine refinement, and turbulence.model is not \"rankine\"",
+            "delete turbulence.induction, or set turbulence.model = \"rankine\"",
+        );
+    }
     c.non_negative("turbulence.epsilon", t.epsilon, "m/s");
     c.non_negative("turbulence.nu_t", t.nu_t, "m^2/s");
     c.non_negative("turbulence.inverse_inertia", t.inverse_inertia, "1/m^2");

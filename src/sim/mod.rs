@@ -542,15 +542,35 @@ impl World {
         self.update_vorticity();
         let t = Instant::now();
         let s = &mut self.state;
-        let report = rankine.refine(
-            &s.fluid.x,
-            &mut s.fluid.v,
-            &self.omega,
-            &s.fluid.omega_prev,
-            s.has_omega_prev,
-            &self.nb,
-            dt,
-        );
+        let report = match &rankine.potential {
+            None => rankine.refine(
+                &s.fluid.x,
+                &mut s.fluid.v,
+                &self.omega,
+                &s.fluid.omega_prev,
+                s.has_omega_prev,
+                &self.nb,
+                dt,
+            ),
+            Some(potential) => {
+                let mass = self.params.mass;
+                let volume: Vec<Real> = self.rho.par_iter().map(|&r| mass / r).collect();
+                rankine.refine_potential(
+                    potential,
+                    &s.fluid.x,
+                    &mut s.fluid.v,
+                    &mut s.fluid.psi,
+                    &self.omega,
+                    &s.fluid.omega_prev,
+                    s.has_omega_prev,
+                    &self.nb,
+                    &self.boundary,
+                    &volume,
+                    self.params.rho0,
+                    dt,
+                )
+            }
+        };
         self.last_refinement = report;
         s.has_omega_prev = true;
         self.vorticity_fresh = false;

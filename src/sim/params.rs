@@ -185,7 +185,11 @@ impl Params {
                 t,
                 &d.kernel,
                 (2.0 * r) as Real,
-                scene.viscosity.coefficient,
+                if scene.viscosity.model == crate::scene::ViscosityModel::Artificial {
+                    scene.viscosity.coefficient
+                } else {
+                    0.0
+                },
             )),
             TurbulenceModel::Micropolar => Turbulence::Micropolar(Micropolar {
                 nu_t: t.nu_t as Real,

@@ -21,6 +21,10 @@ pub struct Fluid {
     /// Angular velocity w of each particle (rad/s), the micropolar model's own state; zero
     /// under the other models.
     pub spin: Vec<Vec3>,
+    /// Vector potential psi of the Rankine refinement's potential induction (m^2/s): the
+    /// solution of -lap psi = dOmega that one relaxed Jacobi sweep per step carries forward
+    /// ([`crate::sim::turbulence::rankine::potential`]); zero under every other setting.
+    pub psi: Vec<Vec3>,
     /// Stable identity of each particle: assigned once, in seeding and emission order, and
     /// carried through every sort and removal (the frame PLY's `id`; the whitewater stage
     /// seeds its random numbers with it).
@@ -49,6 +53,7 @@ impl Fluid {
         self.p.push(0.0);
         self.omega_prev.push(Vec3::ZERO);
         self.spin.push(Vec3::ZERO);
+        self.psi.push(Vec3::ZERO);
     }
 
     /// Reorders every field: particle `k` becomes old particle `perm[k]`.
@@ -58,6 +63,7 @@ impl Fluid {
         self.p = permute(&self.p, perm);
         self.omega_prev = permute(&self.omega_prev, perm);
         self.spin = permute(&self.spin, perm);
+        self.psi = permute(&self.psi, perm);
         self.id = permute(&self.id, perm);
     }
 

@@ -159,3 +159,80 @@ pub fn unit_core_radius(kernel: &CubicSpline, spacing: f64) -> f64 {
     let (g, _) = Lattice::new(kernel, spacing).peak(spacing, probe * probe);
     probe / g.sqrt()
 }
+
+/// Brookshaw's Laplacian on the seeding lattice: the site neighbourhood and the weights
+/// c(y) = -2 V y . gradW(y) / (|y|^2 + eta^2) (1/m^2; eta^2 = 0.01 h^2), one per offset.
+struct Brookshaw {
+    site: SiteNeighbourhood,
+    c: Vec<f64>,
+}
+
+impl Brookshaw {
+    fn new(kernel: &CubicSpline, spacing: f64) -> Self {
+        let site = SiteNeighbourhood::new(kernel, spacing);
+        let h = kernel.support() as f64;
+        let c = site
+            .offsets
+            .iter()
+            .zip(&site.grad)
+            .map(|(y, g)| -2.0 * site.volume * y.dot(*g) / (y.length_squared() + 0.01 * h * h))
+            .collect();
+        Self { site, c }
+    }
+
+    /// lambda_B(k) = sum_y c(y) (1 - cos k.y) (1/m^2).
+    fn symbol(&self, k: DVec3) -> f64 {
+        self.site
+            .offsets
+            .iter()
+            .zip(&self.c)
+            .map(|(y, c)| c * (1.0 - k.dot(*y).cos()))
+            .sum()
+    }
+
+    /// g_P(k) = V^2 |Q(k)|^2 / lambda_B(k); 0 at k = 0.
+    fn gain(&self, k: DVec3) -> f64 {
+        let lambda = self.symbol(k);
+        if lambda <= 0.0 {
+            return 0.0;
+        }
+        let q: DVec3 = self
+            .site
+            .offsets
+            .iter()
+            .zip(&self.site.grad)
+            .map(|(y, g)| *g * k.dot(*y).sin())
+            .sum();
+        self.site.volume * self.site.volume * q.length_squared() / lambda
+    }
+}
+
+/// The converged lattice gain of the potential induction ([`super::potential`]) for a
+/// solenoidal vorticity mode of wavenumber `k` (rad/m): the curl of dv = curl psi, with
+/// -lap psi = dOmega solved by Brookshaw's Laplacian, over dOmega,
+///
+///   g_P(k) = V^2 |Q(k)|^2 / lambda_B(k),   lambda_B(k) = sum_y c(y) (1 - cos k.y),
+///
+/// with Q(k) = sum_y gradW(y) sin(k . y) as for the Rankine sum (before the induction's scale).
+/// 1.046 at long waves for the cubic spline at h = 4r, 0 at the lattice cut-off.
+pub fn potential_gain(kernel: &CubicSpline, spacing: f64, k: DVec3) -> f64 {
+    Brookshaw::new(kernel, spacing).gain(k)
+}
+
+/// The largest [`potential_gain`] over the Brillouin zone (1.045 at the default support): the
+/// induction divides by it, so that its peak gain is beta^2.
+pub fn potential_peak(kernel: &CubicSpline, spacing: f64) -> f64 {
+    let b = Brookshaw::new(kernel, spacing);
+    crate::primitives::lattice::largest_over_zone(spacing, |k| b.gain(k))
+}
+
+/// The diagonal of Brookshaw's Laplacian at a lattice site with its full support, sum_y c(y)
+/// (1/m^2; 4.27 / d^2 at the default support), and the largest lambda_B(k) / sum_y c(y) over
+/// the zone (1.36 there): the relaxed Jacobi sweep's factor 1 - w lambda_B / D stays in [0, 1)
+/// for a relaxation w up to 1 / that ratio.
+pub fn potential_diagonal(kernel: &CubicSpline, spacing: f64) -> (f64, f64) {
+    let b = Brookshaw::new(kernel, spacing);
+    let diagonal: f64 = b.c.iter().sum();
+    let ratio = crate::primitives::lattice::largest_over_zone(spacing, |k| b.symbol(k) / diagonal);
+    (diagonal, ratio)
+}

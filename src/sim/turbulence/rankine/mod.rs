@@ -50,11 +50,14 @@
 //! nothing; beta = 0 gives r_c = 0 and leaves the velocity bit for bit unchanged.
 
 pub mod gain;
+pub mod potential;
 
 use crate::primitives::kernel::CubicSpline;
-use crate::scene::{CoreRadius, Turbulence};
+use crate::scene::{CoreRadius, Induction, Turbulence};
+use crate::sim::solids::boundary::BoundaryModel;
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
+use potential::Potential;
 use rayon::prelude::*;
 
 /// The refinement's parameters.
@@ -67,6 +70,8 @@ pub struct Rankine {
     /// Eq. (11) cap sqrt(4 alpha nu dt) on the core, with the Oseen parameter alpha and the
     /// kinematic viscosity nu (m^2/s), when the scene asks for `core = "oseen"`.
     pub oseen: Option<(Real, Real)>,
+    /// The potential induction (`induction = "potential"`) in place of the Rankine sum.
+    pub potential: Option<Potential>,
 }
 
 /// What one refinement did.
@@ -78,10 +83,13 @@ pub struct RefineReport {
 
 impl Rankine {
     /// From the scene's `[turbulence]` table, for `kernel` on the seeding lattice of spacing
-    /// `spacing` (m); `fluid_nu` (m^2/s) is the fluid's kinematic viscosity, the default of
-    /// `turbulence.nu` under `core = "oseen"`.
+    /// `spacing` (m); `fluid_nu` (m^2/s) is the fluid's kinematic viscosity (0 when the viscosity
+    /// model has none), the default of `turbulence.nu` under `core = "oseen"` and of
+    /// `turbulence.physical_nu` under `induction = "potential"`.
     pub fn new(t: &Turbulence, kernel: &CubicSpline, spacing: Real, fluid_nu: f64) -> Self {
         Self {
+            potential: (t.induction == Induction::Potential)
+                .then(|| Potential::new(kernel, spacing as f64, t.physical_nu.unwrap_or(fluid_nu))),
             beta: t.beta as Real,
             unit_core: gain::unit_core_radius(kernel, spacing as f64) as Real,
             oseen: (t.core == CoreRadius::Oseen)
@@ -109,6 +117,56 @@ impl Rankine {
         } else {
             Vec3::ZERO
         }
+    }
+
+    /// [`Rankine::dissipated`] with `kept` (1/s), the magnitude the physical viscosity removed,
+    /// not counted as dissipated: max(0, |omega~_prev| - kept - |omega|) omega / |omega|.
+    #[inline]
+    pub fn dissipated_keeping(refined_prev: Vec3, omega: Vec3, kept: Real) -> Vec3 {
+        let (before, now) = ((refined_prev.length() - kept).max(0.0), omega.length());
+        if before > now && now > 0.0 {
+            omega * ((before - now) / now)
+        } else {
+            Vec3::ZERO
+        }
+    }
+
+    /// Algorithm 1, lines 3-6 with the potential induction ([`potential`]) in place of the
+    /// Rankine sum: dOmega with the physical viscous loss kept back, then
+    /// v += s beta^2 curl psi and one sweep of -lap psi = dOmega. `volume` holds m/rho per fluid
+    /// particle (m^3), `rho0` is the rest density (kg/m^3). As for [`Rankine::refine`], the
+    /// caller then stores the refined vorticity in `omega_prev`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn refine_potential(
+        &self,
+        potential: &Potential,
+        x: &[Vec3],
+        v: &mut [Vec3],
+        psi: &mut [Vec3],
+        omega: &[Vec3],
+        omega_prev: &[Vec3],
+        has_prev: bool,
+        nb: &Neighborhood,
+        bnd: &BoundaryModel,
+        volume: &[Real],
+        rho0: Real,
+        dt: Real,
+    ) -> RefineReport {
+        let report = RefineReport {
+            core_radius: self.core_radius(dt) as f64,
+        };
+        if !has_prev || self.beta <= 0.0 {
+            return report;
+        }
+        let kept = potential.kept_back(dt, volume, x, omega, nb);
+        let d_omega: Vec<Vec3> = omega_prev
+            .par_iter()
+            .zip(omega)
+            .zip(&kept)
+            .map(|((&p, &w), &k)| Self::dissipated_keeping(p, w, k))
+            .collect();
+        potential.induce(self.beta, x, v, psi, &d_omega, volume, nb, bnd, rho0);
+        report
     }
 
     /// Algorithm 1, lines 3-6: v += dv for the vorticity `omega` of this step (Eq. 6) and the
