@@ -48,6 +48,12 @@
 //!
 //! A uniform dOmega over a symmetric neighbourhood and a rigid rotation (dOmega = 0) both add
 //! nothing; beta = 0 gives r_c = 0 and leaves the velocity bit for bit unchanged.
+//!
+//! **The potential induction** (`turbulence.induction = "potential"`, [`potential`]) replaces
+//! step 4's sum, whose gain falls as k^2 towards long waves (0.05 for a 20 d Taylor-Green cell),
+//! by the cores superposed over the whole fluid, dv = s beta^2 curl psi with -lap psi = dOmega,
+//! and measures dOmega in step 2 with the physical viscosity's loss kept back
+//! ([`Rankine::dissipated_keeping`]). Steps 1 and 2 and the refined state are the same.
 
 pub mod gain;
 pub mod potential;
