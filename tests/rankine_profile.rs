@@ -308,7 +308,10 @@ fn potential_gain_is_at_most_beta_squared_and_its_sweep_does_not_overshoot() {
         let hi = octant_grid(d)
             .map(|k| scale * gain::potential_gain(&kernel, d, k))
             .fold(f64::MIN, f64::max);
-        let (diagonal, ratio) = gain::potential_diagonal(&kernel, d);
+        let (diagonal, ratio) = (
+            gain::potential_diagonal(&kernel, d),
+            gain::potential_sweep_ratio(&kernel, d),
+        );
         println!(
             "support {f} r: potential scale {scale:.4}, largest scaled gain {hi:.4}, diagonal {:.3} / d^2, largest lambda_B / D {ratio:.3}",
             diagonal * d * d

@@ -227,12 +227,16 @@ pub fn potential_peak(kernel: &CubicSpline, spacing: f64) -> f64 {
 }
 
 /// The diagonal of Brookshaw's Laplacian at a lattice site with its full support, sum_y c(y)
-/// (1/m^2; 4.27 / d^2 at the default support), and the largest lambda_B(k) / sum_y c(y) over
-/// the zone (1.36 there): the relaxed Jacobi sweep's factor 1 - w lambda_B / D stays in [0, 1)
-/// for a relaxation w up to 1 / that ratio.
-pub fn potential_diagonal(kernel: &CubicSpline, spacing: f64) -> (f64, f64) {
+/// (1/m^2; 4.27 / d^2 at the default support).
+pub fn potential_diagonal(kernel: &CubicSpline, spacing: f64) -> f64 {
+    Brookshaw::new(kernel, spacing).c.iter().sum()
+}
+
+/// The largest lambda_B(k) / sum_y c(y) over the zone (1.36 at the default support): the relaxed
+/// Jacobi sweep's factor 1 - w lambda_B / D stays in [0, 1) for a relaxation w up to 1 / that
+/// ratio.
+pub fn potential_sweep_ratio(kernel: &CubicSpline, spacing: f64) -> f64 {
     let b = Brookshaw::new(kernel, spacing);
     let diagonal: f64 = b.c.iter().sum();
-    let ratio = crate::primitives::lattice::largest_over_zone(spacing, |k| b.symbol(k) / diagonal);
-    (diagonal, ratio)
+    crate::primitives::lattice::largest_over_zone(spacing, |k| b.symbol(k) / diagonal)
 }

@@ -117,12 +117,7 @@ impl Rankine {
     /// dissipated, along the current vorticity.
     #[inline]
     pub fn dissipated(refined_prev: Vec3, omega: Vec3) -> Vec3 {
-        let (before, now) = (refined_prev.length(), omega.length());
-        if before > now && now > 0.0 {
-            omega * ((before - now) / now)
-        } else {
-            Vec3::ZERO
-        }
+        Self::dissipated_keeping(refined_prev, omega, 0.0)
     }
 
     /// [`Rankine::dissipated`] with `kept` (1/s), the magnitude the physical viscosity removed,

@@ -69,7 +69,7 @@ impl Potential {
         let h = kernel.support();
         Self {
             scale: (1.0 / gain::potential_peak(kernel, spacing)) as Real,
-            diagonal: gain::potential_diagonal(kernel, spacing).0 as Real,
+            diagonal: gain::potential_diagonal(kernel, spacing) as Real,
             eta2: 0.01 * h * h,
             physical_nu: physical_nu as Real,
         }
