@@ -133,9 +133,10 @@ impl Rankine {
     }
 
     /// Algorithm 1, lines 3-6 with the potential induction ([`potential`]) in place of the
-    /// Rankine sum: dOmega with the physical viscous loss kept back, then
-    /// v += s beta^2 curl psi and one sweep of -lap psi = dOmega. `volume` holds m/rho per fluid
-    /// particle (m^3), `rho0` is the rest density (kg/m^3). As for [`Rankine::refine`], the
+    /// Rankine sum, in one pass over the pairs ([`Potential::induce`]): dOmega with the physical
+    /// viscous loss kept back, v += s beta^2 curl psi and one sweep of -lap psi = dOmega (the
+    /// kept-back Laplacian has the sweep's weights, so it costs no pass of its own). `volume`
+    /// holds m/rho per fluid particle (m^3), `rho0` is the rest density (kg/m^3). As for [`Rankine::refine`], the
     /// caller then stores the refined vorticity in `omega_prev`.
     #[allow(clippy::too_many_arguments)]
     pub fn refine_potential(
@@ -159,14 +160,9 @@ impl Rankine {
         if !has_prev || self.beta <= 0.0 {
             return report;
         }
-        let kept = potential.kept_back(dt, volume, x, omega, nb);
-        let d_omega: Vec<Vec3> = omega_prev
-            .par_iter()
-            .zip(omega)
-            .zip(&kept)
-            .map(|((&p, &w), &k)| Self::dissipated_keeping(p, w, k))
-            .collect();
-        potential.induce(self.beta, x, v, psi, &d_omega, volume, nb, bnd, rho0);
+        potential.induce(
+            self.beta, dt, x, v, psi, omega, omega_prev, volume, nb, bnd, rho0,
+        );
         report
     }
 

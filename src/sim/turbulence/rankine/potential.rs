@@ -23,7 +23,7 @@
 //! - s = 1 / max_k g_P(k) ([`gain::potential_peak`]; 0.957 at the default support), so that the
 //!   peak lattice gain is beta^2, as for the Rankine sum.
 //! - dOmega is measured as for the Rankine sum, with the loss that the scene's physical
-//!   viscosity accounts for kept back ([`Potential::kept_back`]): the refinement restores what
+//!   viscosity accounts for kept back ([`Potential::induce`]): the refinement restores what
 //!   the artificial viscosity and the discretisation take, not the physical decay.
 //!
 //! **Why it cannot amplify** (the linear analysis on the seeding lattice of [`gain`]). At
@@ -38,7 +38,7 @@
 
 use crate::primitives::kernel::CubicSpline;
 use crate::sim::solids::boundary::BoundaryModel;
-use crate::sim::turbulence::rankine::gain;
+use crate::sim::turbulence::rankine::{gain, Rankine};
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use rayon::prelude::*;
@@ -75,71 +75,46 @@ impl Potential {
         }
     }
 
-    /// The magnitude of vorticity (1/s) the physical viscosity removes from particle i in a step
-    /// of `dt` s, nu dt max(0, -omega^_i . lap(omega)_i), with Brookshaw's Laplacian over the
-    /// fluid neighbours: what the next comparison must not count as dissipated.
-    pub fn kept_back(
-        &self,
-        dt: Real,
-        volume: &[Real],
-        x: &[Vec3],
-        omega: &[Vec3],
-        nb: &Neighborhood,
-    ) -> Vec<Real> {
-        if self.physical_nu == 0.0 {
-            return vec![0.0; omega.len()];
-        }
-        (0..omega.len())
-            .into_par_iter()
-            .with_min_len(256)
-            .map(|i| {
-                let (xi, wi) = (x[i], omega[i]);
-                let now = wi.length();
-                if now == 0.0 {
-                    return 0.0;
-                }
-                let mut lap = Vec3::ZERO;
-                for (j, g) in nb.fluid.pairs_of(i) {
-                    let xij = xi - x[j];
-                    lap += (wi - omega[j])
-                        * (2.0 * volume[j] * xij.dot(g) / (xij.length_squared() + self.eta2));
-                }
-                (-self.physical_nu * dt * wi.dot(lap) / now).max(0.0)
-            })
-            .collect()
-    }
-
-    /// One step of the induction: v_i += s beta^2 curl(psi)_i with the psi of the last step, and
-    /// psi advanced by one relaxed Jacobi sweep of -lap psi = dOmega (`d_omega`, 1/s).
-    /// `volume` holds m/rho per fluid particle (m^3), `rho0` the rest density (kg/m^3) that turns
-    /// the boundary's Psi_b into volumes.
+    /// One step of the induction, in one pass over the pairs: v_i += s beta^2 curl(psi)_i with
+    /// the psi of the last step, and psi advanced by one relaxed Jacobi sweep of
+    /// -lap psi = dOmega. dOmega_i is measured from this step's vorticity `omega` (Eq. 6, 1/s)
+    /// and the refined vorticity of the last step `omega_prev` ([`Rankine::dissipated_keeping`]),
+    /// with the magnitude the physical viscosity removed in a step of `dt` s kept back:
+    /// nu dt max(0, -omega^_i . lap(omega)_i), the Laplacian of the same weights c_ij over the
+    /// fluid neighbours. `volume` holds m/rho per fluid particle (m^3), `rho0` the rest density
+    /// (kg/m^3) that turns the boundary's Psi_b into volumes.
     #[allow(clippy::too_many_arguments)]
     pub fn induce(
         &self,
         beta: Real,
+        dt: Real,
         x: &[Vec3],
         v: &mut [Vec3],
         psi: &mut [Vec3],
-        d_omega: &[Vec3],
+        omega: &[Vec3],
+        omega_prev: &[Vec3],
         volume: &[Real],
         nb: &Neighborhood,
         bnd: &BoundaryModel,
         rho0: Real,
     ) {
         let gain = self.scale * beta * beta;
+        let keep = self.physical_nu * dt;
         let old: &[Vec3] = psi;
         let out: Vec<(Vec3, Vec3)> = (0..old.len())
             .into_par_iter()
             .with_min_len(256)
             .map(|i| {
-                let (xi, pi) = (x[i], old[i]);
+                let (xi, pi, wi) = (x[i], old[i], omega[i]);
                 let (mut sum, mut diagonal, mut curl) = (Vec3::ZERO, 0.0, Vec3::ZERO);
+                let mut lap = Vec3::ZERO;
                 for (j, g) in nb.fluid.pairs_of(i) {
                     let xij = xi - x[j];
                     let c = -2.0 * volume[j] * xij.dot(g) / (xij.length_squared() + self.eta2);
                     sum += old[j] * c;
                     diagonal += c;
                     curl += (pi - old[j]).cross(g) * volume[j];
+                    lap += (wi - omega[j]) * -c;
                 }
                 for (b, g) in nb.boundary.pairs_of(i) {
                     let xib = xi - bnd.x[b];
@@ -147,8 +122,15 @@ impl Potential {
                     diagonal += -2.0 * vb * xib.dot(g) / (xib.length_squared() + self.eta2);
                     curl += pi.cross(g) * vb;
                 }
+                let now = wi.length();
+                let kept = if keep == 0.0 || now == 0.0 {
+                    0.0
+                } else {
+                    (-keep * wi.dot(lap) / now).max(0.0)
+                };
+                let d_omega = Rankine::dissipated_keeping(omega_prev[i], wi, kept);
                 let diagonal = diagonal.max(self.diagonal);
-                let next = pi + ((sum + d_omega[i]) / diagonal - pi) * RELAXATION;
+                let next = pi + ((sum + d_omega) / diagonal - pi) * RELAXATION;
                 (curl * gain, next)
             })
             .collect();
