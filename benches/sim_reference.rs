@@ -1,5 +1,6 @@
 //! Reference-scene benchmark: every rankine model and solver against SPlisHSPlasH on the same dam
-//! break, alternating runs in one command: rankine IISPH plain, plus the Rankine refinement,
+//! break, alternating runs in one command: rankine IISPH plain, plus the Rankine refinement
+//! (its default Rankine sum, and its potential induction, `turbulence.induction = "potential"`),
 //! plus micropolar, plus vorticity confinement, plus particle shifting (`solver.shifting` 4),
 //! plus shifting with the impact guard (`solver.max_compression` 0.02, issue 16's impact
 //! settings), rankine DFSPH; SPlisHSPlasH IISPH and DFSPH.
@@ -16,7 +17,7 @@
 //! `pysplishsplash` (created under `target/peers/venv` on first use, or `RANKINE_PEER_VENV`).
 //! Timing covers the stepping only (no setup, no output), wall clock, at the given thread count.
 
-use rankine::scene::{SolverKind, TurbulenceModel};
+use rankine::scene::{Induction, SolverKind, TurbulenceModel};
 use rankine::sim::World;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -95,6 +96,8 @@ struct Config {
     label: &'static str,
     solver: SolverKind,
     model: TurbulenceModel,
+    /// How the Rankine refinement induces its velocity (`turbulence.induction`).
+    induction: Induction,
     /// Particle shifting coefficient `solver.shifting` (0 = off).
     shifting: f64,
     /// Impact guard `solver.max_compression` (fraction of rho0; 0 = off).
@@ -102,11 +105,12 @@ struct Config {
 }
 
 /// The rankine runs of a round, in order.
-const OURS: [Config; 7] = [
+const OURS: [Config; 8] = [
     Config {
         label: "rankine IISPH",
         solver: SolverKind::Iisph,
         model: TurbulenceModel::None,
+        induction: Induction::Sum,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -114,6 +118,15 @@ const OURS: [Config; 7] = [
         label: "rankine IISPH + Rankine",
         solver: SolverKind::Iisph,
         model: TurbulenceModel::Rankine,
+        induction: Induction::Sum,
+        shifting: 0.0,
+        max_compression: 0.0,
+    },
+    Config {
+        label: "rankine IISPH + Rankine potential",
+        solver: SolverKind::Iisph,
+        model: TurbulenceModel::Rankine,
+        induction: Induction::Potential,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -121,6 +134,7 @@ const OURS: [Config; 7] = [
         label: "rankine IISPH + micropolar",
         solver: SolverKind::Iisph,
         model: TurbulenceModel::Micropolar,
+        induction: Induction::Sum,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -128,6 +142,7 @@ const OURS: [Config; 7] = [
         label: "rankine IISPH + confinement",
         solver: SolverKind::Iisph,
         model: TurbulenceModel::VorticityConfinement,
+        induction: Induction::Sum,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -135,6 +150,7 @@ const OURS: [Config; 7] = [
         label: "rankine IISPH + shifting",
         solver: SolverKind::Iisph,
         model: TurbulenceModel::None,
+        induction: Induction::Sum,
         shifting: 4.0,
         max_compression: 0.0,
     },
@@ -142,6 +158,7 @@ const OURS: [Config; 7] = [
         label: "rankine IISPH + shifting + guard",
         solver: SolverKind::Iisph,
         model: TurbulenceModel::None,
+        induction: Induction::Sum,
         shifting: 4.0,
         max_compression: 0.02,
     },
@@ -149,6 +166,7 @@ const OURS: [Config; 7] = [
         label: "rankine DFSPH",
         solver: SolverKind::Dfsph,
         model: TurbulenceModel::None,
+        induction: Induction::Sum,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -161,6 +179,7 @@ fn ours(c: &Config, end_time: f64) -> Run {
     scene.solver.dt = Some(0.001);
     scene.solver.max_avg_density_error = 0.001;
     scene.turbulence.model = c.model;
+    scene.turbulence.induction = c.induction;
     scene.solver.kind = c.solver;
     scene.solver.shifting = c.shifting;
     scene.solver.max_compression = c.max_compression;

@@ -51,9 +51,11 @@ fn register_font() {
     });
 }
 
-/// A colour-blind-safe palette (Okabe & Ito 2008), cycled.
+/// The colour of line or point `i`: the colour-blind-safe palette of Okabe & Ito (2008), with
+/// grey for its yellow (unreadable on white), then five darker hues, so that a study of up to
+/// 13 variants (the beta sweep) draws no two in the same colour; cycled beyond.
 fn color(i: usize) -> RGBColor {
-    const P: [RGBColor; 8] = [
+    const P: [RGBColor; 13] = [
         RGBColor(0, 0, 0),
         RGBColor(230, 159, 0),
         RGBColor(86, 180, 233),
@@ -62,6 +64,11 @@ fn color(i: usize) -> RGBColor {
         RGBColor(0, 114, 178),
         RGBColor(204, 121, 167),
         RGBColor(150, 150, 150),
+        RGBColor(117, 112, 179),
+        RGBColor(140, 86, 75),
+        RGBColor(128, 128, 0),
+        RGBColor(153, 0, 0),
+        RGBColor(0, 128, 128),
     ];
     P[i % P.len()]
 }
