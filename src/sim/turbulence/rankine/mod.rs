@@ -136,8 +136,8 @@ impl Rankine {
     /// Rankine sum, in one pass over the pairs ([`Potential::induce`]): dOmega with the physical
     /// viscous loss kept back, v += s beta^2 curl psi and one sweep of -lap psi = dOmega (the
     /// kept-back Laplacian has the sweep's weights, so it costs no pass of its own). `volume`
-    /// holds m/rho per fluid particle (m^3), `rho0` is the rest density (kg/m^3). As for [`Rankine::refine`], the
-    /// caller then stores the refined vorticity in `omega_prev`.
+    /// holds m/rho per fluid particle (m^3), `rho0` is the rest density (kg/m^3). As for
+    /// [`Rankine::refine`], the caller then stores the refined vorticity in `omega_prev`.
     #[allow(clippy::too_many_arguments)]
     pub fn refine_potential(
         &self,
