@@ -1,6 +1,7 @@
 //! Reference-scene benchmark: every rankine model and solver against SPlisHSPlasH on the same dam
 //! break, alternating runs in one command: rankine IISPH plain, plus the Rankine refinement
-//! (its default Rankine sum, and its potential induction, `turbulence.induction = "potential"`),
+//! (its default Rankine sum, the sum on every 2nd and every 3rd step, `turbulence.interval`, and
+//! its potential induction, `turbulence.induction = "potential"`),
 //! plus micropolar, plus vorticity confinement, plus particle shifting (`solver.shifting` 4),
 //! plus shifting with the impact guard (`solver.max_compression` 0.02, issue 16's impact
 //! settings), rankine DFSPH; SPlisHSPlasH IISPH and DFSPH.
@@ -98,6 +99,8 @@ struct Config {
     model: TurbulenceModel,
     /// How the Rankine refinement induces its velocity (`turbulence.induction`).
     induction: Induction,
+    /// Steps between refinements (`turbulence.interval`; 1 = every step).
+    interval: u32,
     /// Particle shifting coefficient `solver.shifting` (0 = off).
     shifting: f64,
     /// Impact guard `solver.max_compression` (fraction of rho0; 0 = off).
@@ -105,12 +108,13 @@ struct Config {
 }
 
 /// The rankine runs of a round, in order.
-const OURS: [Config; 8] = [
+const OURS: [Config; 10] = [
     Config {
         label: "rankine IISPH",
         solver: SolverKind::Iisph,
         model: TurbulenceModel::None,
         induction: Induction::Sum,
+        interval: 1,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -119,6 +123,25 @@ const OURS: [Config; 8] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::Rankine,
         induction: Induction::Sum,
+        interval: 1,
+        shifting: 0.0,
+        max_compression: 0.0,
+    },
+    Config {
+        label: "rankine IISPH + Rankine, every 2nd step",
+        solver: SolverKind::Iisph,
+        model: TurbulenceModel::Rankine,
+        induction: Induction::Sum,
+        interval: 2,
+        shifting: 0.0,
+        max_compression: 0.0,
+    },
+    Config {
+        label: "rankine IISPH + Rankine, every 3rd step",
+        solver: SolverKind::Iisph,
+        model: TurbulenceModel::Rankine,
+        induction: Induction::Sum,
+        interval: 3,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -127,6 +150,7 @@ const OURS: [Config; 8] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::Rankine,
         induction: Induction::Potential,
+        interval: 1,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -135,6 +159,7 @@ const OURS: [Config; 8] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::Micropolar,
         induction: Induction::Sum,
+        interval: 1,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -143,6 +168,7 @@ const OURS: [Config; 8] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::VorticityConfinement,
         induction: Induction::Sum,
+        interval: 1,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -151,6 +177,7 @@ const OURS: [Config; 8] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::None,
         induction: Induction::Sum,
+        interval: 1,
         shifting: 4.0,
         max_compression: 0.0,
     },
@@ -159,6 +186,7 @@ const OURS: [Config; 8] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::None,
         induction: Induction::Sum,
+        interval: 1,
         shifting: 4.0,
         max_compression: 0.02,
     },
@@ -167,6 +195,7 @@ const OURS: [Config; 8] = [
         solver: SolverKind::Dfsph,
         model: TurbulenceModel::None,
         induction: Induction::Sum,
+        interval: 1,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -180,6 +209,7 @@ fn ours(c: &Config, end_time: f64) -> Run {
     scene.solver.max_avg_density_error = 0.001;
     scene.turbulence.model = c.model;
     scene.turbulence.induction = c.induction;
+    scene.turbulence.interval = c.interval;
     scene.solver.kind = c.solver;
     scene.solver.shifting = c.shifting;
     scene.solver.max_compression = c.max_compression;
@@ -384,7 +414,7 @@ fn main() {
         o.end_time, o.threads, o.rounds
     );
     println!(
-        "{:<32} {:>8} {:>8} {:>6} {:>9} {:>10} {:>7} {:>9} {:>9} {:>9} {:>8}",
+        "{:<40} {:>8} {:>8} {:>6} {:>9} {:>10} {:>7} {:>9} {:>9} {:>9} {:>8}",
         "tool",
         "fluid",
         "boundary",
@@ -410,7 +440,7 @@ fn main() {
         med.insert(t.clone(), ns);
         let r = rs[0];
         println!(
-            "{:<32} {:>8} {:>8} {:>6} {:>9.2} {:>10.0} {:>7.2} {:>8.3}% {:>8.2}% {:>8.2}% {:>8}",
+            "{:<40} {:>8} {:>8} {:>6} {:>9.2} {:>10.0} {:>7.2} {:>8.3}% {:>8.2}% {:>8.2}% {:>8}",
             t,
             r.fluid,
             r.boundary,

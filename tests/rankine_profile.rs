@@ -32,6 +32,7 @@ fn rankine(beta: f64) -> Rankine {
         unit_core: 1.0,
         oseen: Some((1.25643, 0.05)),
         potential: None,
+        interval: 1,
     }
 }
 

@@ -168,13 +168,52 @@ fn resume_continues_the_potential_induction_bit_identically() {
         "model = \"rankine\"\ninduction = \"potential\"\n",
     );
     assert!(text.contains("induction"));
-    let scene = common::write(dir.path(), "s.toml", &text);
-    let reference = dir.path().join("reference");
+    let (scene, reference, resumed) = reference_and_stopped_at_0_2_s(dir.path(), &text);
+    let o = common::simulate(&scene, &resumed, &["--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_same_frames_and_stats(&reference, &resumed, 16, "resume");
+}
+
+/// Writes `text` as a scene in `dir`, simulates it whole into `reference` and to 0.2 s only
+/// into `resumed`; returns (scene, reference, resumed).
+fn reference_and_stopped_at_0_2_s(
+    dir: &std::path::Path,
+    text: &str,
+) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf) {
+    let scene = common::write(dir, "s.toml", text);
+    let reference = dir.join("reference");
     let o = common::simulate(&scene, &reference, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let resumed = dir.path().join("resumed");
+    let resumed = dir.join("resumed");
     let o = common::simulate(&scene, &resumed, &["--end-time", "0.2"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (scene, reference, resumed)
+}
+
+#[test]
+fn resume_between_two_refinements_continues_bit_identically() {
+    // With `turbulence.interval` the refined state of the last refinement waits in the
+    // checkpoint for several steps; a stop between two refinements must not lose or move it.
+    let dir = common::tempdir();
+    let interval = 7;
+    let text = SCENE.replace(
+        "model = \"rankine\"\n",
+        &format!("model = \"rankine\"\ninterval = {interval}\n"),
+    );
+    assert!(text.contains("interval"));
+    let (scene, reference, resumed) = reference_and_stopped_at_0_2_s(dir.path(), &text);
+    let stats = std::fs::read_to_string(resumed.join("stats.csv")).unwrap();
+    let steps: u64 = stats
+        .lines()
+        .last()
+        .and_then(|l| l.split(',').nth(2))
+        .and_then(|s| s.parse().ok())
+        .expect("the steps column of stats.csv");
+    assert_ne!(
+        steps % interval,
+        0,
+        "the stop must fall between two refinements ({steps} steps)"
+    );
     let o = common::simulate(&scene, &resumed, &["--resume"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_same_frames_and_stats(&reference, &resumed, 16, "resume");

@@ -19,7 +19,7 @@ const D: f64 = 0.01;
 /// Kinetic energy E(t)/E(0) at `times` (s) and the analytic viscous decay there, for `n` x `n`
 /// cells of side `cell` d under turbulence `model` with core control `beta`.
 fn taylor_green(cell: f64, n: usize, model: &str, beta: f64, times: &[f64]) -> Vec<(f64, f64)> {
-    taylor_green_with(cell, n, model, beta, "sum", 0.0, times)
+    taylor_green_with(cell, n, model, beta, "", 0.0, times)
 }
 
 /// [`taylor_green`] with particle shifting coefficient `shifting` (`solver.shifting`; 0: off).
@@ -31,22 +31,26 @@ fn taylor_green_shifted(
     shifting: f64,
     times: &[f64],
 ) -> Vec<(f64, f64)> {
-    taylor_green_with(cell, n, model, beta, "sum", shifting, times)
+    taylor_green_with(cell, n, model, beta, "", shifting, times)
 }
 
-/// [`taylor_green`] with the refinement's `induction` (`turbulence.induction`, used when `model`
-/// is `"rankine"`) and particle shifting coefficient `shifting`.
+/// The `[turbulence]` line of the potential induction, for [`taylor_green_with`].
+const POTENTIAL: &str = "induction = \"potential\"";
+
+/// [`taylor_green`] with more of the refinement's settings, `refinement` (`[turbulence]` lines
+/// such as [`POTENTIAL`] or `interval = 3`, used when `model` is `"rankine"`; "" for the
+/// defaults), and particle shifting coefficient `shifting`.
 fn taylor_green_with(
     cell: f64,
     n: usize,
     model: &str,
     beta: f64,
-    induction: &str,
+    refinement: &str,
     shifting: f64,
     times: &[f64],
 ) -> Vec<(f64, f64)> {
-    let induction = if model == "rankine" {
-        format!("induction = \"{induction}\"\n")
+    let refinement = if model == "rankine" && !refinement.is_empty() {
+        format!("{refinement}\n")
     } else {
         String::new()
     };
@@ -55,7 +59,7 @@ fn taylor_green_with(
     let scene = common::scene(&format!(
         "particle_radius = {r}\ngravity = [0.0, 0.0, 0.0]\n[output]\nend_time = {end}\n\
          [viscosity]\nmodel = \"artificial\"\ncoefficient = {NU}\n[solver]\ndt = 0.0025\nshifting = {shifting}\n\
-         [turbulence]\nmodel = \"{model}\"\nbeta = {beta}\n{induction}\
+         [turbulence]\nmodel = \"{model}\"\nbeta = {beta}\n{refinement}\
          [[fluid]]\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l}, {l}, {depth}]\n\
          [[boundary]]\nshape = \"container\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l}, {l}, {depth}]\n",
         r = 0.5 * D,
@@ -82,12 +86,13 @@ fn taylor_green_with(
 
 /// E/E0 at every sample time for each beta (beta 0 = plain IISPH, `model = "none"`).
 fn sweep(cell: f64, n: usize, betas: &[f64], times: &[f64]) -> Vec<Vec<(f64, f64)>> {
-    sweep_with("sum", cell, n, betas, times)
+    sweep_with("", cell, n, betas, times)
 }
 
-/// [`sweep`] with the refinement's `induction`.
+/// [`sweep`] with more of the refinement's settings (`refinement`, as for
+/// [`taylor_green_with`]).
 fn sweep_with(
-    induction: &str,
+    refinement: &str,
     cell: f64,
     n: usize,
     betas: &[f64],
@@ -97,7 +102,7 @@ fn sweep_with(
         .iter()
         .map(|&b| {
             let model = if b == 0.0 { "none" } else { "rankine" };
-            taylor_green_with(cell, n, model, b, induction, 0.0, times)
+            taylor_green_with(cell, n, model, b, refinement, 0.0, times)
         })
         .collect()
 }
@@ -129,8 +134,24 @@ fn energy_rises_with_beta_and_stays_below_the_viscous_decay() {
 #[test]
 fn potential_energy_rises_with_beta_and_stays_below_the_viscous_decay() {
     let times = [0.25, 0.5, 0.75, 1.0];
-    let runs = sweep_with("potential", 20.0, 1, &BETAS, &times);
+    let runs = sweep_with(POTENTIAL, 20.0, 1, &BETAS, &times);
     print("Taylor-Green 20 d cell, potential", &BETAS, &times, &runs);
+    assert_rises_with_beta_below_the_decay(&times, &runs);
+}
+
+/// The same with the refinement on every third step only (`turbulence.interval = 3`), which
+/// gives back what the three steps since the last refinement dissipated (measured 2026-12-24:
+/// E/E0 at 1 s 0.0782 at beta 1, plain 0.0641, analytic 0.1389; every step: 0.0860).
+#[test]
+fn refinement_every_third_step_rises_with_beta_and_stays_below_the_viscous_decay() {
+    let times = [0.25, 0.5, 0.75, 1.0];
+    let runs = sweep_with("interval = 3", 20.0, 1, &BETAS, &times);
+    print(
+        "Taylor-Green 20 d cell, every third step",
+        &BETAS,
+        &times,
+        &runs,
+    );
     assert_rises_with_beta_below_the_decay(&times, &runs);
 }
 
@@ -144,7 +165,7 @@ fn potential_closes_both_gaps_without_overshoot() {
     let coarse = [0.25, 0.5, 0.75, 1.0];
     let fine: Vec<f64> = (1..=10).map(|k| 0.01 * k as f64).collect();
     for (cell, n, times, target) in [(20.0, 1, &coarse[..], 0.25), (6.0, 4, &fine[..], 0.5)] {
-        let runs = sweep_with("potential", cell, n, &[0.0, 1.0], times);
+        let runs = sweep_with(POTENTIAL, cell, n, &[0.0, 1.0], times);
         print(
             &format!("Taylor-Green {cell} d cells, potential"),
             &[0.0, 1.0],

@@ -34,9 +34,16 @@ fn wake_vorticity(w: &mut World) -> (f64, f64) {
 /// The river of `scenes/river_hemisphere.toml` under the Rankine refinement with core control
 /// `beta` (0: plain IISPH).
 fn river(beta: f64) -> World {
+    river_every(beta, 1)
+}
+
+/// [`river`] refined on every `interval`-th step (`turbulence.interval`).
+fn river_every(beta: f64, interval: u32) -> World {
     let mut scene = common::shipped("river_hemisphere.toml");
     if beta == 0.0 {
         scene.turbulence.model = rankine::scene::TurbulenceModel::None;
+    } else {
+        scene.turbulence.interval = interval;
     }
     scene.turbulence.beta = beta;
     World::new(&scene).unwrap()
@@ -86,6 +93,15 @@ fn river_potential(beta: f64) -> World {
 fn potential_wake_vorticity_rises_with_beta_at_the_same_energy() {
     let betas = [0.0, 0.6, 1.0];
     let runs: Vec<(f64, f64, f64)> = betas.iter().map(|&b| wake_of(river_potential(b))).collect();
+    assert_rises_with_beta(&betas, &runs);
+}
+
+/// The wake acceptance with the refinement on every third step only (`turbulence.interval = 3`,
+/// a third of its cost; docs/study.md, "The refinement every k-th step").
+#[test]
+fn wake_vorticity_rises_with_beta_when_refined_every_third_step() {
+    let betas = [0.0, 0.6, 1.0];
+    let runs: Vec<(f64, f64, f64)> = betas.iter().map(|&b| wake_of(river_every(b, 3))).collect();
     assert_rises_with_beta(&betas, &runs);
 }
 
@@ -260,10 +276,20 @@ fn column_energy_with(
     model: rankine::scene::TurbulenceModel,
     induction: rankine::scene::Induction,
 ) -> f64 {
+    column_energy_every(model, induction, 1)
+}
+
+/// [`column_energy_with`] refined on every `interval`-th step (`turbulence.interval`).
+fn column_energy_every(
+    model: rankine::scene::TurbulenceModel,
+    induction: rankine::scene::Induction,
+    interval: u32,
+) -> f64 {
     common::column_energy_after_2_s(|scene| {
         scene.turbulence.model = model;
         scene.turbulence.beta = 1.0;
         scene.turbulence.induction = induction;
+        scene.turbulence.interval = interval;
     })
 }
 
@@ -276,10 +302,11 @@ fn a_column_at_rest_stays_at_rest_with_refinement() {
         TurbulenceModel::Rankine,
         rankine::scene::Induction::Potential,
     );
-    println!("hydrostatic column after 2 s: kinetic energy {plain:.3e} J plain, {refined:.3e} J with the refinement at beta 1, {potential:.3e} J with its potential induction");
+    let every3 = column_energy_every(TurbulenceModel::Rankine, rankine::scene::Induction::Sum, 3);
+    println!("hydrostatic column after 2 s: kinetic energy {plain:.3e} J plain, {refined:.3e} J with the refinement at beta 1, {potential:.3e} J with its potential induction, {every3:.3e} J refined every 3rd step");
     // The bound: settling noise at most 3x plain's (the restoring vector sign pumped
     // this column to 0.12 J).
-    for e in [refined, potential] {
+    for e in [refined, potential, every3] {
         assert!(e <= 3.0 * plain, "refined {e} J vs plain {plain} J");
     }
 }
@@ -289,10 +316,20 @@ fn dam_break_peak_speed(
     model: rankine::scene::TurbulenceModel,
     induction: rankine::scene::Induction,
 ) -> f64 {
+    dam_break_peak_speed_every(model, induction, 1)
+}
+
+/// [`dam_break_peak_speed`] refined on every `interval`-th step (`turbulence.interval`).
+fn dam_break_peak_speed_every(
+    model: rankine::scene::TurbulenceModel,
+    induction: rankine::scene::Induction,
+    interval: u32,
+) -> f64 {
     let mut scene = common::shipped("dam_break.toml");
     scene.turbulence.model = model;
     scene.turbulence.beta = 1.0;
     scene.turbulence.induction = induction;
+    scene.turbulence.interval = interval;
     let mut w = World::new(&scene).unwrap();
     let mut vmax: f64 = 0.0;
     common::run_until(&mut w, 1.0, |w| {
@@ -308,11 +345,12 @@ fn dam_break_at_beta_one_is_stable_without_a_limiter() {
     let plain = dam_break_peak_speed(TurbulenceModel::None, Induction::Sum);
     let refined = dam_break_peak_speed(TurbulenceModel::Rankine, Induction::Sum);
     let potential = dam_break_peak_speed(TurbulenceModel::Rankine, Induction::Potential);
-    println!("dam break over 1 s: largest speed {plain:.2} m/s plain, {refined:.2} m/s at beta 1, {potential:.2} m/s with the potential induction");
+    let every3 = dam_break_peak_speed_every(TurbulenceModel::Rankine, Induction::Sum, 3);
+    println!("dam break over 1 s: largest speed {plain:.2} m/s plain, {refined:.2} m/s at beta 1, {potential:.2} m/s with the potential induction, {every3:.2} m/s refined every 3rd step");
     // An amplifying feedback grows without bound (the old operator's alternating-sign blow-up
     // reached 700 1/s vorticity, BENCHMARKS.md); a stable refinement may make splashes livelier
     // but keeps them of the flow's own speed: within twice plain IISPH's.
-    for v in [refined, potential] {
+    for v in [refined, potential, every3] {
         assert!(v < 2.0 * plain, "beta 1 reached {v} m/s, plain {plain} m/s");
     }
 }

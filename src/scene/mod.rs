@@ -162,6 +162,11 @@ fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }
 
+/// For `skip_serializing_if`: an interval of one step, the default.
+fn is_one(v: &u32) -> bool {
+    *v == 1
+}
+
 /// Pressure solver parameters (IISPH, Ihmsen et al. 2014).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
@@ -290,6 +295,14 @@ pub struct Turbulence {
     /// viscosity (nothing of it restored), 0 otherwise. A river of water sets 1e-6.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub physical_nu: Option<f64>,
+    /// Steps between refinements (1..=64): the refinement runs on every `interval`-th step only
+    /// and measures the vorticity lost since the refinement before, at about 1/`interval` of its
+    /// cost and under the same lattice bound on the give-back. On real flows it gives back less
+    /// than every step does (on the river wake four fifths at 3, on a slow Taylor-Green vortex
+    /// two thirds; docs/study.md, "The refinement every k-th step"). Default 1, every step
+    /// (Algorithm 1).
+    #[serde(skip_serializing_if = "is_one")]
+    pub interval: u32,
     /// Oseen parameter alpha, Eq. (10); used by `core = "oseen"`. Default 1.25643 (solves
     /// e^a = 1 + 2a).
     pub alpha: f64,
@@ -401,6 +414,7 @@ impl Default for Turbulence {
             core: CoreRadius::default(),
             induction: Induction::default(),
             physical_nu: None,
+            interval: 1,
             alpha: 1.25643,
             nu: None,
             epsilon: 0.05,

@@ -457,6 +457,10 @@ fn check_initial_velocity(c: &mut Checker, s: &Scene) {
     }
 }
 
+/// Most steps between two refinements (`turbulence.interval`): beyond it a burst gives back
+/// what tens of steps dissipated at once.
+const MAX_INTERVAL: u32 = 64;
+
 /// Checks `[turbulence]`.
 fn check_turbulence(c: &mut Checker, s: &Scene) {
     let t = &s.turbulence;
@@ -527,6 +531,20 @@ fn check_turbulence(c: &mut Checker, s: &Scene) {
             "turbulence.induction",
             "is a setting of the Rankine refinement, and turbulence.model is not \"rankine\"",
             "delete turbulence.induction, or set turbulence.model = \"rankine\"",
+        );
+    }
+    if !(1..=MAX_INTERVAL).contains(&t.interval) {
+        c.fail(
+            "turbulence.interval",
+            format!("must lie in 1..{MAX_INTERVAL} steps, got {}", t.interval),
+            "use 1 (refine every step, the default) or a small count such as 2 or 3",
+        );
+    }
+    if t.interval != 1 && t.model != TurbulenceModel::Rankine {
+        c.fail(
+            "turbulence.interval",
+            "is a setting of the Rankine refinement, and turbulence.model is not \"rankine\"",
+            "delete turbulence.interval, or set turbulence.model = \"rankine\"",
         );
     }
     c.non_negative("turbulence.epsilon", t.epsilon, "m/s");

@@ -49,6 +49,11 @@
 //! A uniform dOmega over a symmetric neighbourhood and a rigid rotation (dOmega = 0) both add
 //! nothing; beta = 0 gives r_c = 0 and leaves the velocity bit for bit unchanged.
 //!
+//! **Every k-th step** (`turbulence.interval = k`, [`Rankine::refines_at`]): the refinement runs
+//! on every k-th step only, and step 2 then measures what the k steps since the last one
+//! dissipated. The bound above holds for the k-step factor s^k + g (1 - s^k); what the clipped,
+//! per-particle magnitude loses over k steps is measured in docs/study.md.
+//!
 //! **The potential induction** (`turbulence.induction = "potential"`, [`potential`]) replaces
 //! step 4's sum, whose gain falls as k^2 towards long waves (0.05 for a 20 d Taylor-Green cell),
 //! by the cores superposed over the whole fluid, dv = s beta^2 curl psi with -lap psi = dOmega,
@@ -78,6 +83,8 @@ pub struct Rankine {
     pub oseen: Option<(Real, Real)>,
     /// The potential induction (`induction = "potential"`) in place of the Rankine sum.
     pub potential: Option<Potential>,
+    /// Steps between refinements (`turbulence.interval`, at least 1): see [`Rankine::refines_at`].
+    pub interval: u32,
 }
 
 /// What one refinement did.
@@ -100,7 +107,18 @@ impl Rankine {
             unit_core: gain::unit_core_radius(kernel, spacing as f64) as Real,
             oseen: (t.core == CoreRadius::Oseen)
                 .then(|| (t.alpha as Real, t.nu.unwrap_or(fluid_nu) as Real)),
+            interval: t.interval.max(1),
         }
+    }
+
+    /// Whether the refinement runs in the step that follows `steps` completed steps: on every
+    /// `interval`-th step, from the first on. In between, the refined state of the last
+    /// refinement stays in `omega_prev`, so the next one measures what all the steps since
+    /// dissipated. Per lattice mode that k-step loss is (1 - s^k) of the refined vorticity and
+    /// the refinement gives back g (1 - s^k) of it: the factor over the k steps,
+    /// s^k + g (1 - s^k), again lies between s^k and 1, the bound of the module's analysis.
+    pub fn refines_at(&self, steps: u64) -> bool {
+        steps.is_multiple_of(self.interval as u64)
     }
 
     /// Core radius r_c (m) for a step of `dt` s: beta r_c*, or with the Oseen cap
