@@ -1,7 +1,7 @@
 //! Reference-scene benchmark: every rankine model and solver against SPlisHSPlasH on the same dam
 //! break, alternating runs in one command: rankine IISPH plain, plus the Rankine refinement
-//! (its default Rankine sum, the sum on every 2nd and every 3rd step, `turbulence.interval`, and
-//! its potential induction, `turbulence.induction = "potential"`),
+//! (its default Rankine sum, the sum giving back on every 2nd and 3rd step,
+//! `turbulence.interval`, and its potential induction, `turbulence.induction = "potential"`),
 //! plus micropolar, plus vorticity confinement, plus particle shifting (`solver.shifting` 4),
 //! plus shifting with the impact guard (`solver.max_compression` 0.02, issue 16's impact
 //! settings), rankine DFSPH; SPlisHSPlasH IISPH and DFSPH.

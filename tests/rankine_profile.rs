@@ -192,7 +192,18 @@ fn rigid_rotation_gets_no_correction() {
         })
         .collect();
     let v_before = v1.clone();
-    rankine(1.0).refine(&x1, &mut v1, &w1, &prev, true, &nb1, dt as Real);
+    let mut pending = vec![Vec3::ZERO; x1.len()];
+    rankine(1.0).refine(
+        &x1,
+        &mut v1,
+        &w1,
+        &prev,
+        true,
+        &mut pending,
+        true,
+        &nb1,
+        dt as Real,
+    );
     let scale = spin.length() * s; // rotation speed at one spacing from the axis
     for (i, p) in x1.iter().enumerate() {
         if p.abs().max_element() <= 2.0 * s + 1e-6 {

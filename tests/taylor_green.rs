@@ -139,11 +139,12 @@ fn potential_energy_rises_with_beta_and_stays_below_the_viscous_decay() {
     assert_rises_with_beta_below_the_decay(&times, &runs);
 }
 
-/// The same with the refinement on every third step only (`turbulence.interval = 3`), which
-/// gives back what the three steps since the last refinement dissipated (measured 2026-12-24:
-/// E/E0 at 1 s 0.0782 at beta 1, plain 0.0641, analytic 0.1389; every step: 0.0860).
+/// The same with the refinement giving back on every third step only (`turbulence.interval =
+/// 3`: the loss measured and summed every step, the gather every third), and the 20 d
+/// closure target with it (measured 2026-12-24: E/E0 at 1 s 0.0646 / 0.0690 / 0.0863 at beta
+/// 0.2 / 0.6 / 1, plain 0.0641, analytic 0.1389: 29.8 % of the gap; every step 29.3 %).
 #[test]
-fn refinement_every_third_step_rises_with_beta_and_stays_below_the_viscous_decay() {
+fn refinement_every_third_step_rises_with_beta_and_closes_a_quarter_of_the_20d_gap() {
     let times = [0.25, 0.5, 0.75, 1.0];
     let runs = sweep_with("interval = 3", 20.0, 1, &BETAS, &times);
     print(
@@ -153,6 +154,12 @@ fn refinement_every_third_step_rises_with_beta_and_stays_below_the_viscous_decay
         &runs,
     );
     assert_rises_with_beta_below_the_decay(&times, &runs);
+    let gap = closed_gap(&runs);
+    println!(
+        "Taylor-Green 20 d cell, every third step: beta 1 closes {:.1} % of the gap",
+        100.0 * gap
+    );
+    assert!(gap >= 0.25);
 }
 
 /// The full Taylor-Green acceptance, met by the potential induction at beta 1: at least

@@ -1,17 +1,19 @@
 //! The resume checkpoint: the complete persistent [`WorldState`] after an output frame, so that a
 //! killed run restarted with `--resume` continues bit for bit.
 //!
-//! Format (little endian): magic `RNKCKPT6`, u32 bytes per real (4 or 8), u32 scene fingerprint
+//! Format (little endian): magic `RNKCKPT7`, u32 bytes per real (4 or 8), u32 scene fingerprint
 //! (CRC-32 of the scene as run, end time left out: [`crate::simulate::scene_fingerprint`]),
 //! u64 frame, f64 time,
 //! u64 steps, u64 removed, u64 sunk, u64 emitted, u64 leak corrections, u64 nozzle count k and
 //! k f64 jet advances, u64 free-solid count f and 13 f64 per free solid (centre of mass,
 //! orientation quaternion xyzw, velocity, angular velocity), 7 f64 guards (domain min, max,
 //! speed limit), u8 has_omega_prev, u64 particle count n, then x (3n reals), v (3n),
-//! p (n), omega_prev (3n), spin (3n), u32 next particle id, n u32 particle ids, psi (3n), and a
-//! CRC-32 of everything before it. A torn or foreign file is rejected, never half-loaded. Version 5
+//! p (n), omega_prev (3n), spin (3n), u32 next particle id, n u32 particle ids, psi (3n), pending
+//! (3n), and a CRC-32 of everything before it. A torn or foreign file is rejected, never
+//! half-loaded. Version 6 files (no pending: written before `turbulence.interval` existed, when
+//! every step gave back its own loss) load with pending = 0; version 5
 //! files (no psi: they were written before the refinement's potential induction existed) load
-//! with psi = 0; version 4 files (no ids, no psi) and version 3 files (no ids, no psi, no scene
+//! with psi = 0 too; version 4 files (no ids, no psi) and version 3 files (no ids, no psi, no scene
 //! fingerprint) still load, and their particles get the ids 0..n in stored order. (Solid poses
 //! are not stored: they are functions of time.)
 
@@ -20,8 +22,10 @@ use crate::sim::WorldState;
 use crate::{Real, Vec3};
 use std::io::{self, Write};
 
-const MAGIC: &[u8; 8] = b"RNKCKPT6";
-/// Version 5: the same without psi.
+const MAGIC: &[u8; 8] = b"RNKCKPT7";
+/// Version 6: the same without pending.
+const MAGIC_V6: &[u8; 8] = b"RNKCKPT6";
+/// Version 5: the same as version 6 without psi.
 const MAGIC_V5: &[u8; 8] = b"RNKCKPT5";
 /// Version 4: the same as version 5 without the particle ids.
 const MAGIC_V4: &[u8; 8] = b"RNKCKPT4";
@@ -135,6 +139,7 @@ pub fn write(
         out.write_all(&id.to_le_bytes())?;
     }
     put_vecs(&mut out, &s.fluid.psi)?;
+    put_vecs(&mut out, &s.fluid.pending)?;
     let crc = out.hasher.finalize();
     out.inner.write_all(&crc.to_le_bytes())
 }
@@ -145,7 +150,9 @@ impl Checkpoint {
         let v3 = bytes.len() >= 8 && &bytes[..8] == MAGIC_V3;
         let v4 = bytes.len() >= 8 && &bytes[..8] == MAGIC_V4;
         let v5 = bytes.len() >= 8 && &bytes[..8] == MAGIC_V5;
-        let older = v3 || v4 || v5;
+        let v6 = bytes.len() >= 8 && &bytes[..8] == MAGIC_V6;
+        let without_psi = v3 || v4 || v5;
+        let older = without_psi || v6;
         if bytes.len() >= 8 && &bytes[..7] == b"RNKCKPT" && &bytes[..8] != MAGIC && !older {
             return Err(CheckpointError::Format(
                 "written by an older rankine version; rerun with --force".into(),
@@ -224,7 +231,12 @@ impl Checkpoint {
             let ids = (0..n).map(|_| r.u32()).collect::<Result<Vec<_>, _>>()?;
             (next, ids)
         };
-        let psi = if older {
+        let psi = if without_psi {
+            vec![Vec3::ZERO; n]
+        } else {
+            r.vecs(n)?
+        };
+        let pending = if older {
             vec![Vec3::ZERO; n]
         } else {
             r.vecs(n)?
@@ -253,6 +265,7 @@ impl Checkpoint {
                     omega_prev,
                     spin,
                     psi,
+                    pending,
                     id,
                     next_id,
                 },
@@ -311,6 +324,7 @@ mod tests {
             fluid.push(Vec3::splat(k as Real), Vec3::new(1.0, 0.0, k as Real));
         }
         fluid.psi[1] = Vec3::new(0.5, -0.25, 2.0);
+        fluid.pending[0] = Vec3::new(-3.0, 0.125, 1.0);
         fluid.omega_prev[2] = Vec3::Z;
         WorldState {
             time: 0.5,
@@ -321,9 +335,10 @@ mod tests {
         }
     }
 
-    /// The vector potential psi of the refinement's potential induction survives a checkpoint.
+    /// The vector potential psi of the refinement's potential induction and the pending
+    /// dissipated vorticity of `turbulence.interval` survive a checkpoint.
     #[test]
-    fn psi_round_trips() {
+    fn psi_and_pending_round_trip() {
         let s = state();
         let mut bytes = Vec::new();
         write(Some(7), 3, &s, &mut bytes).unwrap();
@@ -332,21 +347,40 @@ mod tests {
         assert_eq!((c.scene, c.frame), (Some(7), 3));
     }
 
-    /// A version 5 file (the same without psi) still loads, with psi = 0 and the rest unchanged.
+    /// `s` written in the current format with its last `fields` per-particle vector fields cut
+    /// off and the magic `magic`: the file an older version wrote.
+    fn older_file(s: &WorldState, fields: usize, magic: &[u8; 8]) -> Vec<u8> {
+        let mut bytes = Vec::new();
+        write(Some(7), 3, s, &mut bytes).unwrap();
+        let field_bytes = 3 * s.fluid.len() * std::mem::size_of::<Real>();
+        let body_end = bytes.len() - 4 - fields * field_bytes;
+        let mut old = bytes[..body_end].to_vec();
+        old[..8].copy_from_slice(magic);
+        let crc = crc32fast::hash(&old);
+        old.extend_from_slice(&crc.to_le_bytes());
+        old
+    }
+
+    /// A version 6 file (the same without pending) still loads, with pending = 0 and the rest
+    /// unchanged.
+    #[test]
+    fn version_6_loads_with_zero_pending() {
+        let s = state();
+        let c = Checkpoint::decode(&older_file(&s, 1, MAGIC_V6)).unwrap();
+        let mut expected = s.clone();
+        expected.fluid.pending = vec![Vec3::ZERO; 3];
+        assert_eq!(c.state, expected);
+    }
+
+    /// A version 5 file (the same without psi and pending) still loads, with both 0 and the rest
+    /// unchanged.
     #[test]
     fn version_5_loads_with_zero_psi() {
         let s = state();
-        let mut bytes = Vec::new();
-        write(Some(7), 3, &s, &mut bytes).unwrap();
-        let psi_bytes = 3 * s.fluid.len() * std::mem::size_of::<Real>();
-        let body_end = bytes.len() - 4 - psi_bytes;
-        let mut v5 = bytes[..body_end].to_vec();
-        v5[..8].copy_from_slice(MAGIC_V5);
-        let crc = crc32fast::hash(&v5);
-        v5.extend_from_slice(&crc.to_le_bytes());
-        let c = Checkpoint::decode(&v5).unwrap();
+        let c = Checkpoint::decode(&older_file(&s, 2, MAGIC_V5)).unwrap();
         let mut expected = s.clone();
         expected.fluid.psi = vec![Vec3::ZERO; 3];
+        expected.fluid.pending = vec![Vec3::ZERO; 3];
         assert_eq!(c.state, expected);
     }
 }

@@ -295,12 +295,11 @@ pub struct Turbulence {
     /// viscosity (nothing of it restored), 0 otherwise. A river of water sets 1e-6.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub physical_nu: Option<f64>,
-    /// Steps between refinements (1..=64): the refinement runs on every `interval`-th step only
-    /// and measures the vorticity lost since the refinement before, at about 1/`interval` of its
-    /// cost and under the same lattice bound on the give-back. On real flows it gives back less
-    /// than every step does (on the river wake four fifths at 3, on a slow Taylor-Green vortex
-    /// two thirds; docs/study.md, "The refinement every k-th step"). Default 1, every step
-    /// (Algorithm 1).
+    /// Steps between the Rankine sum's give-backs (1..=64; `induction = "sum"` only): the
+    /// dissipated vorticity is measured every step and summed per particle, and the velocity it
+    /// induces is added on every `interval`-th step, so the refinement's own pair pass (the
+    /// gather) runs 1/`interval` as often, under the same lattice bound (docs/study.md, "The
+    /// refinement every k-th step"). Default 1, every step (Algorithm 1).
     #[serde(skip_serializing_if = "is_one")]
     pub interval: u32,
     /// Oseen parameter alpha, Eq. (10); used by `core = "oseen"`. Default 1.25643 (solves

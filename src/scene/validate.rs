@@ -457,8 +457,8 @@ fn check_initial_velocity(c: &mut Checker, s: &Scene) {
     }
 }
 
-/// Most steps between two refinements (`turbulence.interval`): beyond it a burst gives back
-/// what tens of steps dissipated at once.
+/// Most steps between two give-backs of the refinement (`turbulence.interval`): beyond it a
+/// burst gives back what tens of steps dissipated at once.
 const MAX_INTERVAL: u32 = 64;
 
 /// Checks `[turbulence]`.
@@ -538,6 +538,13 @@ fn check_turbulence(c: &mut Checker, s: &Scene) {
             "turbulence.interval",
             format!("must lie in 1..{MAX_INTERVAL} steps, got {}", t.interval),
             "use 1 (refine every step, the default) or a small count such as 2 or 3",
+        );
+    }
+    if t.interval != 1 && t.induction == Induction::Potential {
+        c.fail(
+            "turbulence.interval",
+            "is a setting of the Rankine sum; induction = \"potential\" relaxes its potential by one sweep every step",
+            "delete turbulence.interval, or use the default induction = \"sum\"",
         );
     }
     if t.interval != 1 && t.model != TurbulenceModel::Rankine {

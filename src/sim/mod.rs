@@ -326,13 +326,9 @@ impl World {
         matches!(self.params.pressure, Pressure::Dfsph(_))
     }
 
-    /// Whether the step about to run (or running) runs the Rankine refinement: the model is on
-    /// and the step is one of its `interval` ([`turbulence::rankine::Rankine::refines_at`]).
+    /// Whether the step runs the Rankine refinement.
     fn refines(&self) -> bool {
-        self.params
-            .turbulence
-            .rankine()
-            .is_some_and(|r| r.refines_at(self.state.steps))
+        self.params.turbulence.rankine().is_some()
     }
 
     /// Removes escaped particles, sorts in z-order, builds the neighbour lists and densities
@@ -538,15 +534,12 @@ impl World {
         }
     }
 
-    /// Algorithm 1, lines 1-6 (only when the scene enables the Rankine refinement, and only on
-    /// the steps of its `interval`).
+    /// Algorithm 1, lines 1-6 (only when the scene enables the Rankine refinement; with its
+    /// `interval` k > 1 the velocity is corrected on every k-th step only).
     fn refine_turbulence(&mut self, dt: Real) {
         let Some(rankine) = self.params.turbulence.rankine() else {
             return;
         };
-        if !self.refines() {
-            return;
-        }
         self.update_vorticity();
         let t = Instant::now();
         let s = &mut self.state;
@@ -557,6 +550,8 @@ impl World {
                 &self.omega,
                 &s.fluid.omega_prev,
                 s.has_omega_prev,
+                &mut s.fluid.pending,
+                rankine.refines_at(s.steps),
                 &self.nb,
                 dt,
             ),
@@ -680,9 +675,10 @@ impl World {
             coefficient,
             boundary: nu_b,
         } = p.viscosity;
-        let mut refined = self
-            .refines()
-            .then(|| std::mem::take(&mut self.state.fluid.omega_prev));
+        let mut refined = p
+            .turbulence
+            .rankine()
+            .map(|_| std::mem::take(&mut self.state.fluid.omega_prev));
         // XSPH keeps only the boundary friction of the artificial-viscosity pass.
         let nu = if model == ViscosityModel::Artificial {
             coefficient

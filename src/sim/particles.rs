@@ -25,6 +25,11 @@ pub struct Fluid {
     /// solution of -lap psi = dOmega that one relaxed Jacobi sweep per step carries forward
     /// ([`crate::sim::turbulence::rankine::potential`]); zero under every other setting.
     pub psi: Vec<Vec3>,
+    /// The vorticity the Rankine refinement measured as dissipated since it last gave any back,
+    /// summed over those steps (1/s): with `turbulence.interval` k > 1 it is measured every step
+    /// and given back on every k-th ([`crate::sim::turbulence::rankine::Rankine::refine`]); zero
+    /// under every other setting.
+    pub pending: Vec<Vec3>,
     /// Stable identity of each particle: assigned once, in seeding and emission order, and
     /// carried through every sort and removal (the frame PLY's `id`; the whitewater stage
     /// seeds its random numbers with it).
@@ -54,6 +59,7 @@ impl Fluid {
         self.omega_prev.push(Vec3::ZERO);
         self.spin.push(Vec3::ZERO);
         self.psi.push(Vec3::ZERO);
+        self.pending.push(Vec3::ZERO);
     }
 
     /// Reorders every field: particle `k` becomes old particle `perm[k]`.
@@ -64,6 +70,7 @@ impl Fluid {
         self.omega_prev = permute(&self.omega_prev, perm);
         self.spin = permute(&self.spin, perm);
         self.psi = permute(&self.psi, perm);
+        self.pending = permute(&self.pending, perm);
         self.id = permute(&self.id, perm);
     }
 

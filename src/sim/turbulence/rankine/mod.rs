@@ -49,10 +49,9 @@
 //! A uniform dOmega over a symmetric neighbourhood and a rigid rotation (dOmega = 0) both add
 //! nothing; beta = 0 gives r_c = 0 and leaves the velocity bit for bit unchanged.
 //!
-//! **Every k-th step** (`turbulence.interval = k`, [`Rankine::refines_at`]): the refinement runs
-//! on every k-th step only, and step 2 then measures what the k steps since the last one
-//! dissipated. The bound above holds for the k-step factor s^k + g (1 - s^k); what the clipped,
-//! per-particle magnitude loses over k steps is measured in docs/study.md.
+//! **Every k-th step** (`turbulence.interval = k`, the Rankine sum only): steps 1 and 2 run every
+//! step and their dOmega is summed per particle; step 4 gives the sum back on every k-th step
+//! ([`Rankine::refine`]). The bound above holds for the k-step factor s^k + g (1 - s^k).
 //!
 //! **The potential induction** (`turbulence.induction = "potential"`, [`potential`]) replaces
 //! step 4's sum, whose gain falls as k^2 towards long waves (0.05 for a 20 d Taylor-Green cell),
@@ -111,12 +110,9 @@ impl Rankine {
         }
     }
 
-    /// Whether the refinement runs in the step that follows `steps` completed steps: on every
-    /// `interval`-th step, from the first on. In between, the refined state of the last
-    /// refinement stays in `omega_prev`, so the next one measures what all the steps since
-    /// dissipated. Per lattice mode that k-step loss is (1 - s^k) of the refined vorticity and
-    /// the refinement gives back g (1 - s^k) of it: the factor over the k steps,
-    /// s^k + g (1 - s^k), again lies between s^k and 1, the bound of the module's analysis.
+    /// Whether the step that follows `steps` completed steps gives back the dissipated
+    /// vorticity: every step with the default `interval` 1, else every `interval`-th step from
+    /// the first on ([`Rankine::refine`]).
     pub fn refines_at(&self, steps: u64) -> bool {
         steps.is_multiple_of(self.interval as u64)
     }
@@ -189,6 +185,17 @@ impl Rankine {
     /// step) nothing is added. The caller then stores this step's refined vorticity, the curl of
     /// the refined velocity (omega^n + curl(dv), by linearity), in `omega_prev`: the simulation
     /// takes it from the viscosity pass, which visits the same pairs ([`crate::sim::viscosity`]).
+    ///
+    /// With `interval` k > 1, line 3 still runs every step, and its dOmega is added to
+    /// `pending`; lines 4-6 run only when `give_back` is set (every k-th step,
+    /// [`Rankine::refines_at`]), with the sum in place of dOmega, which then starts again from
+    /// zero. The gather, the refinement's own pair pass, then costs 1/k; the loss is still
+    /// measured per step, so what is given back is the sum of the steps' own clipped losses. (A
+    /// loss measured once over the k steps, against the refined state of k steps back, gave back
+    /// two thirds as much on a slow vortex: docs/study.md, "The refinement every k-th step".) Per
+    /// lattice mode the k steps keep s^k of the refined vorticity and pending holds
+    /// (1 - s) (s^{k-1} + ... + 1) = 1 - s^k of it, so the factor over the k steps is
+    /// s^k + g (1 - s^k): again between s^k and 1, the bound of the module's analysis.
     #[allow(clippy::too_many_arguments)]
     pub fn refine(
         &self,
@@ -197,6 +204,8 @@ impl Rankine {
         omega: &[Vec3],
         omega_prev: &[Vec3],
         has_prev: bool,
+        pending: &mut [Vec3],
+        give_back: bool,
         nb: &Neighborhood,
         dt: Real,
     ) -> RefineReport {
@@ -207,19 +216,44 @@ impl Rankine {
         if !has_prev || rc <= 0.0 {
             return report;
         }
-        let d_omega: Vec<Vec3> = omega_prev
-            .par_iter()
-            .zip(omega)
-            .map(|(&p, &w)| Self::dissipated(p, w))
-            .collect();
         let rc2 = rc * rc;
-        // dv_i reads positions and dOmega only, so it is added to v_i in place.
-        v.par_iter_mut()
-            .enumerate()
-            .with_min_len(256)
-            .for_each(|(i, vi)| *vi += velocity_correction(i, x, &d_omega, nb, rc2));
+        if self.interval <= 1 {
+            let d_omega: Vec<Vec3> = omega_prev
+                .par_iter()
+                .zip(omega)
+                .map(|(&p, &w)| Self::dissipated(p, w))
+                .collect();
+            add_velocity_correction(x, v, &d_omega, nb, rc2);
+            return report;
+        }
+        pending
+            .par_iter_mut()
+            .zip(omega_prev)
+            .zip(omega)
+            .with_min_len(1024)
+            .for_each(|((sum, &p), &w)| *sum += Self::dissipated(p, w));
+        if give_back {
+            add_velocity_correction(x, v, pending, nb, rc2);
+            pending.fill(Vec3::ZERO);
+        }
         report
     }
+}
+
+/// v_i += dv_i ([`velocity_correction`]) for every fluid particle, for the dissipated vorticity
+/// `d_omega` (1/s) and core radius squared `rc2` (m^2). dv_i reads positions and dOmega only, so
+/// it is added to v_i in place.
+fn add_velocity_correction(
+    x: &[Vec3],
+    v: &mut [Vec3],
+    d_omega: &[Vec3],
+    nb: &Neighborhood,
+    rc2: Real,
+) {
+    v.par_iter_mut()
+        .enumerate()
+        .with_min_len(256)
+        .for_each(|(i, vi)| *vi += velocity_correction(i, x, d_omega, nb, rc2));
 }
 
 /// dv_i = sum_j 1/2 min(1, r_c^2 / r^2) dOmega_j x x_ij (m/s): the velocity induced at fluid
