@@ -192,8 +192,8 @@ fn reference_and_stopped_at_0_2_s(
 
 #[test]
 fn resume_between_two_refinements_continues_bit_identically() {
-    // With `turbulence.interval` the refined state of the last refinement waits in the
-    // checkpoint for several steps; a stop between two refinements must not lose or move it.
+    // With `turbulence.interval` the loss summed since the last give-back (`Fluid::pending`)
+    // waits in the checkpoint for several steps; a stop between two give-backs must not lose it.
     let dir = common::tempdir();
     let interval = 7;
     let text = SCENE.replace(

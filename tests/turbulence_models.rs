@@ -96,8 +96,9 @@ fn potential_wake_vorticity_rises_with_beta_at_the_same_energy() {
     assert_rises_with_beta(&betas, &runs);
 }
 
-/// The wake acceptance with the refinement on every third step only (`turbulence.interval = 3`,
-/// a third of its cost; docs/study.md, "The refinement every k-th step").
+/// The wake acceptance with the refinement's give-back on every third step only
+/// (`turbulence.interval = 3`: the loss measured every step, the gather a third as often;
+/// docs/study.md, "The refinement every k-th step").
 #[test]
 fn wake_vorticity_rises_with_beta_when_refined_every_third_step() {
     let betas = [0.0, 0.6, 1.0];

@@ -82,7 +82,7 @@ pub struct Rankine {
     pub oseen: Option<(Real, Real)>,
     /// The potential induction (`induction = "potential"`) in place of the Rankine sum.
     pub potential: Option<Potential>,
-    /// Steps between refinements (`turbulence.interval`, at least 1): see [`Rankine::refines_at`].
+    /// Steps between give-backs (`turbulence.interval`, at least 1): see [`Rankine::refines_at`].
     pub interval: u32,
 }
 
@@ -186,8 +186,8 @@ impl Rankine {
     /// the refined velocity (omega^n + curl(dv), by linearity), in `omega_prev`: the simulation
     /// takes it from the viscosity pass, which visits the same pairs ([`crate::sim::viscosity`]).
     ///
-    /// With `interval` k > 1, line 3 still runs every step, and its dOmega is added to
-    /// `pending`; lines 4-6 run only when `give_back` is set (every k-th step,
+    /// Line 3's dOmega is added to `pending` (zero between calls with the default `interval` 1);
+    /// lines 4-6 run when `give_back` is set (every step, or with `interval` k > 1 every k-th,
     /// [`Rankine::refines_at`]), with the sum in place of dOmega, which then starts again from
     /// zero. The gather, the refinement's own pair pass, then costs 1/k; the loss is still
     /// measured per step, so what is given back is the sum of the steps' own clipped losses. (A
@@ -216,16 +216,6 @@ impl Rankine {
         if !has_prev || rc <= 0.0 {
             return report;
         }
-        let rc2 = rc * rc;
-        if self.interval <= 1 {
-            let d_omega: Vec<Vec3> = omega_prev
-                .par_iter()
-                .zip(omega)
-                .map(|(&p, &w)| Self::dissipated(p, w))
-                .collect();
-            add_velocity_correction(x, v, &d_omega, nb, rc2);
-            return report;
-        }
         pending
             .par_iter_mut()
             .zip(omega_prev)
@@ -233,27 +223,17 @@ impl Rankine {
             .with_min_len(1024)
             .for_each(|((sum, &p), &w)| *sum += Self::dissipated(p, w));
         if give_back {
-            add_velocity_correction(x, v, pending, nb, rc2);
+            let rc2 = rc * rc;
+            // dv_i reads positions and dOmega only, so it is added to v_i in place.
+            let d_omega: &[Vec3] = pending;
+            v.par_iter_mut()
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(i, vi)| *vi += velocity_correction(i, x, d_omega, nb, rc2));
             pending.fill(Vec3::ZERO);
         }
         report
     }
-}
-
-/// v_i += dv_i ([`velocity_correction`]) for every fluid particle, for the dissipated vorticity
-/// `d_omega` (1/s) and core radius squared `rc2` (m^2). dv_i reads positions and dOmega only, so
-/// it is added to v_i in place.
-fn add_velocity_correction(
-    x: &[Vec3],
-    v: &mut [Vec3],
-    d_omega: &[Vec3],
-    nb: &Neighborhood,
-    rc2: Real,
-) {
-    v.par_iter_mut()
-        .enumerate()
-        .with_min_len(256)
-        .for_each(|(i, vi)| *vi += velocity_correction(i, x, d_omega, nb, rc2));
 }
 
 /// dv_i = sum_j 1/2 min(1, r_c^2 / r^2) dOmega_j x x_ij (m/s): the velocity induced at fluid
