@@ -14,6 +14,7 @@ pub mod shifting;
 pub mod solids;
 pub mod surface_tension;
 pub mod turbulence;
+pub mod view;
 pub mod viscosity;
 
 use crate::primitives::neighbors::{self, Grid, NeighborList};
@@ -31,6 +32,7 @@ use solids::boundary::BoundaryModel;
 use solids::rigid;
 use std::time::{Duration, Instant};
 use turbulence::rankine::RefineReport;
+use view::StateView;
 
 /// Neighbour lists of the fluid particles, built once per step and shared by every pass.
 #[derive(Clone, Debug, Default)]
@@ -600,7 +602,7 @@ impl World {
         stats
     }
 
-    /// Advected velocity v^adv = v + dt (g + a_viscosity + a_surface_tension + a_turbulence)
+    /// Advected velocity v^adv = v + dt (g + a_turbulence + a_surface_tension + a_viscosity)
     /// (Algorithm 1, line 8).
     fn advect(&mut self, dt: Real) -> Vec<Vec3> {
         if self.params.turbulence.confinement().is_some() {
@@ -609,7 +611,7 @@ impl World {
         let t = Instant::now();
         let p = &self.params;
         let mut acc = vec![p.gravity; self.state.fluid.len()];
-        self.add_turbulence_forces(&mut acc, dt);
+        self.add_confinement(&mut acc);
         let (p, f) = (&self.params, &self.state.fluid);
         if p.surface_tension > 0.0 {
             surface_tension::akinci(
@@ -623,7 +625,7 @@ impl World {
                 &mut acc,
             );
         }
-        self.add_viscosity(&mut acc);
+        self.add_viscosity(&mut acc, dt);
         let (p, f) = (&self.params, &self.state.fluid);
         // XSPH advects with the smoothed velocity.
         let smoothed = (p.viscosity.model == ViscosityModel::Xsph).then(|| {
@@ -636,23 +638,9 @@ impl World {
         v_adv
     }
 
-    /// Micropolar SPH (spin and its coupling force) or vorticity confinement, into `acc`
-    /// (m/s^2); nothing for the other models.
-    fn add_turbulence_forces(&mut self, acc: &mut [Vec3], dt: Real) {
+    /// Vorticity confinement's acceleration into `acc` (m/s^2); nothing for the other models.
+    fn add_confinement(&self, acc: &mut [Vec3]) {
         let p = &self.params;
-        if let Some(mp) = p.turbulence.micropolar() {
-            let f = &mut self.state.fluid;
-            mp.step(
-                p.mass,
-                &f.v,
-                &self.rho,
-                &self.nb,
-                &self.boundary,
-                &mut f.spin,
-                acc,
-                dt,
-            );
-        }
         if let Some(epsilon) = p.turbulence.confinement() {
             turbulence::confinement::accelerate(
                 epsilon,
@@ -667,30 +655,70 @@ impl World {
 
     /// The artificial-viscosity pass (fluid and boundary friction) into `acc` (m/s^2). With the
     /// Rankine refinement the pass also sums the refined vorticity, the curl of the refined
-    /// velocity (Eq. 6), which becomes the next step's previous state.
-    fn add_viscosity(&mut self, acc: &mut [Vec3]) {
+    /// velocity (Eq. 6), which becomes the next step's previous state. Under micropolar SPH the
+    /// same loop over each particle's pairs adds the spin exchange's acceleration (before the
+    /// viscous one) and advances the angular velocities by `dt` (s): the two read the same pairs.
+    fn add_viscosity(&mut self, acc: &mut [Vec3], dt: Real) {
         let p = &self.params;
         let Viscosity {
             model,
             coefficient,
             boundary: nu_b,
         } = p.viscosity;
-        let mut refined = p
-            .turbulence
-            .rankine()
-            .map(|_| std::mem::take(&mut self.state.fluid.omega_prev));
         // XSPH keeps only the boundary friction of the artificial-viscosity pass.
         let nu = if model == ViscosityModel::Artificial {
             coefficient
         } else {
             0.0
         };
+        let (h, mass) = (p.kernel.support(), p.mass);
+        if let Some(mp) = p.turbulence.micropolar() {
+            let f = &mut self.state.fluid;
+            let volume = view::volumes(mass, &self.rho);
+            let state = StateView {
+                mass,
+                x: &f.x,
+                v: &f.v,
+                rho: &self.rho,
+                volume: &volume,
+                nb: &self.nb,
+                bnd: &self.boundary,
+            };
+            let pass = viscosity::Artificial::new(nu, nu_b, h, state);
+            let exchange = mp.exchange(state, &f.spin, dt);
+            let spin: Vec<Vec3> = acc
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(256)
+                .map(|(i, a)| {
+                    let (linear, spin, viscous) = exchange.at(i, &pass);
+                    *a += linear;
+                    *a += viscous;
+                    spin
+                })
+                .collect();
+            f.spin = spin;
+            return;
+        }
+        // With `turbulence.interval` k > 1 a step that gives nothing back leaves v^n as it was:
+        // its refined vorticity is then omega^n, which the step already holds (Eq. 6 of the same
+        // velocities), and the pass skips the curl sum. (At k = 1 every step sums it, so the
+        // default's bits do not depend on where omega^n was summed.)
+        let refined_here = match p.turbulence.rankine() {
+            Some(r) if r.interval > 1 && !r.refines_at(self.state.steps) => {
+                self.state.fluid.omega_prev.clone_from(&self.omega);
+                false
+            }
+            Some(_) => true,
+            None => false,
+        };
+        let mut refined = refined_here.then(|| std::mem::take(&mut self.state.fluid.omega_prev));
         let f = &self.state.fluid;
         viscosity::artificial(
             nu,
             nu_b,
-            p.kernel.support(),
-            p.mass,
+            h,
+            mass,
             &f.x,
             &f.v,
             &self.rho,

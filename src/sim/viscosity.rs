@@ -12,9 +12,98 @@
 //! * XSPH velocity smoothing (Monaghan 1989): v_i <- v_i + eps sum_j (m_j/rho_j) (v_j - v_i) W_ij.
 
 use crate::sim::solids::boundary::BoundaryModel;
+use crate::sim::view::{volumes, StateView};
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use rayon::prelude::*;
+
+/// The artificial viscosity's sums of one step ([`Artificial::at`]), with kinematic viscosity
+/// `nu` and boundary friction `nu_boundary` (m^2/s) for the support `h` (m).
+pub struct Artificial<'a> {
+    /// 2 (d + 2) nu (m^2/s).
+    c: Real,
+    /// 2 (d + 2) nu_b (m^2/s).
+    cb: Real,
+    /// 0.01 h^2 (m^2).
+    eps: Real,
+    /// The state it reads; its volumes may be empty when nu is 0.
+    s: StateView<'a>,
+}
+
+impl<'a> Artificial<'a> {
+    /// The sums over `state` (whose volumes are needed when `nu` is not 0).
+    pub fn new(nu: Real, nu_boundary: Real, h: Real, state: StateView<'a>) -> Self {
+        Self {
+            c: 10.0 * nu,
+            cb: 10.0 * nu_boundary,
+            eps: 0.01 * h * h,
+            s: state,
+        }
+    }
+
+    /// Whether the fluid term needs the volumes ([`volumes`]).
+    pub fn needs_volume(nu: Real) -> bool {
+        nu != 0.0
+    }
+
+    /// Whether the fluid pairs add anything (nu is not 0).
+    #[inline]
+    pub fn has_fluid_term(&self) -> bool {
+        self.c != 0.0
+    }
+
+    /// Whether the boundary pairs add anything (nu_b is not 0).
+    #[inline]
+    pub fn has_boundary_term(&self) -> bool {
+        self.cb != 0.0
+    }
+
+    /// The fluid pair (i, j)'s term 2 (d + 2) nu (m_j/rho_j) (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2)
+    /// gradW_ij (m/s^2) for particle i at `xi`, with v_ij = `vij` and gradW_ij = `g`.
+    #[inline]
+    pub fn fluid_pair(&self, xi: Vec3, j: usize, vij: Vec3, g: Vec3) -> Vec3 {
+        let xij = xi - self.s.x[j];
+        g * (self.c * self.s.volume[j] * vij.dot(xij) / (xij.length_squared() + self.eps))
+    }
+
+    /// The boundary pair (i, b)'s friction term 2 (d + 2) nu_b (Psi_b/rho_i) (v_ib . x_ib) /
+    /// (|x_ib|^2 + 0.01 h^2) gradW_ib (m/s^2) for particle i at `xi` with velocity `vi`.
+    #[inline]
+    pub fn boundary_pair(&self, i: usize, xi: Vec3, vi: Vec3, b: usize, g: Vec3) -> Vec3 {
+        let bnd = self.s.bnd;
+        let xib = xi - bnd.x[b];
+        let vib = vi - bnd.v[b];
+        g * (self.cb * (bnd.psi[b] / self.s.rho[i]) * vib.dot(xib)
+            / (xib.length_squared() + self.eps))
+    }
+
+    /// Particle i's viscous acceleration (m/s^2) and, with `want_curl`, its SPH vorticity
+    /// omega_i = (m/rho_i) sum_j (v_i - v_j) x gradW_ij over fluid neighbours (1/s; zero
+    /// without).
+    #[inline]
+    pub fn at(&self, i: usize, want_curl: bool) -> (Vec3, Vec3) {
+        let (fluid, boundary) = (self.has_fluid_term(), self.has_boundary_term());
+        let (mut sum, mut rot) = (Vec3::ZERO, Vec3::ZERO);
+        let (xi, vi, v) = (self.s.x[i], self.s.v[i], self.s.v);
+        if fluid || want_curl {
+            for (j, g) in self.s.nb.fluid.pairs_of(i) {
+                let vij = vi - v[j];
+                if want_curl {
+                    rot += vij.cross(g);
+                }
+                if fluid {
+                    sum += self.fluid_pair(xi, j, vij, g);
+                }
+            }
+        }
+        if boundary {
+            for (b, g) in self.s.nb.boundary.pairs_of(i) {
+                sum += self.boundary_pair(i, xi, vi, b, g);
+            }
+        }
+        (sum, rot * (self.s.mass / self.s.rho[i]))
+    }
+}
 
 /// Artificial-viscosity acceleration of every fluid particle (m/s^2), added to `acc`. With
 /// `curl`, the same pass also writes the SPH vorticity of `v`, Eq. (6) of Wang et al. 2020,
@@ -34,43 +123,21 @@ pub fn artificial(
     acc: &mut [Vec3],
     curl: Option<&mut [Vec3]>,
 ) {
-    let eps = 0.01 * h * h;
-    let c = 10.0 * nu;
-    // The neighbours' volumes m/rho_j (m^3), one division per particle instead of one per pair
-    // (the same quotient, so the same bits): each pair's terms waited on two divisions in a
-    // row, and with one the pass takes 8 % less (advection stage, reference dam break).
-    let volume: Vec<Real> = if c != 0.0 {
-        rho.par_iter().map(|&r| mass / r).collect()
+    let volume = if Artificial::needs_volume(nu) {
+        volumes(mass, rho)
     } else {
         Vec::new()
     };
-    let cb = 10.0 * nu_boundary;
-    // The viscous sum (and, with `want_curl`, the curl sum) of particle i.
-    let sums = |i: usize, want_curl: bool| {
-        let (mut sum, mut rot) = (Vec3::ZERO, Vec3::ZERO);
-        let (xi, vi) = (x[i], v[i]);
-        if c != 0.0 || want_curl {
-            for (j, g) in nb.fluid.pairs_of(i) {
-                let vij = vi - v[j];
-                if want_curl {
-                    rot += vij.cross(g);
-                }
-                if c != 0.0 {
-                    let xij = xi - x[j];
-                    sum += g * (c * volume[j] * vij.dot(xij) / (xij.length_squared() + eps));
-                }
-            }
-        }
-        if cb != 0.0 {
-            for (b, g) in nb.boundary.pairs_of(i) {
-                let xib = xi - bnd.x[b];
-                let vib = vi - bnd.v[b];
-                sum +=
-                    g * (cb * (bnd.psi[b] / rho[i]) * vib.dot(xib) / (xib.length_squared() + eps));
-            }
-        }
-        (sum, rot * (mass / rho[i]))
+    let state = StateView {
+        mass,
+        x,
+        v,
+        rho,
+        volume: &volume,
+        nb,
+        bnd,
     };
+    let pass = Artificial::new(nu, nu_boundary, h, state);
     match curl {
         Some(curl) => acc
             .par_iter_mut()
@@ -78,7 +145,7 @@ pub fn artificial(
             .enumerate()
             .with_min_len(256)
             .for_each(|(i, (a, w))| {
-                let (sum, rot) = sums(i, true);
+                let (sum, rot) = pass.at(i, true);
                 *a += sum;
                 *w = rot;
             }),
@@ -86,7 +153,7 @@ pub fn artificial(
             .par_iter_mut()
             .enumerate()
             .with_min_len(256)
-            .for_each(|(i, a)| *a += sums(i, false).0),
+            .for_each(|(i, a)| *a += pass.at(i, false).0),
     }
 }
 

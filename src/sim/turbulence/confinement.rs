@@ -23,13 +23,21 @@ pub fn accelerate(
     nb: &Neighborhood,
     acc: &mut [Vec3],
 ) {
+    // The neighbours' weights (m_j/rho_j) |omega_j| (m^3/s), once per particle instead of once
+    // per pair: the same operations on the same values, so the same bits, and the pair loop
+    // keeps no square root or division.
+    let weight: Vec<Real> = omega
+        .par_iter()
+        .zip(rho)
+        .map(|(w, &r)| (mass / r) * w.length())
+        .collect();
     acc.par_iter_mut()
         .enumerate()
         .with_min_len(256)
         .for_each(|(i, a)| {
             let mut eta = Vec3::ZERO;
             for (j, g) in nb.fluid.pairs_of(i) {
-                eta += g * ((mass / rho[j]) * omega[j].length());
+                eta += g * weight[j];
             }
             let len = eta.length();
             if len > 1e-12 {

@@ -14,10 +14,9 @@
 //! fluid's own angular velocity; nu_t > 0 then drives the flow with the curl of the spin field.
 //! Unlike the Rankine refinement, nothing bounds the energy this exchange adds.
 
-use crate::sim::solids::boundary::BoundaryModel;
-use crate::sim::Neighborhood;
+use crate::sim::view::StateView;
+use crate::sim::viscosity::Artificial;
 use crate::{Real, Vec3};
-use rayon::prelude::*;
 
 /// Micropolar parameters (scene `[turbulence]`, `model = "micropolar"`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -32,60 +31,94 @@ pub struct Micropolar {
 }
 
 impl Micropolar {
-    /// Adds the micropolar linear acceleration to `acc` (m/s^2) and advances the angular
-    /// velocities `spin` (rad/s) by `dt` (s), both from the state at the start of the step. The
-    /// fluid list must carry the kernel values W_ij of the zeta smoothing
+    /// The exchange of one step, from the state at its start (`state`, whose volumes it reads,
+    /// and the angular velocities `spin`, rad/s): [`Exchange::at`] gives particle i's linear
+    /// acceleration (m/s^2) and its angular velocity after `dt` (s). The fluid list must carry
+    /// the kernel values W_ij of the zeta smoothing
     /// ([`crate::primitives::neighbors::NeighborList::w`]).
-    #[allow(clippy::too_many_arguments)]
-    pub fn step(
-        &self,
-        mass: Real,
-        v: &[Vec3],
-        rho: &[Real],
-        nb: &Neighborhood,
-        bnd: &BoundaryModel,
-        spin: &mut [Vec3],
-        acc: &mut [Vec3],
-        dt: Real,
-    ) {
+    ///
+    /// The simulation evaluates it together with the artificial viscosity
+    /// ([`crate::sim::viscosity::Artificial`]), in one loop over each particle's pairs: both read
+    /// the same pairs and the same v_ij.
+    pub fn exchange<'a>(&self, state: StateView<'a>, spin: &'a [Vec3], dt: Real) -> Exchange<'a> {
         assert_eq!(
-            nb.fluid.w.len(),
-            nb.fluid.pairs(),
+            state.nb.fluid.w.len(),
+            state.nb.fluid.pairs(),
             "micropolar SPH needs the fluid list built with kernel values (neighbors::rebuild with kernel_values)"
         );
-        let (nu_t, inv_theta, zeta) = (self.nu_t, self.inverse_inertia, self.zeta);
-        let old: &[Vec3] = spin;
-        // The neighbours' volumes m/rho_j (m^3), one division per particle instead of per pair
-        // (the same quotient, so the same bits).
-        let volume: Vec<Real> = rho.par_iter().map(|&r| mass / r).collect();
-        let next: Vec<Vec3> = acc
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(256)
-            .map(|(i, a)| {
-                let w_i = old[i];
-                let mut spin_curl = Vec3::ZERO;
-                let mut curl = Vec3::ZERO;
-                let mut smooth = Vec3::ZERO;
-                let vi = v[i];
-                let values = &nb.fluid.w[nb.fluid.range(i)];
-                for ((j, g), &w_ij) in nb.fluid.pairs_of(i).zip(values) {
-                    let dw = w_i - old[j];
-                    spin_curl += dw.cross(g) * mass;
-                    curl += (vi - v[j]).cross(g) * mass;
-                    smooth += dw * (volume[j] * w_ij);
-                }
-                for (b, g) in nb.boundary.pairs_of(i) {
-                    spin_curl += w_i.cross(g) * bnd.psi[b];
-                    curl += (vi - bnd.v[b]).cross(g) * bnd.psi[b];
-                }
-                let inv_rho = 1.0 / rho[i];
-                *a += spin_curl * (nu_t * inv_rho);
-                let alpha = (curl * (nu_t * inv_rho) - w_i * (2.0 * nu_t)) * inv_theta
-                    - smooth * (zeta * inv_theta / dt);
-                w_i + alpha * dt
-            })
-            .collect();
-        spin.copy_from_slice(&next);
+        Exchange {
+            model: *self,
+            s: state,
+            spin,
+            dt,
+        }
+    }
+}
+
+/// One step's micropolar exchange over the state at its start ([`Micropolar::exchange`]).
+pub struct Exchange<'a> {
+    model: Micropolar,
+    s: StateView<'a>,
+    /// Angular velocities at the step's start (rad/s).
+    spin: &'a [Vec3],
+    /// Time step (s).
+    dt: Real,
+}
+
+impl Exchange<'_> {
+    /// Particle i's linear acceleration nu_t (1/rho_i) sum_j m_j (w_i - w_j) x gradW_ij
+    /// (m/s^2), its angular velocity w_i + dt alpha_i (rad/s), the equations of the module, and
+    /// the artificial viscosity's acceleration of `viscous` (m/s^2), summed in the same loops
+    /// over the pairs (each sum in its own order, so the bits of separate passes).
+    #[inline]
+    pub fn at(&self, i: usize, viscous: &Artificial) -> (Vec3, Vec3, Vec3) {
+        let Micropolar {
+            nu_t,
+            inverse_inertia: inv_theta,
+            zeta,
+        } = self.model;
+        let StateView {
+            mass,
+            x,
+            v,
+            rho,
+            volume,
+            nb,
+            bnd,
+        } = self.s;
+        let old = self.spin;
+        let (fluid_viscosity, friction) = (viscous.has_fluid_term(), viscous.has_boundary_term());
+        let w_i = old[i];
+        let mut spin_curl = Vec3::ZERO;
+        let mut curl = Vec3::ZERO;
+        let mut smooth = Vec3::ZERO;
+        let mut viscosity = Vec3::ZERO;
+        let (xi, vi) = (x[i], v[i]);
+        let values = &nb.fluid.w[nb.fluid.range(i)];
+        for ((j, g), &w_ij) in nb.fluid.pairs_of(i).zip(values) {
+            let dw = w_i - old[j];
+            let vij = vi - v[j];
+            spin_curl += dw.cross(g) * mass;
+            curl += vij.cross(g) * mass;
+            smooth += dw * (volume[j] * w_ij);
+            if fluid_viscosity {
+                viscosity += viscous.fluid_pair(xi, j, vij, g);
+            }
+        }
+        for (b, g) in nb.boundary.pairs_of(i) {
+            spin_curl += w_i.cross(g) * bnd.psi[b];
+            curl += (vi - bnd.v[b]).cross(g) * bnd.psi[b];
+            if friction {
+                viscosity += viscous.boundary_pair(i, xi, vi, b, g);
+            }
+        }
+        let inv_rho = 1.0 / rho[i];
+        let alpha = (curl * (nu_t * inv_rho) - w_i * (2.0 * nu_t)) * inv_theta
+            - smooth * (zeta * inv_theta / self.dt);
+        (
+            spin_curl * (nu_t * inv_rho),
+            w_i + alpha * self.dt,
+            viscosity,
+        )
     }
 }
