@@ -1,7 +1,8 @@
 //! Reference-scene benchmark: every rankine model and solver against SPlisHSPlasH on the same dam
 //! break, alternating runs in one command: rankine IISPH plain, plus the Rankine refinement
-//! (its default Rankine sum, the sum giving back on every 2nd and 3rd step,
-//! `turbulence.interval`, and its potential induction, `turbulence.induction = "potential"`),
+//! (its default Rankine sum, which gives back on every 3rd step, the sum giving back on every
+//! step and every 2nd, `turbulence.interval`, and its potential induction,
+//! `turbulence.induction = "potential"`),
 //! plus micropolar, plus vorticity confinement, plus particle shifting (`solver.shifting` 4),
 //! plus shifting with the impact guard (`solver.max_compression` 0.02, issue 16's impact
 //! settings), rankine DFSPH; SPlisHSPlasH IISPH and DFSPH.
@@ -99,8 +100,9 @@ struct Config {
     model: TurbulenceModel,
     /// How the Rankine refinement induces its velocity (`turbulence.induction`).
     induction: Induction,
-    /// Steps between refinements (`turbulence.interval`; 1 = every step).
-    interval: u32,
+    /// Steps between refinements (`turbulence.interval`; `None`: the default, every 3rd step for
+    /// the Rankine sum).
+    interval: Option<u32>,
     /// Particle shifting coefficient `solver.shifting` (0 = off).
     shifting: f64,
     /// Impact guard `solver.max_compression` (fraction of rho0; 0 = off).
@@ -114,7 +116,7 @@ const OURS: [Config; 10] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::None,
         induction: Induction::Sum,
-        interval: 1,
+        interval: None,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -123,7 +125,16 @@ const OURS: [Config; 10] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::Rankine,
         induction: Induction::Sum,
-        interval: 1,
+        interval: None,
+        shifting: 0.0,
+        max_compression: 0.0,
+    },
+    Config {
+        label: "rankine IISPH + Rankine, every step",
+        solver: SolverKind::Iisph,
+        model: TurbulenceModel::Rankine,
+        induction: Induction::Sum,
+        interval: Some(1),
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -132,16 +143,7 @@ const OURS: [Config; 10] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::Rankine,
         induction: Induction::Sum,
-        interval: 2,
-        shifting: 0.0,
-        max_compression: 0.0,
-    },
-    Config {
-        label: "rankine IISPH + Rankine, every 3rd step",
-        solver: SolverKind::Iisph,
-        model: TurbulenceModel::Rankine,
-        induction: Induction::Sum,
-        interval: 3,
+        interval: Some(2),
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -150,7 +152,7 @@ const OURS: [Config; 10] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::Rankine,
         induction: Induction::Potential,
-        interval: 1,
+        interval: None,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -159,7 +161,7 @@ const OURS: [Config; 10] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::Micropolar,
         induction: Induction::Sum,
-        interval: 1,
+        interval: None,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -168,7 +170,7 @@ const OURS: [Config; 10] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::VorticityConfinement,
         induction: Induction::Sum,
-        interval: 1,
+        interval: None,
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -177,7 +179,7 @@ const OURS: [Config; 10] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::None,
         induction: Induction::Sum,
-        interval: 1,
+        interval: None,
         shifting: 4.0,
         max_compression: 0.0,
     },
@@ -186,7 +188,7 @@ const OURS: [Config; 10] = [
         solver: SolverKind::Iisph,
         model: TurbulenceModel::None,
         induction: Induction::Sum,
-        interval: 1,
+        interval: None,
         shifting: 4.0,
         max_compression: 0.02,
     },
@@ -195,7 +197,7 @@ const OURS: [Config; 10] = [
         solver: SolverKind::Dfsph,
         model: TurbulenceModel::None,
         induction: Induction::Sum,
-        interval: 1,
+        interval: None,
         shifting: 0.0,
         max_compression: 0.0,
     },

@@ -572,6 +572,19 @@ fn scene_difference(a: &Scene, b: &Scene) -> Option<String> {
     if a == b {
         return None;
     }
+    let (ka, kb) = (a.turbulence.interval, b.turbulence.interval);
+    if ka != kb && a.turbulence.give_back_interval() != b.turbulence.give_back_interval() {
+        let show = |k: Option<u32>| k.map_or("unset".to_string(), |k| k.to_string());
+        return Some(format!(
+            "turbulence.interval: recorded {}, now {}; the cache gave back on every {}. step, this scene on every {}. (an unset interval meant every step before 2026-12-24 and means every {}rd now): set turbulence.interval = {} under [turbulence] to resume this cache",
+            show(ka),
+            show(kb),
+            a.turbulence.give_back_interval(),
+            b.turbulence.give_back_interval(),
+            crate::scene::DEFAULT_INTERVAL,
+            a.turbulence.give_back_interval(),
+        ));
+    }
     let (ta, tb) = (a.to_toml(), b.to_toml());
     let first = ta.lines().zip(tb.lines()).find(|(x, y)| x != y);
     Some(match first {

@@ -417,3 +417,44 @@ fn a_cache_with_an_older_stats_header_resumes_with_rows_of_one_width() {
         .iter()
         .all(|f| f.parse::<f64>().is_ok()));
 }
+
+/// A cache recorded before the Rankine sum's default became every 3rd step (its scene.toml
+/// lacks the `# defaults 2` line) ran every step when its scene set no interval. Resuming it
+/// with today's default would mix two simulations, so the resume is refused, naming the field
+/// and the fix; with `interval = 1` set the same cache resumes as before.
+#[test]
+fn a_cache_from_the_every_step_default_is_not_resumed_at_every_third_step() {
+    let dir = common::tempdir();
+    assert!(SCENE.contains("model = \"rankine\"\n") && !SCENE.contains("interval"));
+    let every_step = SCENE.replace(
+        "model = \"rankine\"\n",
+        "model = \"rankine\"\ninterval = 1\n",
+    );
+    let (_, _, resumed) = reference_and_stopped_at_0_2_s(dir.path(), &every_step);
+    // Make the cache look like one recorded by a build of generation 1 from a scene without an
+    // interval: no `# defaults` line, no interval line.
+    let recorded = resumed.join("scene.toml");
+    let text = std::fs::read_to_string(&recorded).unwrap();
+    assert!(
+        text.contains("# defaults 2\n") && text.contains("interval = 1\n"),
+        "{text}"
+    );
+    let legacy = text
+        .replace("# defaults 2\n", "")
+        .replace("interval = 1\n", "");
+    std::fs::write(&recorded, legacy).unwrap();
+    let unset = common::write(dir.path(), "unset.toml", SCENE);
+    let o = common::simulate(&unset, &resumed, &["--resume"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success(),
+        "resumed a cache of another default: {err}"
+    );
+    assert!(
+        err.contains("turbulence.interval") && err.contains("set turbulence.interval = 1"),
+        "{err}"
+    );
+    let set = common::write(dir.path(), "set.toml", &every_step);
+    let o = common::simulate(&set, &resumed, &["--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

@@ -38,7 +38,7 @@ fn taylor_green_shifted(
 const POTENTIAL: &str = "induction = \"potential\"";
 
 /// [`taylor_green`] with more of the refinement's settings, `refinement` (`[turbulence]` lines
-/// such as [`POTENTIAL`] or `interval = 3`, used when `model` is `"rankine"`; "" for the
+/// such as [`POTENTIAL`] or `interval = 1`, used when `model` is `"rankine"`; "" for the
 /// defaults), and particle shifting coefficient `shifting`.
 fn taylor_green_with(
     cell: f64,
@@ -139,24 +139,20 @@ fn potential_energy_rises_with_beta_and_stays_below_the_viscous_decay() {
     assert_rises_with_beta_below_the_decay(&times, &runs);
 }
 
-/// The same with the refinement giving back on every third step only (`turbulence.interval =
-/// 3`: the loss measured and summed every step, the gather every third), and the 20 d
-/// closure target with it (measured 2026-12-24: E/E0 at 1 s 0.0646 / 0.0690 / 0.0863 at beta
-/// 0.2 / 0.6 / 1, plain 0.0641, analytic 0.1389: 29.8 % of the gap; every step 29.3 %).
+/// The same with the refinement giving back on every step (`turbulence.interval = 1`,
+/// Algorithm 1 as written; the default gives back every third step, with the loss measured
+/// and summed every step), and the 20 d closure target with it (measured 2026-12-24:
+/// E/E0 at 1 s 0.0860 at beta 1, plain 0.0641, analytic 0.1389: 29.3 % of the gap; every
+/// third step 29.8 %).
 #[test]
-fn refinement_every_third_step_rises_with_beta_and_closes_a_quarter_of_the_20d_gap() {
+fn refinement_every_step_rises_with_beta_and_closes_a_quarter_of_the_20d_gap() {
     let times = [0.25, 0.5, 0.75, 1.0];
-    let runs = sweep_with("interval = 3", 20.0, 1, &BETAS, &times);
-    print(
-        "Taylor-Green 20 d cell, every third step",
-        &BETAS,
-        &times,
-        &runs,
-    );
+    let runs = sweep_with("interval = 1", 20.0, 1, &BETAS, &times);
+    print("Taylor-Green 20 d cell, every step", &BETAS, &times, &runs);
     assert_rises_with_beta_below_the_decay(&times, &runs);
     let gap = closed_gap(&runs);
     println!(
-        "Taylor-Green 20 d cell, every third step: beta 1 closes {:.1} % of the gap",
+        "Taylor-Green 20 d cell, every step: beta 1 closes {:.1} % of the gap",
         100.0 * gap
     );
     assert!(gap >= 0.25);
@@ -262,8 +258,9 @@ fn beta_one_closes_a_quarter_of_the_gap_for_20d_cells() {
 /// plain 0.1999 and 0.0123) but closes only 34 % of the gap at 0.1 s. Particle shifting meets
 /// this target without the refinement (77 %, `shifting_keeps_the_vortex_below_the_viscous_decay`);
 /// shifting and beta 1 together overshoot it, by up to twice the analytic decay at 0.1 s
-/// (docs/study.md). The potential induction (`induction = "potential"`) meets it:
-/// `potential_closes_both_gaps_without_overshoot`.
+/// (docs/study.md). The default give-back every third step overshoots as every step does (1.351
+/// times the analytic decay, 2026-12-24). The potential induction (`induction = "potential"`)
+/// meets it: `potential_closes_both_gaps_without_overshoot`.
 #[test]
 #[ignore = "open defect: beta 1 overshoots the viscous decay on 6 d cells (docs/study.md)"]
 fn beta_one_closes_half_the_gap_for_6d_cells_without_overshoot() {

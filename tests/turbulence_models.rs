@@ -34,11 +34,12 @@ fn wake_vorticity(w: &mut World) -> (f64, f64) {
 /// The river of `scenes/river_hemisphere.toml` under the Rankine refinement with core control
 /// `beta` (0: plain IISPH).
 fn river(beta: f64) -> World {
-    river_every(beta, 1)
+    river_every(beta, None)
 }
 
-/// [`river`] refined on every `interval`-th step (`turbulence.interval`).
-fn river_every(beta: f64, interval: u32) -> World {
+/// [`river`] refined on every `interval`-th step (`turbulence.interval`; `None`: the default,
+/// every 3rd).
+fn river_every(beta: f64, interval: Option<u32>) -> World {
     let mut scene = common::shipped("river_hemisphere.toml");
     if beta == 0.0 {
         scene.turbulence.model = rankine::scene::TurbulenceModel::None;
@@ -96,13 +97,16 @@ fn potential_wake_vorticity_rises_with_beta_at_the_same_energy() {
     assert_rises_with_beta(&betas, &runs);
 }
 
-/// The wake acceptance with the refinement's give-back on every third step only
-/// (`turbulence.interval = 3`: the loss measured every step, the gather a third as often;
-/// docs/study.md, "The refinement every k-th step").
+/// The wake acceptance with the refinement's give-back on every step (`turbulence.interval =
+/// 1`, Algorithm 1 as written; the default gives back every third step, docs/study.md, "The
+/// refinement every k-th step").
 #[test]
-fn wake_vorticity_rises_with_beta_when_refined_every_third_step() {
+fn wake_vorticity_rises_with_beta_when_refined_every_step() {
     let betas = [0.0, 0.6, 1.0];
-    let runs: Vec<(f64, f64, f64)> = betas.iter().map(|&b| wake_of(river_every(b, 3))).collect();
+    let runs: Vec<(f64, f64, f64)> = betas
+        .iter()
+        .map(|&b| wake_of(river_every(b, Some(1))))
+        .collect();
     assert_rises_with_beta(&betas, &runs);
 }
 
@@ -277,14 +281,15 @@ fn column_energy_with(
     model: rankine::scene::TurbulenceModel,
     induction: rankine::scene::Induction,
 ) -> f64 {
-    column_energy_every(model, induction, 1)
+    column_energy_every(model, induction, None)
 }
 
-/// [`column_energy_with`] refined on every `interval`-th step (`turbulence.interval`).
+/// [`column_energy_with`] refined on every `interval`-th step (`turbulence.interval`; `None`:
+/// the default).
 fn column_energy_every(
     model: rankine::scene::TurbulenceModel,
     induction: rankine::scene::Induction,
-    interval: u32,
+    interval: Option<u32>,
 ) -> f64 {
     common::column_energy_after_2_s(|scene| {
         scene.turbulence.model = model;
@@ -303,11 +308,15 @@ fn a_column_at_rest_stays_at_rest_with_refinement() {
         TurbulenceModel::Rankine,
         rankine::scene::Induction::Potential,
     );
-    let every3 = column_energy_every(TurbulenceModel::Rankine, rankine::scene::Induction::Sum, 3);
-    println!("hydrostatic column after 2 s: kinetic energy {plain:.3e} J plain, {refined:.3e} J with the refinement at beta 1, {potential:.3e} J with its potential induction, {every3:.3e} J refined every 3rd step");
+    let every_step = column_energy_every(
+        TurbulenceModel::Rankine,
+        rankine::scene::Induction::Sum,
+        Some(1),
+    );
+    println!("hydrostatic column after 2 s: kinetic energy {plain:.3e} J plain, {refined:.3e} J with the refinement at beta 1 (every 3rd step, the default), {potential:.3e} J with its potential induction, {every_step:.3e} J refined every step");
     // The issue's bound: settling noise at most 3x plain's (the restoring vector sign pumped
     // this column to 0.12 J).
-    for e in [refined, potential, every3] {
+    for e in [refined, potential, every_step] {
         assert!(e <= 3.0 * plain, "refined {e} J vs plain {plain} J");
     }
 }
@@ -317,14 +326,15 @@ fn dam_break_peak_speed(
     model: rankine::scene::TurbulenceModel,
     induction: rankine::scene::Induction,
 ) -> f64 {
-    dam_break_peak_speed_every(model, induction, 1)
+    dam_break_peak_speed_every(model, induction, None)
 }
 
-/// [`dam_break_peak_speed`] refined on every `interval`-th step (`turbulence.interval`).
+/// [`dam_break_peak_speed`] refined on every `interval`-th step (`turbulence.interval`;
+/// `None`: the default).
 fn dam_break_peak_speed_every(
     model: rankine::scene::TurbulenceModel,
     induction: rankine::scene::Induction,
-    interval: u32,
+    interval: Option<u32>,
 ) -> f64 {
     let mut scene = common::shipped("dam_break.toml");
     scene.turbulence.model = model;
@@ -346,12 +356,12 @@ fn dam_break_at_beta_one_is_stable_without_a_limiter() {
     let plain = dam_break_peak_speed(TurbulenceModel::None, Induction::Sum);
     let refined = dam_break_peak_speed(TurbulenceModel::Rankine, Induction::Sum);
     let potential = dam_break_peak_speed(TurbulenceModel::Rankine, Induction::Potential);
-    let every3 = dam_break_peak_speed_every(TurbulenceModel::Rankine, Induction::Sum, 3);
-    println!("dam break over 1 s: largest speed {plain:.2} m/s plain, {refined:.2} m/s at beta 1, {potential:.2} m/s with the potential induction, {every3:.2} m/s refined every 3rd step");
+    let every_step = dam_break_peak_speed_every(TurbulenceModel::Rankine, Induction::Sum, Some(1));
+    println!("dam break over 1 s: largest speed {plain:.2} m/s plain, {refined:.2} m/s at beta 1 (every 3rd step, the default), {potential:.2} m/s with the potential induction, {every_step:.2} m/s refined every step");
     // An amplifying feedback grows without bound (the old operator's alternating-sign blow-up
     // reached 700 1/s vorticity, BENCHMARKS.md); a stable refinement may make splashes livelier
     // but keeps them of the flow's own speed: within twice plain IISPH's.
-    for v in [refined, potential, every3] {
+    for v in [refined, potential, every_step] {
         assert!(v < 2.0 * plain, "beta 1 reached {v} m/s, plain {plain} m/s");
     }
 }

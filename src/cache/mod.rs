@@ -121,6 +121,15 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> CacheError + '_ {
 /// How a scene recorded by rankine begins (followed by the version).
 const SCENE_HEADER: &str = "# The scene as run by rankine";
 
+/// The header line that names the generation of defaults a recorded scene was run under
+/// (followed by the number). Scenes recorded without it ran under generation 1, where an unset
+/// `turbulence.interval` meant every step; from generation 2 it means
+/// [`crate::scene::DEFAULT_INTERVAL`] for the Rankine sum.
+const DEFAULTS_HEADER: &str = "# defaults";
+
+/// The generation of defaults this build runs under ([`DEFAULTS_HEADER`]).
+const DEFAULTS_GENERATION: u32 = 2;
+
 /// Paths of a cache folder.
 #[derive(Clone, Debug)]
 pub struct CacheDir {
@@ -356,13 +365,24 @@ impl CacheDir {
         if !p.exists() {
             return Ok(None);
         }
-        crate::scene::load(&p)
-            .map(Some)
-            .map_err(|e| CacheError::Corrupt {
-                path: p.clone(),
-                message: format!("cannot read the recorded scene: {e}"),
-                fix: "run with --force to start over".into(),
-            })
+        let mut scene = crate::scene::load(&p).map_err(|e| CacheError::Corrupt {
+            path: p.clone(),
+            message: format!("cannot read the recorded scene: {e}"),
+            fix: "run with --force to start over".into(),
+        })?;
+        let text = fs::read_to_string(&p).map_err(io_err(&p))?;
+        let generation = text
+            .lines()
+            .take_while(|l| l.starts_with('#'))
+            .find_map(|l| l.strip_prefix(DEFAULTS_HEADER)?.trim().parse::<u32>().ok())
+            .unwrap_or(1);
+        // Generation 1 gave back every step when the scene set no interval: say so, so that the
+        // scene of today (every 3rd step) does not resume it unnoticed.
+        let t = &mut scene.turbulence;
+        if generation < 2 && t.interval.is_none() && t.give_back_interval() != 1 {
+            t.interval = Some(1);
+        }
+        Ok(Some(scene))
     }
 
     /// Writes `DIR/scene.toml`, with a fingerprint of every asset file the scene reads in its
@@ -371,7 +391,7 @@ impl CacheDir {
     pub fn write_scene(&self, scene: &Scene) -> Result<(), CacheError> {
         let p = self.scene_path();
         let mut text = format!(
-            "{SCENE_HEADER} {} (every default written out).\n",
+            "{SCENE_HEADER} {} (every default written out).\n{DEFAULTS_HEADER} {DEFAULTS_GENERATION}\n",
             env!("CARGO_PKG_VERSION")
         );
         for (label, fingerprint) in asset_fingerprints(scene) {

@@ -162,11 +162,6 @@ fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }
 
-/// For `skip_serializing_if`: an interval of one step, the default.
-fn is_one(v: &u32) -> bool {
-    *v == 1
-}
-
 /// Pressure solver parameters (IISPH, Ihmsen et al. 2014).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
@@ -299,9 +294,11 @@ pub struct Turbulence {
     /// dissipated vorticity is measured every step and summed per particle, and the velocity it
     /// induces is added on every `interval`-th step, so the refinement's own pair pass (the
     /// gather) runs 1/`interval` as often, under the same lattice bound (docs/study.md, "The
-    /// refinement every k-th step"). Default 1, every step (Algorithm 1).
-    #[serde(skip_serializing_if = "is_one")]
-    pub interval: u32,
+    /// refinement every k-th step"). Default ([`Turbulence::give_back_interval`]): 3 for the
+    /// Rankine sum, which measured the same Taylor-Green closure and wake vorticity as every
+    /// step at about half the extra cost; 1 (every step, Algorithm 1 as written) is a choice.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interval: Option<u32>,
     /// Oseen parameter alpha, Eq. (10); used by `core = "oseen"`. Default 1.25643 (solves
     /// e^a = 1 + 2a).
     pub alpha: f64,
@@ -405,6 +402,26 @@ impl Induction {
     }
 }
 
+/// The Rankine sum's give-back interval (steps) when the scene sets none: every 3rd step
+/// (docs/study.md, "The refinement every k-th step"; the default since 2026-12-24, before it
+/// every step).
+pub const DEFAULT_INTERVAL: u32 = 3;
+
+impl Turbulence {
+    /// Steps between the refinement's give-backs: `interval` as set, else [`DEFAULT_INTERVAL`]
+    /// for the Rankine sum and 1 for the potential induction and the other models (which have
+    /// no give-back to space out).
+    pub fn give_back_interval(&self) -> u32 {
+        match self.interval {
+            Some(k) => k,
+            None if self.model == TurbulenceModel::Rankine && self.induction == Induction::Sum => {
+                DEFAULT_INTERVAL
+            }
+            None => 1,
+        }
+    }
+}
+
 impl Default for Turbulence {
     fn default() -> Self {
         Self {
@@ -413,7 +430,7 @@ impl Default for Turbulence {
             core: CoreRadius::default(),
             induction: Induction::default(),
             physical_nu: None,
-            interval: 1,
+            interval: None,
             alpha: 1.25643,
             nu: None,
             epsilon: 0.05,

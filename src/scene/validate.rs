@@ -533,26 +533,28 @@ fn check_turbulence(c: &mut Checker, s: &Scene) {
             "delete turbulence.induction, or set turbulence.model = \"rankine\"",
         );
     }
-    if !(1..=MAX_INTERVAL).contains(&t.interval) {
-        c.fail(
-            "turbulence.interval",
-            format!("must lie in 1..{MAX_INTERVAL} steps, got {}", t.interval),
-            "use 1 (refine every step, the default) or a small count such as 2 or 3",
-        );
-    }
-    if t.interval != 1 && t.induction == Induction::Potential {
-        c.fail(
-            "turbulence.interval",
-            "is a setting of the Rankine sum; induction = \"potential\" relaxes its potential by one sweep every step",
-            "delete turbulence.interval, or use the default induction = \"sum\"",
-        );
-    }
-    if t.interval != 1 && t.model != TurbulenceModel::Rankine {
-        c.fail(
-            "turbulence.interval",
-            "is a setting of the Rankine refinement, and turbulence.model is not \"rankine\"",
-            "delete turbulence.interval, or set turbulence.model = \"rankine\"",
-        );
+    if let Some(k) = t.interval {
+        if !(1..=MAX_INTERVAL).contains(&k) {
+            c.fail(
+                "turbulence.interval",
+                format!("must lie in 1..{MAX_INTERVAL} steps, got {k}"),
+                "use 1 (refine every step), 3 (the default) or another small count",
+            );
+        }
+        if k != 1 && t.induction == Induction::Potential {
+            c.fail(
+                "turbulence.interval",
+                "is a setting of the Rankine sum; induction = \"potential\" relaxes its potential by one sweep every step",
+                "delete turbulence.interval, or use the default induction = \"sum\"",
+            );
+        }
+        if k != 1 && t.model != TurbulenceModel::Rankine {
+            c.fail(
+                "turbulence.interval",
+                "is a setting of the Rankine refinement, and turbulence.model is not \"rankine\"",
+                "delete turbulence.interval, or set turbulence.model = \"rankine\"",
+            );
+        }
     }
     c.non_negative("turbulence.epsilon", t.epsilon, "m/s");
     c.non_negative("turbulence.nu_t", t.nu_t, "m^2/s");

@@ -51,7 +51,11 @@
 //!
 //! **Every k-th step** (`turbulence.interval = k`, the Rankine sum only): steps 1 and 2 run every
 //! step and their dOmega is summed per particle; step 4 gives the sum back on every k-th step
-//! ([`Rankine::refine`]). The bound above holds for the k-step factor s^k + g (1 - s^k).
+//! ([`Rankine::refine`]). The bound above holds for the k-step factor s^k + g (1 - s^k). The
+//! default is k = 3 ([`crate::scene::DEFAULT_INTERVAL`]): on the tests' flows it restored what
+//! every step restores (the 20 d Taylor-Green closure 29.8 % against 29.3 %, the river wake
+//! +20.4 % against +22.5 % at beta 1) for about half the extra cost (docs/study.md, "The
+//! refinement every k-th step"); k = 1 is Algorithm 1 as written.
 //!
 //! **The potential induction** (`turbulence.induction = "potential"`, [`potential`]) replaces
 //! step 4's sum, whose gain falls as k^2 towards long waves (0.05 for a 20 d Taylor-Green cell),
@@ -106,12 +110,12 @@ impl Rankine {
             unit_core: gain::unit_core_radius(kernel, spacing as f64) as Real,
             oseen: (t.core == CoreRadius::Oseen)
                 .then(|| (t.alpha as Real, t.nu.unwrap_or(fluid_nu) as Real)),
-            interval: t.interval.max(1),
+            interval: t.give_back_interval().max(1),
         }
     }
 
     /// Whether the step that follows `steps` completed steps gives back the dissipated
-    /// vorticity: every step with the default `interval` 1, else every `interval`-th step from
+    /// vorticity: every step with `interval` 1, else every `interval`-th step (3 by default) from
     /// the first on ([`Rankine::refine`]).
     pub fn refines_at(&self, steps: u64) -> bool {
         steps.is_multiple_of(self.interval as u64)
@@ -186,7 +190,7 @@ impl Rankine {
     /// the refined velocity (omega^n + curl(dv), by linearity), in `omega_prev`: the simulation
     /// takes it from the viscosity pass, which visits the same pairs ([`crate::sim::viscosity`]).
     ///
-    /// Line 3's dOmega is added to `pending` (zero between calls with the default `interval` 1);
+    /// Line 3's dOmega is added to `pending` (zero between calls with `interval` 1);
     /// lines 4-6 run when `give_back` is set (every step, or with `interval` k > 1 every k-th,
     /// [`Rankine::refines_at`]), with the sum in place of dOmega, which then starts again from
     /// zero. The gather, the refinement's own pair pass, then costs 1/k; the loss is still
