@@ -576,7 +576,7 @@ fn scene_difference(a: &Scene, b: &Scene) -> Option<String> {
     if ka != kb && a.turbulence.give_back_interval() != b.turbulence.give_back_interval() {
         let show = |k: Option<u32>| k.map_or("unset".to_string(), |k| k.to_string());
         return Some(format!(
-            "turbulence.interval: recorded {}, now {}; the cache gave back on every {}. step, this scene on every {}. (an unset interval meant every step before 2026-12-24 and means every {}rd now): set turbulence.interval = {} under [turbulence] to resume this cache",
+            "turbulence.interval: recorded {}, now {}, a give-back every {} against every {} steps (unset, it meant every step before 2026-12-24 and means every {} now): set turbulence.interval = {} under [turbulence] to resume this cache",
             show(ka),
             show(kb),
             a.turbulence.give_back_interval(),

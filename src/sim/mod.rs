@@ -700,12 +700,11 @@ impl World {
             f.spin = spin;
             return;
         }
-        // With `turbulence.interval` k > 1 a step that gives nothing back leaves v^n as it was:
-        // its refined vorticity is then omega^n, which the step already holds (Eq. 6 of the same
-        // velocities), and the pass skips the curl sum. (At k = 1 every step sums it, so the
-        // default's bits do not depend on where omega^n was summed.)
+        // A step that gives nothing back (`turbulence.interval` k > 1, between give-backs) leaves
+        // v^n as it was: its refined vorticity is then omega^n, which the step already holds
+        // (Eq. 6 of the same velocities), and the pass skips the curl sum.
         let refined_here = match p.turbulence.rankine() {
-            Some(r) if r.interval > 1 && !r.refines_at(self.state.steps) => {
+            Some(r) if !r.refines_at(self.state.steps) => {
                 self.state.fluid.omega_prev.clone_from(&self.omega);
                 false
             }
