@@ -109,7 +109,10 @@ pub(crate) fn parse_frames(s: &str) -> Result<(u64, u64), String> {
 }
 
 pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
-    super::init_threads(args.common.threads)?;
+    super::in_pool(args.common.threads, move || run_in_pool(args, stop))
+}
+
+fn run_in_pool(args: Args, stop: &StopToken) -> anyhow::Result<()> {
     let job = MeshJob {
         input: Input::parse(&args.input)?,
         output: args.output.clone(),

@@ -8,6 +8,7 @@ mod study;
 mod vdb_probe;
 mod whitewater;
 
+use anyhow::Context;
 use clap::{Parser, Subcommand};
 use rankine::stop::StopToken;
 use std::process::ExitCode;
@@ -111,15 +112,25 @@ fn progress_bar(quiet: bool, len: u64, template: &str) -> indicatif::ProgressBar
     bar
 }
 
-fn init_threads(threads: usize) -> anyhow::Result<()> {
+/// Runs `op` on a worker thread of a pool of `threads` threads (0: one per core), so that every
+/// parallel loop inside starts on the pool. From a thread outside the pool, each `par_iter` is
+/// injected into the pool and the caller sleeps until it is done: a wake-up and a sleep of the
+/// calling thread per loop, and one thread more than the pool has contending for the cores. On the
+/// reference dam break (about fifteen parallel loops per step) running the step loop inside the
+/// pool cut the system time of a 0.3 s run on 2 threads from 0.49-0.65 s to 0.14-0.25 s, and the
+/// wall time by a median 6 % on 2 threads and 24 % on 1 (BENCHMARKS.md, 2026-12-24). The loops
+/// split their work by the pool's size either way, and the frames are `cmp`-identical.
+fn in_pool<R: Send>(
+    threads: usize,
+    op: impl FnOnce() -> anyhow::Result<R> + Send,
+) -> anyhow::Result<R> {
     anyhow::ensure!(
         threads <= 1024,
         "--threads {threads} is more than 1024; use 0 for one thread per core"
     );
-    if threads > 0 {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build_global()?;
-    }
-    Ok(())
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("starting the worker threads")?;
+    pool.install(op)
 }

@@ -21,7 +21,10 @@ pub struct Args {
 }
 
 pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
-    super::init_threads(args.common.threads)?;
+    super::in_pool(args.common.threads, move || run_in_pool(args, stop))
+}
+
+fn run_in_pool(args: Args, stop: &StopToken) -> anyhow::Result<()> {
     let (pipe, scene, scene_path) = match &args.pipeline {
         Some(p) => {
             let pipe = Pipeline::load(p)?;

@@ -32,7 +32,10 @@ pub struct Args {
 }
 
 pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
-    super::init_threads(args.common.threads)?;
+    super::in_pool(args.common.threads, move || run_in_pool(args, stop))
+}
+
+fn run_in_pool(args: Args, stop: &StopToken) -> anyhow::Result<()> {
     let scene = load_scene(&args)?;
     super::vdb_probe::check(&scene, &args.scene)?;
     let mode = if args.resume {

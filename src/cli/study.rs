@@ -26,7 +26,10 @@ pub struct Args {
 }
 
 pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
-    super::init_threads(args.common.threads)?;
+    super::in_pool(args.common.threads, move || run_in_pool(args, stop))
+}
+
+fn run_in_pool(args: Args, stop: &StopToken) -> anyhow::Result<()> {
     let spec = study::load(&args.study)?;
     let out = args.output.clone().unwrap_or_else(|| spec.output_dir());
     if !args.charts_only {

@@ -49,7 +49,10 @@ pub fn read_config(path: &Path) -> anyhow::Result<WhitewaterParams> {
 }
 
 pub fn run(args: Args, stop: &StopToken) -> anyhow::Result<()> {
-    super::init_threads(args.common.threads)?;
+    super::in_pool(args.common.threads, move || run_in_pool(args, stop))
+}
+
+fn run_in_pool(args: Args, stop: &StopToken) -> anyhow::Result<()> {
     let params = match &args.config {
         Some(p) => read_config(p)?,
         None => WhitewaterParams::default(),
