@@ -252,7 +252,17 @@ impl World {
     /// times and never below `solver.dt_min` (a step still above the limit then is kept, with a
     /// warning). The guard acts on the measured compression only: an instability guard that
     /// trips stops the run as without it.
+    ///
+    /// The step runs on a worker of the current rayon pool (the global one when called from
+    /// outside any pool): called from another thread, it is handed to the pool once, instead of
+    /// each of its parallel loops being handed over and waited for (BENCHMARKS.md, 2026-12-24,
+    /// "The step loop on a worker of the thread pool").
     pub fn step(&mut self, max_dt: f64) -> Result<StepReport, Unstable> {
+        rayon::scope(|_| self.step_on_pool(max_dt))
+    }
+
+    /// [`World::step`], on a worker of the pool.
+    fn step_on_pool(&mut self, max_dt: f64) -> Result<StepReport, Unstable> {
         let limit = self.params.max_compression;
         if limit <= 0.0 {
             return self.advance(max_dt);
