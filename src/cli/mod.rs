@@ -130,6 +130,10 @@ fn in_pool<R: Send>(
     );
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
+        // The command runs on a worker now, not on the main thread: give the workers the main
+        // thread's usual 8 MiB of stack instead of the 2 MiB of a spawned thread (reserved,
+        // not resident, until used).
+        .stack_size(8 << 20)
         .build()
         .context("starting the worker threads")?;
     pool.install(op)
