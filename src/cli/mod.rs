@@ -116,8 +116,8 @@ fn progress_bar(quiet: bool, len: u64, template: &str) -> indicatif::ProgressBar
 /// parallel loop inside starts on the pool. From a thread outside the pool, each `par_iter` is
 /// injected into the pool and the caller sleeps until it is done: a wake-up and a sleep of the
 /// calling thread per loop, and one thread more than the pool has contending for the cores. On the
-/// reference dam break (about fifteen parallel loops per step) running the step loop inside the
-/// pool cut the system time of a 0.3 s run on 2 threads from 0.49-0.65 s to 0.14-0.25 s, and the
+/// reference dam break (dozens of parallel loops per step) running the step loop inside the pool
+/// cut the system time of a 0.3 s run on 2 threads from 0.49-0.65 s to 0.14-0.25 s, and the
 /// wall time by a median 6 % on 2 threads and 24 % on 1 (BENCHMARKS.md, 2026-12-24). The loops
 /// split their work by the pool's size either way, and the frames are `cmp`-identical.
 fn in_pool<R: Send>(
