@@ -568,8 +568,7 @@ impl World {
                 dt,
             ),
             Some(potential) => {
-                let mass = self.params.mass;
-                let volume: Vec<Real> = self.rho.par_iter().map(|&r| mass / r).collect();
+                let volume = view::volumes(self.params.mass, &self.rho);
                 rankine.refine_potential(
                     potential,
                     &s.fluid.x,
