@@ -78,7 +78,19 @@ fn ours(k: &CubicSpline, points: &[Vec3], targets: &[Vec3], same: bool) -> Vec<B
     let half = &ps[..ps.len() / 2];
     let (stale, _, _) =
         neighbors::build(k, half, &Grid::build(half, h), &ts, &tg, false, None, None);
-    let (list, sums, _) = neighbors::rebuild(stale, k, &ps, &pg, &ts, &tg, same, None, None, true);
+    let (list, sums, _, _) = neighbors::rebuild(
+        stale,
+        k,
+        &ps,
+        &pg,
+        &ts,
+        &tg,
+        same,
+        None,
+        None,
+        true,
+        None::<&neighbors::NoPairSum>,
+    );
     let mut out = vec![BTreeSet::new(); points.len()];
     for i in 0..ps.len() {
         assert!(
@@ -200,7 +212,7 @@ fn stored_kernel_values_serve_xsph_as_the_per_pair_kernel() {
     let (perm, keys) = neighbors::z_order_keyed(&pts, 0.04);
     let x = neighbors::permute(&pts, &perm);
     let grid = Grid::from_sorted_keys(&x, &keys, 0.04);
-    let (fluid, _, _) = neighbors::rebuild(
+    let (fluid, _, _, _) = neighbors::rebuild(
         Default::default(),
         &k,
         &x,
@@ -211,6 +223,7 @@ fn stored_kernel_values_serve_xsph_as_the_per_pair_kernel() {
         None,
         None,
         true,
+        None::<&neighbors::NoPairSum>,
     );
     let nb = Neighborhood {
         boundary: neighbors::NeighborList {
@@ -235,6 +248,82 @@ fn stored_kernel_values_serve_xsph_as_the_per_pair_kernel() {
                 smoothed[i][c].to_bits(),
                 expected[c].to_bits(),
                 "particle {i}"
+            );
+        }
+    }
+}
+
+/// A pair sum that rides in pass 2 ([`neighbors::rebuild`]) sees every pair of the list it
+/// builds once, with that pair's offset, squared distance, gradient factor and stored gradient:
+/// the potential induction's sums are taken there instead of in a pass of their own.
+#[test]
+fn a_pair_sum_in_pass_2_sees_every_pair_of_the_list_once() {
+    /// Per point: the number of pairs, sum_j j, sum_j |x_ij|^2, sum_j f r^2 - x_ij . g (zero
+    /// when g = f x_ij) and sum_j g.
+    struct Probe;
+    impl neighbors::PairSum for Probe {
+        type Sum = (u32, u64, f64, f64, Vec3);
+        fn add(&self, s: &mut Self::Sum, _: usize, j: usize, d: Vec3, r2: Real, f: Real, g: Vec3) {
+            s.0 += 1;
+            s.1 += j as u64;
+            s.2 += r2 as f64;
+            s.3 += (f * r2 - d.dot(g)) as f64;
+            s.4 += g;
+        }
+    }
+    let k = CubicSpline::new(0.04);
+    let h = k.support();
+    for same in [true, false] {
+        let points = neighbors::permute(
+            &random_points(3000, 7),
+            &neighbors::z_order(&random_points(3000, 7), h),
+        );
+        let targets = if same {
+            points.clone()
+        } else {
+            let t = random_points(2000, 11);
+            neighbors::permute(&t, &neighbors::z_order(&t, h))
+        };
+        let (pg, tg) = (Grid::build(&points, h), Grid::build(&targets, h));
+        let (list, _, _, sums) = neighbors::rebuild(
+            Default::default(),
+            &k,
+            &points,
+            &pg,
+            &targets,
+            &tg,
+            same,
+            None,
+            None,
+            false,
+            Some(&Probe),
+        );
+        assert_eq!(sums.len(), points.len());
+        for (i, s) in sums.iter().enumerate() {
+            let mut expect = (0u32, 0u64, 0.0f64, Vec3::ZERO);
+            for (j, g) in list.pairs_of(i) {
+                let d = points[i] - targets[j];
+                expect.0 += 1;
+                expect.1 += j as u64;
+                expect.2 += d.length_squared() as f64;
+                expect.3 += g;
+            }
+            assert_eq!((s.0, s.1), (expect.0, expect.1), "pairs of point {i}");
+            assert!(
+                (s.2 - expect.2).abs() <= 1e-5 * expect.2.max(1e-12),
+                "sum of r^2 of point {i}: {} against {}",
+                s.2,
+                expect.2
+            );
+            // f r^2 and x_ij . g agree to rounding: |g| r is the scale of each term.
+            let scale: f64 = list.pairs_of(i).map(|(_, g)| (g.length() * h) as f64).sum();
+            assert!(
+                s.3.abs() <= 1e-5 * scale.max(1e-12),
+                "x_ij . g = f r^2 for point {i}"
+            );
+            assert!(
+                (s.4 - expect.3).length() <= 1e-5 * (scale / h as f64) as Real,
+                "sum of gradients of point {i}"
             );
         }
     }

@@ -129,8 +129,8 @@ fn energy_rises_with_beta_and_stays_below_the_viscous_decay() {
 }
 
 /// The same with the potential induction (`turbulence.induction = "potential"`; measured
-/// 2026-12-24: E/E0 at 1 s 0.0656 / 0.0791 / 0.1118 at beta 0.2 / 0.6 / 1, plain 0.0641,
-/// analytic 0.1389).
+/// 2026-12-24, eighth session, its sums in pass 2: E/E0 at 1 s 0.0655 / 0.0780 / 0.1079 at
+/// beta 0.2 / 0.6 / 1, plain 0.0641, analytic 0.1389).
 #[test]
 fn potential_energy_rises_with_beta_and_stays_below_the_viscous_decay() {
     let times = [0.25, 0.5, 0.75, 1.0];
@@ -161,8 +161,9 @@ fn refinement_every_step_rises_with_beta_and_closes_a_quarter_of_the_20d_gap() {
 /// The full Taylor-Green acceptance, met by the potential induction at beta 1: at least
 /// a quarter of the gap to the analytic decay closed at 1 s on the 20 d cell, at least half at
 /// 0.1 s on 6 d cells, and never above the analytic decay at any sample (every 0.01 s on the 6 d
-/// cells, where the Rankine sum overshoots by 32 %). Measured 2026-12-24: 63.7 % and 55.9 %,
-/// largest E / analytic 0.858 and 0.963 (docs/study.md, "A non-local induction").
+/// cells, where the Rankine sum overshoots by 35 %). Measured 2026-12-24 (eighth session, the
+/// induction's sums in pass 2 of the neighbour build): 58.5 % and 51.9 %, largest E / analytic
+/// 0.856 and 0.962 (docs/study.md, "A non-local induction" and "The potential's sums in pass 2").
 #[test]
 fn potential_closes_both_gaps_without_overshoot() {
     let coarse = [0.25, 0.5, 0.75, 1.0];

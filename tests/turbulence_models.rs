@@ -87,9 +87,9 @@ fn river_potential(beta: f64) -> World {
     World::new(&scene).unwrap()
 }
 
-/// The wake acceptance with the potential induction (measured 2026-12-24 with the variant
-/// build: beta 1 +18.5 % mean and +27.9 % median wake vorticity over plain, kinetic energy
-/// -4.6 %; beta 0.6 +6.9 %).
+/// The wake acceptance with the potential induction (measured 2026-12-24, eighth session, its
+/// sums in pass 2: mean wake |omega| 1.871 / 1.976 / 2.257 1/s at beta 0 / 0.6 / 1, +20.6 %,
+/// median +31.2 %, mean kinetic energy 49.95 / 49.54 / 46.49 J, -6.9 %).
 #[test]
 fn potential_wake_vorticity_rises_with_beta_at_the_same_energy() {
     let betas = [0.0, 0.6, 1.0];

@@ -640,7 +640,7 @@ const CELLS_PER_TASK: usize = 16;
 /// the weight's unit; weight 1 when `weights` is `None`): the SPH density summation, done here
 /// because the pair distances are at hand; and, when `velocities` are given, the curl sum
 /// `sum_j (v_i - v_j) x gradW_ij` (1/(m^3 s)) of Eq. (6) of the Rankine paper, which saves the
-/// refinement a pass over all pairs.
+/// refinement a pass over all pairs. [`rebuild`] can carry any other such sum ([`PairSum`]).
 ///
 /// Two passes: the first finds every point's neighbours (indices only, 4 bytes per pair, in one
 /// buffer per parallel task); the task buffers are then copied into the final index array at the
@@ -663,7 +663,7 @@ pub fn build(
     weights: Option<&[Real]>,
     velocities: Option<&[Vec3]>,
 ) -> (NeighborList, Vec<Real>, Vec<Vec3>) {
-    rebuild(
+    let (list, sums, curls, _) = rebuild(
         NeighborList::default(),
         kernel,
         queries,
@@ -674,13 +674,37 @@ pub fn build(
         weights,
         velocities,
         false,
-    )
+        None::<&NoPairSum>,
+    );
+    (list, sums, curls)
+}
+
+/// A sum over every query point's pairs that rides in pass 2 of [`rebuild`], beside the
+/// kernel and curl sums. The pass has each pair's offset, distance and gradient at hand, so a sum
+/// that needs only those and per-point data costs no pass over the lists of its own.
+pub trait PairSum: Sync {
+    /// The per-point sum (zero is `Default`).
+    type Sum: Copy + Default + Send;
+    /// Adds the pair of query point `i` and target `j`, with x_ij = `d` (m), |x_ij|^2 = `r2`
+    /// (m^2) and grad_i W_ij = `g` = `f` x_ij (1/m^4; `f` in 1/m^5).
+    #[allow(clippy::too_many_arguments)]
+    fn add(&self, sum: &mut Self::Sum, i: usize, j: usize, d: Vec3, r2: Real, f: Real, g: Vec3);
+}
+
+/// No sum in pass 2 (for [`rebuild`] callers that need none).
+pub struct NoPairSum;
+
+impl PairSum for NoPairSum {
+    type Sum = ();
+    #[inline(always)]
+    fn add(&self, _: &mut (), _: usize, _: usize, _: Vec3, _: Real, _: Real, _: Vec3) {}
 }
 
 /// [`build`] into the allocations of `stale`, the list of the last step; with `kernel_values`
-/// the list also keeps W per pair ([`NeighborList::w`]).
+/// the list also keeps W per pair ([`NeighborList::w`]); with `pair_sum`, its sum per query
+/// point is the fourth output (empty without; pass `None::<&NoPairSum>`).
 #[allow(clippy::too_many_arguments)]
-pub fn rebuild(
+pub fn rebuild<S: PairSum>(
     stale: NeighborList,
     kernel: &CubicSpline,
     queries: &[Vec3],
@@ -691,7 +715,8 @@ pub fn rebuild(
     weights: Option<&[Real]>,
     velocities: Option<&[Vec3]>,
     kernel_values: bool,
-) -> (NeighborList, Vec<Real>, Vec<Vec3>) {
+    pair_sum: Option<&S>,
+) -> (NeighborList, Vec<Real>, Vec<Vec3>, Vec<S::Sum>) {
     let NeighborList {
         mut offsets,
         mut index,
@@ -798,6 +823,10 @@ pub fn rebuild(
     };
     let mut curls = vec![Vec3::ZERO; curl_len];
     let curl_bounds: Vec<usize> = bounds.iter().map(|&b| b.min(curl_len)).collect();
+    // The same for the caller's pair sum.
+    let extra_len = if pair_sum.is_some() { queries.len() } else { 0 };
+    let mut extras = vec![S::Sum::default(); extra_len];
+    let extra_bounds: Vec<usize> = bounds.iter().map(|&b| b.min(extra_len)).collect();
     tasks
         .par_iter()
         .zip(split_at_bounds(&mut index, &pair_bounds))
@@ -811,56 +840,67 @@ pub fn rebuild(
             &mut values.spare_capacity_mut()[..value_len],
             &value_bounds,
         ))
-        .for_each(|(((((cells, index), grad), sums), curls), values)| {
-            let base = cells[0].start as usize;
-            let end = cells[cells.len() - 1].end as usize;
-            let mut slot = 0;
-            let mut pairs = PairKernel {
-                avx2,
-                ..PairKernel::default()
-            };
-            for i in base..end {
-                let xi = queries[i];
-                let near = &index[slot..slot + counts[i] as usize];
-                pairs.evaluate(kernel, xi, targets, near);
-                let mut sum = 0.0;
-                let mut curl = Vec3::ZERO;
-                let n = near.len();
-                // The pair slices cut once per point: indexed per pair, every pair tested five
-                // bounds and reloaded the buffers' pointers.
-                let (d, r, w, f) = (&pairs.d[..n], &pairs.r[..n], &pairs.w[..n], &pairs.f[..n]);
-                let out = &mut grad[slot..slot + n];
-                if kernel_values {
-                    for ((value, &r), &w) in values[slot..slot + n].iter_mut().zip(r).zip(w) {
-                        value.write(kernel.w_from_factors(r, w));
+        .zip(split_at_bounds(&mut extras, &extra_bounds))
+        .for_each(
+            |((((((cells, index), grad), sums), curls), values), extras)| {
+                let base = cells[0].start as usize;
+                let end = cells[cells.len() - 1].end as usize;
+                let mut slot = 0;
+                let mut pairs = PairKernel {
+                    avx2,
+                    ..PairKernel::default()
+                };
+                for i in base..end {
+                    let xi = queries[i];
+                    let near = &index[slot..slot + counts[i] as usize];
+                    pairs.evaluate(kernel, xi, targets, near);
+                    let mut sum = 0.0;
+                    let mut curl = Vec3::ZERO;
+                    let n = near.len();
+                    // The pair slices cut once per point: indexed per pair, every pair tested five
+                    // bounds and reloaded the buffers' pointers.
+                    let (d, r, w, f) = (&pairs.d[..n], &pairs.r[..n], &pairs.w[..n], &pairs.f[..n]);
+                    let out = &mut grad[slot..slot + n];
+                    if kernel_values {
+                        for ((value, &r), &w) in values[slot..slot + n].iter_mut().zip(r).zip(w) {
+                            value.write(kernel.w_from_factors(r, w));
+                        }
+                    }
+                    let vi = velocities.map(|v| v[i]);
+                    let r2 = &pairs.r2[..n];
+                    let mut extra = S::Sum::default();
+                    for ((((((&j, &d), &r), &r2), &w), &f), out) in
+                        near.iter().zip(d).zip(r).zip(r2).zip(w).zip(f).zip(out)
+                    {
+                        let j = j as usize;
+                        let g = CubicSpline::gradient_from(d, r, f);
+                        out.write(PackedVec3::from(g));
+                        sum += w * weights.map_or(1.0, |w| w[j]);
+                        if let (Some(v), Some(vi)) = (velocities, vi) {
+                            curl += (vi - v[j]).cross(g);
+                        }
+                        if let Some(p) = pair_sum {
+                            p.add(&mut extra, i, j, d, r2, f, g);
+                        }
+                    }
+                    slot += n;
+                    sums[i - base] = sum;
+                    if velocities.is_some() {
+                        curls[i - base] = curl;
+                    }
+                    if pair_sum.is_some() {
+                        extras[i - base] = extra;
                     }
                 }
-                let vi = velocities.map(|v| v[i]);
-                for (((((&j, &d), &r), &w), &f), out) in
-                    near.iter().zip(d).zip(r).zip(w).zip(f).zip(out)
-                {
-                    let j = j as usize;
-                    let g = CubicSpline::gradient_from(d, r, f);
-                    out.write(PackedVec3::from(g));
-                    sum += w * weights.map_or(1.0, |w| w[j]);
-                    if let (Some(v), Some(vi)) = (velocities, vi) {
-                        curl += (vi - v[j]).cross(g);
-                    }
-                }
-                slot += n;
-                sums[i - base] = sum;
-                if velocities.is_some() {
-                    curls[i - base] = curl;
-                }
-            }
-            // The counts of pass 1 are its buffer's lengths, so every slot was written once.
-            assert!(
-                slot == index.len()
-                    && slot == grad.len()
-                    && (!kernel_values || slot == values.len()),
-                "the neighbour passes disagree"
-            );
-        });
+                // The counts of pass 1 are its buffer's lengths, so every slot was written once.
+                assert!(
+                    slot == index.len()
+                        && slot == grad.len()
+                        && (!kernel_values || slot == values.len()),
+                    "the neighbour passes disagree"
+                );
+            },
+        );
     // SAFETY: the task slices partition the first `total` elements of the gradients' (and, with
     // kernel values, the values') spare capacity, and every task wrote each of its slots (the
     // assertion above).
@@ -877,6 +917,7 @@ pub fn rebuild(
         },
         sums,
         curls,
+        extras,
     )
 }
 

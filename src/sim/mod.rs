@@ -31,6 +31,7 @@ use solids::bodies::Bodies;
 use solids::boundary::BoundaryModel;
 use solids::rigid;
 use std::time::{Duration, Instant};
+use turbulence::rankine::potential::{BoundarySums, FluidSums};
 use turbulence::rankine::RefineReport;
 use view::StateView;
 
@@ -233,6 +234,9 @@ pub struct World {
     nb: Neighborhood,
     rho: Vec<Real>,
     omega: Vec<Vec3>,
+    /// The potential induction's pair sums of the current lists (empty without it), summed in
+    /// pass 2 of the neighbour build.
+    potential_sums: (Vec<FluidSums>, Vec<BoundarySums>),
     neighbors_fresh: bool,
     vorticity_fresh: bool,
     density_error: (f64, f64),
@@ -377,7 +381,13 @@ impl World {
         // The passes that smooth with W read it from the list instead of evaluating it per pair.
         let kernel_values = self.params.turbulence.micropolar().is_some()
             || self.params.viscosity.model == ViscosityModel::Xsph;
-        let (fluid_list, w_fluid, curl) = neighbors::rebuild(
+        // The potential induction's sums over the pairs ride in pass 2 as well: they read the
+        // last step's psi and refined vorticity, which no stage changes before the refinement.
+        let potential = self.params.turbulence.rankine().and_then(|r| r.potential);
+        let fluid_pairs = potential.map(|p| p.fluid_pairs(&fluid.psi, &fluid.omega_prev));
+        let boundary_pairs =
+            potential.map(|p| p.boundary_pairs(&self.boundary.psi, self.params.rho0));
+        let (fluid_list, w_fluid, curl, fluid_sums) = neighbors::rebuild(
             stale.fluid,
             k,
             &fluid.x,
@@ -388,8 +398,9 @@ impl World {
             None,
             velocities,
             kernel_values,
+            fluid_pairs.as_ref(),
         );
-        let (boundary_list, w_boundary, _) = neighbors::rebuild(
+        let (boundary_list, w_boundary, _, boundary_sums) = neighbors::rebuild(
             stale.boundary,
             k,
             &fluid.x,
@@ -400,7 +411,9 @@ impl World {
             Some(&self.boundary.psi),
             None,
             false,
+            boundary_pairs.as_ref(),
         );
+        self.potential_sums = (fluid_sums, boundary_sums);
         self.nb = Neighborhood {
             fluid: fluid_list,
             boundary: boundary_list,
@@ -569,18 +582,17 @@ impl World {
             ),
             Some(potential) => {
                 let volume = view::volumes(self.params.mass, &self.rho);
+                let (fluid_sums, boundary_sums) = &self.potential_sums;
                 rankine.refine_potential(
                     potential,
-                    &s.fluid.x,
                     &mut s.fluid.v,
                     &mut s.fluid.psi,
                     &self.omega,
                     &s.fluid.omega_prev,
                     s.has_omega_prev,
-                    &self.nb,
-                    &self.boundary,
                     &volume,
-                    self.params.rho0,
+                    fluid_sums,
+                    boundary_sums,
                     dt,
                 )
             }

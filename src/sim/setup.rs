@@ -83,6 +83,7 @@ impl World {
             nb: Neighborhood::default(),
             rho: Vec::new(),
             omega: Vec::new(),
+            potential_sums: (Vec::new(), Vec::new()),
             neighbors_fresh: false,
             vorticity_fresh: false,
             density_error: (0.0, 0.0),

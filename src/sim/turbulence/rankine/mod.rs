@@ -68,7 +68,6 @@ pub mod potential;
 
 use crate::primitives::kernel::CubicSpline;
 use crate::scene::{CoreRadius, Induction, Turbulence};
-use crate::sim::solids::boundary::BoundaryModel;
 use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use potential::Potential;
@@ -151,25 +150,23 @@ impl Rankine {
     }
 
     /// Algorithm 1, lines 3-6 with the potential induction ([`potential`]) in place of the
-    /// Rankine sum, in one pass over the pairs ([`Potential::induce`]): dOmega with the physical
-    /// viscous loss kept back, v += s beta^2 curl psi and one sweep of -lap psi = dOmega (the
-    /// kept-back Laplacian has the sweep's weights, so it costs no pass of its own). `volume`
-    /// holds m/rho per fluid particle (m^3), `rho0` is the rest density (kg/m^3). As for
+    /// Rankine sum, from the pair sums that pass 2 of the neighbour build took
+    /// (`fluid_sums`, `boundary_sums`; [`Potential::induce`]): dOmega with the physical viscous
+    /// loss kept back, v += s beta^2 curl psi and one sweep of -lap psi = dOmega, with no pass
+    /// over the pairs of its own. `volume` holds m/rho per fluid particle (m^3). As for
     /// [`Rankine::refine`], the caller then stores the refined vorticity in `omega_prev`.
     #[allow(clippy::too_many_arguments)]
     pub fn refine_potential(
         &self,
         potential: &Potential,
-        x: &[Vec3],
         v: &mut [Vec3],
         psi: &mut [Vec3],
         omega: &[Vec3],
         omega_prev: &[Vec3],
         has_prev: bool,
-        nb: &Neighborhood,
-        bnd: &BoundaryModel,
         volume: &[Real],
-        rho0: Real,
+        fluid_sums: &[potential::FluidSums],
+        boundary_sums: &[potential::BoundarySums],
         dt: Real,
     ) -> RefineReport {
         let report = RefineReport {
@@ -179,7 +176,15 @@ impl Rankine {
             return report;
         }
         potential.induce(
-            self.beta, dt, x, v, psi, omega, omega_prev, volume, nb, bnd, rho0,
+            self.beta,
+            dt,
+            v,
+            psi,
+            omega,
+            omega_prev,
+            volume,
+            fluid_sums,
+            boundary_sums,
         );
         report
     }

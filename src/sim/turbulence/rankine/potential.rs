@@ -10,15 +10,22 @@
 //!   dv = s beta^2 curl psi,   -lap psi = dOmega                                  (m/s; m^2/s)
 //!
 //! - lap is Brookshaw's SPH Laplacian, lap(A)_i = sum_j c_ij (A_j - A_i) with
-//!   c_ij = -2 (m/rho_j) x_ij . gradW_ij / (r^2 + 0.01 h^2) >= 0 (1/m^2), over fluid and boundary
+//!   c_ij = -2 V x_ij . gradW_ij / (r^2 + 0.01 h^2) >= 0 (1/m^2), over fluid and boundary
 //!   neighbours; psi = 0 on boundary particles, and the diagonal sum_j c_ij is raised to the full
 //!   lattice sum where neighbours are missing, so psi = 0 also holds at the free surface (a
 //!   zero-flux free surface let the river lose a fifth of its energy; docs/study.md).
-//! - curl is Eq. (6)'s, curl(psi)_i = sum_j (m/rho_j) (psi_i - psi_j) x gradW_ij, boundary
-//!   neighbours with psi = 0.
+//! - curl is Eq. (6)'s, curl(psi)_i = sum_j V (psi_i - psi_j) x gradW_ij, boundary neighbours
+//!   with psi = 0.
+//! - V is the particle's own volume m/rho_i for fluid pairs and Psi_b / rho0 for boundary pairs:
+//!   every sum over the pairs is taken in pass 2 of the neighbour build
+//!   ([`crate::primitives::neighbors::rebuild`], [`FluidPairs`], [`BoundaryPairs`]), which
+//!   visits every pair and evaluates its gradient anyway but sums before the densities are
+//!   known, as Eq. (6)'s curl of the velocity there does. The induction then has no pass over
+//!   the pairs of its own ([`Potential::induce`] is per particle). On the seeding lattice the
+//!   volumes are all equal, so the analysis below is unchanged.
 //! - psi is a per-particle state ([`crate::sim::particles::Fluid::psi`]). Each step does one
-//!   relaxed Jacobi sweep, warm-started from the last step's psi, in the same pass that takes the
-//!   curl of the psi it starts from: psi lags dOmega by one step, which the analysis below
+//!   relaxed Jacobi sweep, warm-started from the last step's psi, from the same sums that take
+//!   the curl of the psi it starts from: psi lags dOmega by one step, which the analysis below
 //!   includes.
 //! - s = 1 / max_k g_P(k) ([`gain::potential_peak`]; 0.957 at the default support), so that the
 //!   peak lattice gain is beta^2, as for the Rankine sum.
@@ -37,9 +44,8 @@
 //! p(-1) = (1 + s')(1 + rho) - g (1 - rho)(1 - s') > 0.
 
 use crate::primitives::kernel::CubicSpline;
-use crate::sim::solids::boundary::BoundaryModel;
+use crate::primitives::neighbors::PairSum;
 use crate::sim::turbulence::rankine::{gain, Rankine};
-use crate::sim::Neighborhood;
 use crate::{Real, Vec3};
 use rayon::prelude::*;
 
@@ -75,71 +81,137 @@ impl Potential {
         }
     }
 
-    /// One step of the induction, in one pass over the pairs: v_i += s beta^2 curl(psi)_i with
-    /// the psi of the last step, and psi advanced by one relaxed Jacobi sweep of
-    /// -lap psi = dOmega. dOmega_i is measured from this step's vorticity `omega` (Eq. 6, 1/s)
-    /// and the refined vorticity of the last step `omega_prev` ([`Rankine::dissipated_keeping`]),
-    /// with the magnitude the physical viscosity removed in a step of `dt` s kept back:
-    /// nu dt max(0, -omega^_i . lap(omega)_i), the Laplacian of the same weights c_ij over the
-    /// fluid neighbours. `volume` holds m/rho per fluid particle (m^3), `rho0` the rest density
-    /// (kg/m^3) that turns the boundary's Psi_b into volumes.
+    /// The pair sums of the fluid neighbours for pass 2 of the neighbour build, which visits
+    /// every pair anyway ([`crate::primitives::neighbors::rebuild`]): `psi` is the
+    /// potential of the last step, `refined` the refined vorticity of the last step
+    /// (omega~^{n-1}, 1/s), both in the order of the build's query points.
+    pub fn fluid_pairs<'a>(&self, psi: &'a [Vec3], refined: &'a [Vec3]) -> FluidPairs<'a> {
+        FluidPairs {
+            psi,
+            refined,
+            eta2: self.eta2,
+        }
+    }
+
+    /// The pair sums of the boundary neighbours, for the boundary list's pass 2: `boundary_psi`
+    /// holds Psi_b (kg), which `rho0` (kg/m^3) turns into volumes.
+    pub fn boundary_pairs<'a>(&self, boundary_psi: &'a [Real], rho0: Real) -> BoundaryPairs<'a> {
+        BoundaryPairs {
+            boundary_psi,
+            inv_rho0: 1.0 / rho0,
+            eta2: self.eta2,
+        }
+    }
+
+    /// One step of the induction from the pair sums of pass 2 ([`FluidSums`],
+    /// [`BoundarySums`]), per particle and with no pass over the pairs of its own:
+    /// v_i += s beta^2 curl(psi)_i with the psi of the last step, and psi advanced by one relaxed
+    /// Jacobi sweep of -lap psi = dOmega. dOmega_i is measured from this step's vorticity `omega`
+    /// (Eq. 6, 1/s) and the refined vorticity of the last step `omega_prev`
+    /// ([`Rankine::dissipated_keeping`]), with the magnitude the physical viscosity removed from
+    /// it over the step of `dt` s kept back: nu dt max(0, -omega~^_i . lap(omega~)_i), the
+    /// Laplacian of the last step's refined vorticity with the sweep's weights c_ij (the
+    /// viscous change of the step is nu lap(omega) at its start). `volume` holds m/rho per fluid
+    /// particle (m^3): pass 2 sums before the densities are known, so the fluid sums carry the
+    /// particle's own volume, as Eq. (6)'s curl in pass 2 does.
     #[allow(clippy::too_many_arguments)]
     pub fn induce(
         &self,
         beta: Real,
         dt: Real,
-        x: &[Vec3],
         v: &mut [Vec3],
         psi: &mut [Vec3],
         omega: &[Vec3],
         omega_prev: &[Vec3],
         volume: &[Real],
-        nb: &Neighborhood,
-        bnd: &BoundaryModel,
-        rho0: Real,
+        fluid: &[FluidSums],
+        boundary: &[BoundarySums],
     ) {
         let gain = self.scale * beta * beta;
         let keep = self.physical_nu * dt;
-        let old: &[Vec3] = psi;
-        let out: Vec<(Vec3, Vec3)> = (0..old.len())
-            .into_par_iter()
-            .with_min_len(256)
-            .map(|i| {
-                let (xi, pi, wi) = (x[i], old[i], omega[i]);
-                let (mut sum, mut diagonal, mut curl) = (Vec3::ZERO, 0.0, Vec3::ZERO);
-                let mut lap = Vec3::ZERO;
-                for (j, g) in nb.fluid.pairs_of(i) {
-                    let xij = xi - x[j];
-                    let c = -2.0 * volume[j] * xij.dot(g) / (xij.length_squared() + self.eta2);
-                    sum += old[j] * c;
-                    diagonal += c;
-                    curl += (pi - old[j]).cross(g) * volume[j];
-                    lap += (wi - omega[j]) * -c;
-                }
-                for (b, g) in nb.boundary.pairs_of(i) {
-                    let xib = xi - bnd.x[b];
-                    let vb = bnd.psi[b] / rho0;
-                    diagonal += -2.0 * vb * xib.dot(g) / (xib.length_squared() + self.eta2);
-                    curl += pi.cross(g) * vb;
-                }
-                let now = wi.length();
-                let kept = if keep == 0.0 || now == 0.0 {
-                    0.0
-                } else {
-                    (-keep * wi.dot(lap) / now).max(0.0)
-                };
-                let d_omega = Rankine::dissipated_keeping(omega_prev[i], wi, kept);
-                let diagonal = diagonal.max(self.diagonal);
-                let next = pi + ((sum + d_omega) / diagonal - pi) * RELAXATION;
-                (curl * gain, next)
-            })
-            .collect();
         v.par_iter_mut()
             .zip(psi.par_iter_mut())
-            .zip(out.into_par_iter())
-            .for_each(|((vi, p), (dv, next))| {
-                *vi += dv;
-                *p = next;
+            .zip(omega.par_iter().zip(omega_prev))
+            .zip(volume.par_iter().zip(fluid.par_iter().zip(boundary)))
+            .with_min_len(1024)
+            .for_each(|(((vi, pi), (&wi, &prev)), (&vol, (f, b)))| {
+                let curl = f.curl * vol + pi.cross(b.gradient);
+                let lap = (f.lap - prev * f.diagonal) * vol;
+                let before = prev.length();
+                let kept = if keep == 0.0 || before == 0.0 {
+                    0.0
+                } else {
+                    (-keep * prev.dot(lap) / before).max(0.0)
+                };
+                let d_omega = Rankine::dissipated_keeping(prev, wi, kept);
+                let diagonal = (f.diagonal * vol + b.diagonal).max(self.diagonal);
+                *vi += curl * gain;
+                *pi += ((f.sum * vol + d_omega) / diagonal - *pi) * RELAXATION;
             });
+    }
+}
+
+/// What pass 2 sums over a particle's fluid neighbours for the induction, each without the
+/// volume factor m/rho_i (pass 2 sums before the densities are known).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FluidSums {
+    /// sum_j c'_ij psi_j (m^2/s / m^5), c'_ij = -2 x_ij . gradW_ij / (r^2 + eta^2) (1/m^5).
+    pub sum: Vec3,
+    /// sum_j c'_ij (1/m^5).
+    pub diagonal: Real,
+    /// sum_j (psi_i - psi_j) x gradW_ij (m^2/s / m^4).
+    pub curl: Vec3,
+    /// sum_j c'_ij omega~_j (1/s / m^5): with `diagonal`, the Laplacian's
+    /// sum_j c'_ij (omega~_j - omega~_i).
+    pub lap: Vec3,
+}
+
+/// [`FluidSums`]' pair terms ([`Potential::fluid_pairs`]).
+pub struct FluidPairs<'a> {
+    psi: &'a [Vec3],
+    refined: &'a [Vec3],
+    eta2: Real,
+}
+
+impl PairSum for FluidPairs<'_> {
+    type Sum = FluidSums;
+
+    #[inline(always)]
+    fn add(&self, s: &mut FluidSums, i: usize, j: usize, _: Vec3, r2: Real, f: Real, g: Vec3) {
+        // x_ij . gradW_ij = f r^2.
+        let c = -2.0 * f * r2 / (r2 + self.eta2);
+        let (pi, pj) = (self.psi[i], self.psi[j]);
+        s.sum += pj * c;
+        s.diagonal += c;
+        s.curl += (pi - pj).cross(g);
+        s.lap += self.refined[j] * c;
+    }
+}
+
+/// What pass 2 sums over a particle's boundary neighbours (psi = 0 there), with the boundary
+/// volumes V_b = Psi_b / rho0.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BoundarySums {
+    /// sum_b V_b c'_ib (1/m^2): the boundary's part of the sweep's diagonal.
+    pub diagonal: Real,
+    /// sum_b V_b gradW_ib (1/m): curl(psi)_i gains psi_i x this.
+    pub gradient: Vec3,
+}
+
+/// [`BoundarySums`]' pair terms ([`Potential::boundary_pairs`]).
+pub struct BoundaryPairs<'a> {
+    boundary_psi: &'a [Real],
+    inv_rho0: Real,
+    eta2: Real,
+}
+
+impl PairSum for BoundaryPairs<'_> {
+    type Sum = BoundarySums;
+
+    #[inline(always)]
+    fn add(&self, s: &mut BoundarySums, _: usize, b: usize, _: Vec3, r2: Real, f: Real, g: Vec3) {
+        let vb = self.boundary_psi[b] * self.inv_rho0;
+        s.diagonal += -2.0 * vb * f * r2 / (r2 + self.eta2);
+        s.gradient += g * vb;
     }
 }
