@@ -686,7 +686,8 @@ pub trait PairSum: Sync {
     /// The per-point sum (zero is `Default`).
     type Sum: Copy + Default + Send;
     /// Adds the pair of query point `i` and target `j`, with x_ij = `d` (m), |x_ij|^2 = `r2`
-    /// (m^2) and grad_i W_ij = `g` = `f` x_ij (1/m^4; `f` in 1/m^5).
+    /// (m^2) and grad_i W_ij = `g` = `f` x_ij (1/m^4; `f` in 1/m^5) for r > 1e-9 m; below,
+    /// `g` is zero and `f` need not be finite.
     #[allow(clippy::too_many_arguments)]
     fn add(&self, sum: &mut Self::Sum, i: usize, j: usize, d: Vec3, r2: Real, f: Real, g: Vec3);
 }

@@ -383,7 +383,12 @@ impl World {
             || self.params.viscosity.model == ViscosityModel::Xsph;
         // The potential induction's sums over the pairs ride in pass 2 as well: they read the
         // last step's psi and refined vorticity, which no stage changes before the refinement.
-        let potential = self.params.turbulence.rankine().and_then(|r| r.potential);
+        let potential = self
+            .params
+            .turbulence
+            .rankine()
+            .filter(|r| r.beta > 0.0)
+            .and_then(|r| r.potential);
         let fluid_pairs = potential.map(|p| p.fluid_pairs(&fluid.psi, &fluid.omega_prev));
         let boundary_pairs =
             potential.map(|p| p.boundary_pairs(&self.boundary.psi, self.params.rho0));

@@ -109,9 +109,12 @@ impl Potential {
     /// Jacobi sweep of -lap psi = dOmega. dOmega_i is measured from this step's vorticity `omega`
     /// (Eq. 6, 1/s) and the refined vorticity of the last step `omega_prev`
     /// ([`Rankine::dissipated_keeping`]), with the magnitude the physical viscosity removed from
-    /// it over the step of `dt` s kept back: nu dt max(0, -omega~^_i . lap(omega~)_i), the
-    /// Laplacian of the last step's refined vorticity with the sweep's weights c_ij (the
-    /// viscous change of the step is nu lap(omega) at its start). `volume` holds m/rho per fluid
+    /// it kept back: nu dt max(0, -omega~^_i . lap(omega~)_i), the Laplacian of the last step's
+    /// refined vorticity with the sweep's weights c_ij (the viscous change over a step is
+    /// nu lap(omega) at its start), scaled by this step's `dt` s: the loss it keeps back is
+    /// measured over the step that just ended, so where dt changes from one step to the next
+    /// (the adaptive step, a retake of the impact guard at half the step) it is scaled by the
+    /// new step rather than the old, as it was before the sums moved into pass 2. `volume` holds m/rho per fluid
     /// particle (m^3): pass 2 sums before the densities are known, so the fluid sums carry the
     /// particle's own volume, as Eq. (6)'s curl in pass 2 does.
     #[allow(clippy::too_many_arguments)]
@@ -129,6 +132,20 @@ impl Potential {
     ) {
         let gain = self.scale * beta * beta;
         let keep = self.physical_nu * dt;
+        let n = v.len();
+        debug_assert!(
+            [
+                psi.len(),
+                omega.len(),
+                omega_prev.len(),
+                volume.len(),
+                fluid.len(),
+                boundary.len()
+            ]
+            .iter()
+            .all(|&len| len == n),
+            "the induction's fields and pair sums disagree in length"
+        );
         v.par_iter_mut()
             .zip(psi.par_iter_mut())
             .zip(omega.par_iter().zip(omega_prev))
@@ -148,6 +165,20 @@ impl Potential {
                 *vi += curl * gain;
                 *pi += ((f.sum * vol + d_omega) / diagonal - *pi) * RELAXATION;
             });
+    }
+}
+
+/// `volume` times c'_ij = -2 x_ij . gradW_ij / (r^2 + eta^2) (1/m^5) from |x_ij|^2 = `r2`
+/// (m^2) and the gradient's factor `f` (gradW_ij = f x_ij, so x_ij . gradW_ij = f r^2), for
+/// `eta2` = eta^2 (m^2). Zero where the gradient is zero, r <= 1e-9 m
+/// ([`crate::primitives::kernel::CubicSpline::gradient_from`]): f is not finite at r = 0, and
+/// two coincident particles must not turn the sums into NaN.
+#[inline(always)]
+fn brookshaw_weight(volume: Real, r2: Real, f: Real, eta2: Real) -> Real {
+    if r2 > 1.0e-18 {
+        -2.0 * volume * f * r2 / (r2 + eta2)
+    } else {
+        0.0
     }
 }
 
@@ -178,8 +209,7 @@ impl PairSum for FluidPairs<'_> {
 
     #[inline(always)]
     fn add(&self, s: &mut FluidSums, i: usize, j: usize, _: Vec3, r2: Real, f: Real, g: Vec3) {
-        // x_ij . gradW_ij = f r^2.
-        let c = -2.0 * f * r2 / (r2 + self.eta2);
+        let c = brookshaw_weight(1.0, r2, f, self.eta2);
         let (pi, pj) = (self.psi[i], self.psi[j]);
         s.sum += pj * c;
         s.diagonal += c;
@@ -211,7 +241,26 @@ impl PairSum for BoundaryPairs<'_> {
     #[inline(always)]
     fn add(&self, s: &mut BoundarySums, _: usize, b: usize, _: Vec3, r2: Real, f: Real, g: Vec3) {
         let vb = self.boundary_psi[b] * self.inv_rho0;
-        s.diagonal += -2.0 * vb * f * r2 / (r2 + self.eta2);
+        s.diagonal += brookshaw_weight(vb, r2, f, self.eta2);
         s.gradient += g * vb;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two coincident particles (r = 0, where the kernel's gradient factor is not finite) add
+    /// nothing to the sweep's weights; any other pair gets its weight.
+    #[test]
+    fn coincident_particles_add_no_weight() {
+        let kernel = CubicSpline::new(0.04);
+        let (mut r, mut w, mut f) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        kernel.w_and_grad_factors(&[0.0, 1.0e-4], &mut r, &mut w, &mut f);
+        let eta2 = 0.01 * 0.04 * 0.04;
+        assert_eq!(brookshaw_weight(1.0, 0.0, f[0], eta2), 0.0);
+        assert_eq!(brookshaw_weight(1.0, 0.0, Real::NAN, eta2), 0.0);
+        let c = brookshaw_weight(1.0, 1.0e-4, f[1], eta2);
+        assert!(c.is_finite() && c > 0.0, "c' = {c}");
     }
 }
