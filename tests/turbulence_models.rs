@@ -349,6 +349,35 @@ fn dam_break_peak_speed_every(
     vmax
 }
 
+/// The same under DFSPH with the potential induction: its pair sums are taken in pass 2 of the
+/// neighbour build, before the divergence solve changes the velocities, and only the vorticity
+/// is summed again after it (measured 2026-12-24, eighth session: 7.22 m/s over 1 s at beta 1
+/// against 7.09 m/s plain).
+/// Bound as above: within twice plain DFSPH's largest speed.
+#[test]
+fn dfsph_dam_break_with_the_potential_at_beta_one_is_stable() {
+    use rankine::scene::{Induction, SolverKind, TurbulenceModel};
+    let peak = |model: TurbulenceModel| {
+        let mut scene = common::shipped("dam_break.toml");
+        scene.solver.kind = SolverKind::Dfsph;
+        scene.turbulence.model = model;
+        scene.turbulence.beta = 1.0;
+        scene.turbulence.induction = Induction::Potential;
+        let mut w = World::new(&scene).unwrap();
+        let mut vmax: f64 = 0.0;
+        common::run_until(&mut w, 1.0, |w| {
+            vmax = vmax.max(rankine::sim::diagnostics::max_speed(&w.state().fluid.v))
+        });
+        vmax
+    };
+    let (plain, potential) = (peak(TurbulenceModel::None), peak(TurbulenceModel::Rankine));
+    println!("DFSPH dam break over 1 s: largest speed {plain:.2} m/s plain, {potential:.2} m/s with the potential induction at beta 1");
+    assert!(
+        potential < 2.0 * plain,
+        "beta 1 reached {potential} m/s, plain DFSPH {plain} m/s"
+    );
+}
+
 #[test]
 fn dam_break_at_beta_one_is_stable_without_a_limiter() {
     use rankine::scene::Induction;
