@@ -336,7 +336,23 @@ fn dam_break_peak_speed_every(
     induction: rankine::scene::Induction,
     interval: Option<u32>,
 ) -> f64 {
+    dam_break_peak_speed_with(
+        rankine::scene::SolverKind::Iisph,
+        model,
+        induction,
+        interval,
+    )
+}
+
+/// [`dam_break_peak_speed_every`] under the pressure solver `kind`.
+fn dam_break_peak_speed_with(
+    kind: rankine::scene::SolverKind,
+    model: rankine::scene::TurbulenceModel,
+    induction: rankine::scene::Induction,
+    interval: Option<u32>,
+) -> f64 {
     let mut scene = common::shipped("dam_break.toml");
+    scene.solver.kind = kind;
     scene.turbulence.model = model;
     scene.turbulence.beta = 1.0;
     scene.turbulence.induction = induction;
@@ -357,19 +373,8 @@ fn dam_break_peak_speed_every(
 #[test]
 fn dfsph_dam_break_with_the_potential_at_beta_one_is_stable() {
     use rankine::scene::{Induction, SolverKind, TurbulenceModel};
-    let peak = |model: TurbulenceModel| {
-        let mut scene = common::shipped("dam_break.toml");
-        scene.solver.kind = SolverKind::Dfsph;
-        scene.turbulence.model = model;
-        scene.turbulence.beta = 1.0;
-        scene.turbulence.induction = Induction::Potential;
-        let mut w = World::new(&scene).unwrap();
-        let mut vmax: f64 = 0.0;
-        common::run_until(&mut w, 1.0, |w| {
-            vmax = vmax.max(rankine::sim::diagnostics::max_speed(&w.state().fluid.v))
-        });
-        vmax
-    };
+    let peak =
+        |model| dam_break_peak_speed_with(SolverKind::Dfsph, model, Induction::Potential, None);
     let (plain, potential) = (peak(TurbulenceModel::None), peak(TurbulenceModel::Rankine));
     println!("DFSPH dam break over 1 s: largest speed {plain:.2} m/s plain, {potential:.2} m/s with the potential induction at beta 1");
     assert!(

@@ -586,7 +586,6 @@ impl World {
                 dt,
             ),
             Some(potential) => {
-                let volume = view::volumes(self.params.mass, &self.rho);
                 let (fluid_sums, boundary_sums) = &self.potential_sums;
                 rankine.refine_potential(
                     potential,
@@ -595,7 +594,8 @@ impl World {
                     &self.omega,
                     &s.fluid.omega_prev,
                     s.has_omega_prev,
-                    &volume,
+                    self.params.mass,
+                    &self.rho,
                     fluid_sums,
                     boundary_sums,
                     dt,

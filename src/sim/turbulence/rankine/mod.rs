@@ -153,7 +153,8 @@ impl Rankine {
     /// Rankine sum, from the pair sums that pass 2 of the neighbour build took
     /// (`fluid_sums`, `boundary_sums`; [`Potential::induce`]): dOmega with the physical viscous
     /// loss kept back, v += s beta^2 curl psi and one sweep of -lap psi = dOmega, with no pass
-    /// over the pairs of its own. `volume` holds m/rho per fluid particle (m^3). As for
+    /// over the pairs of its own. `mass` is the particle mass (kg) and `rho` the fluid
+    /// densities (kg/m^3). As for
     /// [`Rankine::refine`], the caller then stores the refined vorticity in `omega_prev`.
     #[allow(clippy::too_many_arguments)]
     pub fn refine_potential(
@@ -164,7 +165,8 @@ impl Rankine {
         omega: &[Vec3],
         omega_prev: &[Vec3],
         has_prev: bool,
-        volume: &[Real],
+        mass: Real,
+        rho: &[Real],
         fluid_sums: &[potential::FluidSums],
         boundary_sums: &[potential::BoundarySums],
         dt: Real,
@@ -182,7 +184,8 @@ impl Rankine {
             psi,
             omega,
             omega_prev,
-            volume,
+            mass,
+            rho,
             fluid_sums,
             boundary_sums,
         );

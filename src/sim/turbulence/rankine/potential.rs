@@ -111,12 +111,12 @@ impl Potential {
     /// ([`Rankine::dissipated_keeping`]), with the magnitude the physical viscosity removed from
     /// it kept back: nu dt max(0, -omega~^_i . lap(omega~)_i), the Laplacian of the last step's
     /// refined vorticity with the sweep's weights c_ij (the viscous change over a step is
-    /// nu lap(omega) at its start), scaled by this step's `dt` s: the loss it keeps back is
-    /// measured over the step that just ended, so where dt changes from one step to the next
-    /// (the adaptive step, a retake of the impact guard at half the step) it is scaled by the
-    /// new step rather than the old, as it was before the sums moved into pass 2. `volume` holds m/rho per fluid
-    /// particle (m^3): pass 2 sums before the densities are known, so the fluid sums carry the
-    /// particle's own volume, as Eq. (6)'s curl in pass 2 does.
+    /// nu lap(omega) at its start). It is scaled by this step's `dt` (s), although it was lost
+    /// over the step that just ended: where dt changes between steps (the adaptive step, a
+    /// retake of the impact guard at half the step) the kept-back loss is off by their ratio.
+    /// The fluid sums carry the particle's own volume m/rho_i (m^3), from the particle mass
+    /// `mass` (kg) and the densities `rho` (kg/m^3): pass 2 sums before the densities are
+    /// known, as Eq. (6)'s curl there does.
     #[allow(clippy::too_many_arguments)]
     pub fn induce(
         &self,
@@ -126,7 +126,8 @@ impl Potential {
         psi: &mut [Vec3],
         omega: &[Vec3],
         omega_prev: &[Vec3],
-        volume: &[Real],
+        mass: Real,
+        rho: &[Real],
         fluid: &[FluidSums],
         boundary: &[BoundarySums],
     ) {
@@ -138,7 +139,7 @@ impl Potential {
                 psi.len(),
                 omega.len(),
                 omega_prev.len(),
-                volume.len(),
+                rho.len(),
                 fluid.len(),
                 boundary.len()
             ]
@@ -149,9 +150,10 @@ impl Potential {
         v.par_iter_mut()
             .zip(psi.par_iter_mut())
             .zip(omega.par_iter().zip(omega_prev))
-            .zip(volume.par_iter().zip(fluid.par_iter().zip(boundary)))
+            .zip(rho.par_iter().zip(fluid.par_iter().zip(boundary)))
             .with_min_len(1024)
-            .for_each(|(((vi, pi), (&wi, &prev)), (&vol, (f, b)))| {
+            .for_each(|(((vi, pi), (&wi, &prev)), (&rho, (f, b)))| {
+                let vol = mass / rho;
                 let curl = f.curl * vol + pi.cross(b.gradient);
                 let lap = (f.lap - prev * f.diagonal) * vol;
                 let before = prev.length();
