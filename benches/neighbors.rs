@@ -6,15 +6,19 @@
 //! Input: the reference dam break (`scenes/dam_break.toml`, 22,500 fluid particles, Rankine
 //! refinement at beta 0.6) simulated in process to `--end-time` (default 0.4 s: the front is
 //! running along the floor, so the arrangement is a mix of bulk, surface and splash). On that
-//! state each part is repeated `--rounds` times (default 30) and the median is printed:
+//! state each part is repeated `--rounds` times (default 30), the parts taking turns within
+//! every round, and the median and the fastest round are printed:
 //! - `z_order`: the Morton keys and the sort;
 //! - `grid`: the compact cell grid;
 //! - `fluid list`: fluid-fluid pairs with kernel gradients, the density sum and the curl sum;
 //! - `fluid list, no curl`: the same without the curl sum (scenes without the refinement);
+//! - `fluid list + potential sums`: the fluid list with the potential induction's pair sums
+//!   (`turbulence.induction = "potential"`, [`rankine::sim::turbulence::rankine::potential`]);
 //! - `boundary list`: fluid-boundary pairs with the boundary's Psi-weighted density sum.
 //!
-//! ns/pair is the part's time over the fluid-fluid pairs (for the boundary list, over its own
-//! pairs). Rows are appended to target/bench/neighbors.csv.
+//! Each list is rebuilt into the allocations of its own last list, as in the simulation.
+//! ns/pair is the part's median time over the fluid-fluid pairs (for the boundary list, over its
+//! own pairs). Rows (the medians) are appended to target/bench/neighbors.csv.
 
 #[path = "common/child.rs"]
 mod child;
@@ -22,23 +26,14 @@ mod child;
 use child::{append_csv, flag, median};
 use rankine::primitives::neighbors::{self, Grid};
 use rankine::scene;
+use rankine::sim::turbulence::rankine::potential::Potential;
 use rankine::World;
 use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
-/// Median wall time (s) of `rounds` calls of `f`.
-fn time(rounds: usize, mut f: impl FnMut()) -> f64 {
-    median(
-        (0..rounds)
-            .map(|_| {
-                let t = Instant::now();
-                f();
-                t.elapsed().as_secs_f64()
-            })
-            .collect(),
-    )
-}
+/// One timed part of the stage.
+type Part<'a> = Box<dyn FnMut() + 'a>;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -67,75 +62,136 @@ fn main() {
     let v: Vec<_> = neighbors::permute(&v, &perm);
     let grid = Grid::build(&x, h);
     let bnd = &world.boundary;
-    let fluid_list =
-        |velocities| neighbors::build(&kernel, &x, &grid, &x, &grid, true, None, velocities);
-    let boundary_list = || {
-        neighbors::build(
-            &kernel,
-            &x,
-            &grid,
-            &bnd.x,
-            &bnd.grid,
-            false,
-            Some(&bnd.psi),
-            None,
-        )
+    // The potential induction's pair sums (`induction = "potential"`) on the same pairs, with
+    // the state's velocity standing in for psi and the refined vorticity (only the time is read).
+    let potential = Potential::new(&kernel, 2.0 * scn.particle_radius, 1.0e-6);
+    let half: Vec<_> = v.iter().map(|&v| v * 0.5).collect();
+    let fluid_sums = potential.fluid_pairs(&v, &half);
+    // Each list part is rebuilt into the allocations of its own last list, as the simulation's
+    // neighbour stage does ([`neighbors::rebuild`]).
+    let list_part = |curl: bool, sums: bool| {
+        let (x, v, grid, kernel, fluid_sums) = (&x, &v, &grid, &kernel, &fluid_sums);
+        let mut stale = neighbors::NeighborList::default();
+        move || {
+            let stale_list = std::mem::take(&mut stale);
+            let velocities = curl.then_some(v.as_slice());
+            let list = if sums {
+                let sums = Some(fluid_sums);
+                neighbors::rebuild(
+                    stale_list, kernel, x, grid, x, grid, true, None, velocities, false, sums,
+                )
+                .0
+            } else {
+                let sums = None::<&neighbors::NoPairSum>;
+                neighbors::rebuild(
+                    stale_list, kernel, x, grid, x, grid, true, None, velocities, false, sums,
+                )
+                .0
+            };
+            stale = std::hint::black_box(list);
+        }
     };
-    let fluid_pairs = fluid_list(None).0.pairs();
-    let boundary_pairs = boundary_list().0.pairs();
+    let boundary_part = {
+        let (x, grid, kernel) = (&x, &grid, &kernel);
+        let mut stale = neighbors::NeighborList::default();
+        move || {
+            let list = neighbors::rebuild(
+                std::mem::take(&mut stale),
+                kernel,
+                x,
+                grid,
+                &bnd.x,
+                &bnd.grid,
+                false,
+                Some(&bnd.psi),
+                None,
+                false,
+                None::<&neighbors::NoPairSum>,
+            )
+            .0;
+            stale = std::hint::black_box(list);
+        }
+    };
+    let fluid_pairs = neighbors::build(&kernel, &x, &grid, &x, &grid, true, None, None)
+        .0
+        .pairs();
+    let boundary_pairs = neighbors::build(
+        &kernel,
+        &x,
+        &grid,
+        &bnd.x,
+        &bnd.grid,
+        false,
+        Some(&bnd.psi),
+        None,
+    )
+    .0
+    .pairs();
 
-    let parts: Vec<(&str, f64, usize)> = vec![
+    let mut parts: Vec<(&str, Part<'_>, usize)> = vec![
         (
             "z_order",
-            time(rounds, || {
+            Box::new(|| {
                 std::hint::black_box(neighbors::z_order(&x, h));
             }),
             fluid_pairs,
         ),
         (
             "grid",
-            time(rounds, || {
+            Box::new(|| {
                 std::hint::black_box(Grid::build(&x, h));
             }),
             fluid_pairs,
         ),
-        (
-            "fluid list",
-            time(rounds, || {
-                std::hint::black_box(fluid_list(Some(&v)));
-            }),
-            fluid_pairs,
-        ),
+        ("fluid list", Box::new(list_part(true, false)), fluid_pairs),
         (
             "fluid list, no curl",
-            time(rounds, || {
-                std::hint::black_box(fluid_list(None));
-            }),
+            Box::new(list_part(false, false)),
             fluid_pairs,
         ),
         (
-            "boundary list",
-            time(rounds, || {
-                std::hint::black_box(boundary_list());
-            }),
-            boundary_pairs,
+            "fluid list + potential sums",
+            Box::new(list_part(true, true)),
+            fluid_pairs,
         ),
+        ("boundary list", Box::new(boundary_part), boundary_pairs),
     ];
+    // The parts alternate within every round, so that the host's drift reaches all of them alike.
+    let mut seconds = vec![Vec::with_capacity(rounds); parts.len()];
+    for _ in 0..rounds {
+        for ((_, part, _), times) in parts.iter_mut().zip(&mut seconds) {
+            let t = Instant::now();
+            part();
+            times.push(t.elapsed().as_secs_f64());
+        }
+    }
+    let parts: Vec<(&str, f64, f64, usize)> = parts
+        .into_iter()
+        .zip(seconds)
+        .map(|((name, _, pairs), times)| {
+            let fastest = times.iter().copied().fold(f64::INFINITY, f64::min);
+            (name, median(times), fastest, pairs)
+        })
+        .collect();
 
     println!(
         "reference dam break at t = {end} s: {} fluid particles, {fluid_pairs} fluid pairs ({:.1} per particle), {boundary_pairs} boundary pairs; {threads} threads, median of {rounds}",
         x.len(),
         fluid_pairs as f64 / x.len() as f64
     );
-    println!("| part | ms | ns / pair |");
-    println!("|---|---|---|");
+    println!("| part | ms | ns / pair | fastest round, ms |");
+    println!("|---|---|---|---|");
     let mut csv = append_csv(
         &root.join("target/bench/neighbors.csv"),
         "part,threads,particles,pairs,seconds,ns_per_pair",
     );
-    for (name, s, pairs) in parts {
+    for (name, s, fastest, pairs) in parts {
         let ns = s * 1e9 / pairs as f64;
-        println!("| {name} | {:.2} | {ns:.2} |", s * 1e3);
+        println!(
+            "| {name} | {:.2} | {ns:.2} | {:.2} |",
+            s * 1e3,
+            fastest * 1e3
+        );
         writeln!(csv, "{name},{threads},{},{pairs},{s:.6},{ns:.3}", x.len()).unwrap();
     }
 }

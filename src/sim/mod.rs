@@ -304,7 +304,7 @@ impl World {
         let divergence = self.make_divergence_free(dt as Real); // DFSPH only: div v^n = 0
         let work_divergence = energy.next_if(self.dfsph_active(), &self.state.fluid.v);
         self.refine_turbulence(dt as Real); // lines 1-6: omega^n, dOmega, r_c, dv, v^n += dv
-        let work_refinement = energy.next_if(self.refines(), &self.state.fluid.v);
+        let work_refinement = energy.next_if(self.gives_back(), &self.state.fluid.v);
         let v_adv = self.advect(dt as Real); // line 8: gravity, viscosity, surface tension (and micropolar or confinement; with the refinement, the refined vorticity of line 6 for the next step)
         let work_forces = energy.next_if(true, &v_adv);
         let solve = self.project(&v_adv, dt as Real); // line 9: IISPH or DFSPH pressure projection
@@ -345,6 +345,16 @@ impl World {
     /// Whether the step runs the Rankine refinement.
     fn refines(&self) -> bool {
         self.params.turbulence.rankine().is_some()
+    }
+
+    /// Whether this step's refinement may change the velocity: the Rankine refinement on a step
+    /// that gives back ([`turbulence::rankine::Rankine::refines_at`]). Between give-backs the
+    /// velocity is left as it was, so the stage's work is zero without a sum over the particles.
+    fn gives_back(&self) -> bool {
+        self.params
+            .turbulence
+            .rankine()
+            .is_some_and(|r| r.refines_at(self.state.steps))
     }
 
     /// Removes escaped particles, sorts in z-order, builds the neighbour lists and densities
