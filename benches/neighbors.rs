@@ -16,7 +16,8 @@
 //!   (`turbulence.induction = "potential"`, [`rankine::sim::turbulence::rankine::potential`]);
 //! - `boundary list`: fluid-boundary pairs with the boundary's Psi-weighted density sum.
 //!
-//! Each list is rebuilt into the allocations of its own last list, as in the simulation.
+//! Each list is rebuilt into the allocations of its own last list, and every part runs on a
+//! worker of the thread pool, as in the simulation.
 //! ns/pair is the part's median time over the fluid-fluid pairs (for the boundary list, over its
 //! own pairs). Rows (the medians) are appended to target/bench/neighbors.csv.
 
@@ -33,7 +34,7 @@ use std::path::Path;
 use std::time::Instant;
 
 /// One timed part of the stage.
-type Part<'a> = Box<dyn FnMut() + 'a>;
+type Part<'a> = Box<dyn FnMut() + Send + 'a>;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -157,14 +158,18 @@ fn main() {
         ("boundary list", Box::new(boundary_part), boundary_pairs),
     ];
     // The parts alternate within every round, so that the host's drift reaches all of them alike.
+    // They run on a worker of the pool, as the simulation's steps do (`World::step`): from the
+    // main thread every parallel loop would wake a worker and sleep until it is done.
     let mut seconds = vec![Vec::with_capacity(rounds); parts.len()];
-    for _ in 0..rounds {
-        for ((_, part, _), times) in parts.iter_mut().zip(&mut seconds) {
-            let t = Instant::now();
-            part();
-            times.push(t.elapsed().as_secs_f64());
+    rayon::scope(|_| {
+        for _ in 0..rounds {
+            for ((_, part, _), times) in parts.iter_mut().zip(&mut seconds) {
+                let t = Instant::now();
+                part();
+                times.push(t.elapsed().as_secs_f64());
+            }
         }
-    }
+    });
     let parts: Vec<(&str, f64, f64, usize)> = parts
         .into_iter()
         .zip(seconds)
