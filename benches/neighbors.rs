@@ -76,27 +76,27 @@ fn main() {
         move || {
             let stale_list = std::mem::take(&mut stale);
             let velocities = curl.then_some(v.as_slice());
-            let list = if sums {
+            // Every output goes through `black_box`, so that none of the sums is left out.
+            stale = if sums {
                 let sums = Some(fluid_sums);
-                neighbors::rebuild(
+                let out = neighbors::rebuild(
                     stale_list, kernel, x, grid, x, grid, true, None, velocities, false, sums,
-                )
-                .0
+                );
+                std::hint::black_box(out).0
             } else {
                 let sums = None::<&neighbors::NoPairSum>;
-                neighbors::rebuild(
+                let out = neighbors::rebuild(
                     stale_list, kernel, x, grid, x, grid, true, None, velocities, false, sums,
-                )
-                .0
+                );
+                std::hint::black_box(out).0
             };
-            stale = std::hint::black_box(list);
         }
     };
     let boundary_part = {
         let (x, grid, kernel) = (&x, &grid, &kernel);
         let mut stale = neighbors::NeighborList::default();
         move || {
-            let list = neighbors::rebuild(
+            let out = neighbors::rebuild(
                 std::mem::take(&mut stale),
                 kernel,
                 x,
@@ -108,9 +108,8 @@ fn main() {
                 None,
                 false,
                 None::<&neighbors::NoPairSum>,
-            )
-            .0;
-            stale = std::hint::black_box(list);
+            );
+            stale = std::hint::black_box(out).0;
         }
     };
     let fluid_pairs = neighbors::build(&kernel, &x, &grid, &x, &grid, true, None, None)
@@ -162,6 +161,10 @@ fn main() {
     // main thread every parallel loop would wake a worker and sleep until it is done.
     let mut seconds = vec![Vec::with_capacity(rounds); parts.len()];
     rayon::scope(|_| {
+        // One untimed call each first: the lists' allocations come from the first build.
+        for (_, part, _) in parts.iter_mut() {
+            part();
+        }
         for _ in 0..rounds {
             for ((_, part, _), times) in parts.iter_mut().zip(&mut seconds) {
                 let t = Instant::now();
@@ -197,6 +200,12 @@ fn main() {
             s * 1e3,
             fastest * 1e3
         );
-        writeln!(csv, "{name},{threads},{},{pairs},{s:.6},{ns:.3}", x.len()).unwrap();
+        // Quoted: a part's name may hold a comma.
+        writeln!(
+            csv,
+            "\"{name}\",{threads},{},{pairs},{s:.6},{ns:.3}",
+            x.len()
+        )
+        .unwrap();
     }
 }

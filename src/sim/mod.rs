@@ -347,14 +347,15 @@ impl World {
         self.params.turbulence.rankine().is_some()
     }
 
-    /// Whether this step's refinement may change the velocity: the Rankine refinement on a step
-    /// that gives back ([`turbulence::rankine::Rankine::refines_at`]). Between give-backs the
-    /// velocity is left as it was, so the stage's work is zero without a sum over the particles.
+    /// Whether this step's refinement may change the velocity: the potential induction on every
+    /// step, the Rankine sum on a step that gives back
+    /// ([`turbulence::rankine::Rankine::refines_at`]). Between the sum's give-backs the velocity
+    /// is left as it was, so the stage's work is zero without a sum over the particles.
     fn gives_back(&self) -> bool {
         self.params
             .turbulence
             .rankine()
-            .is_some_and(|r| r.refines_at(self.state.steps))
+            .is_some_and(|r| r.potential.is_some() || r.refines_at(self.state.steps))
     }
 
     /// Removes escaped particles, sorts in z-order, builds the neighbour lists and densities
