@@ -347,15 +347,14 @@ impl World {
         self.params.turbulence.rankine().is_some()
     }
 
-    /// Whether this step's refinement may change the velocity: the potential induction on every
-    /// step, the Rankine sum on a step that gives back
-    /// ([`turbulence::rankine::Rankine::refines_at`]). Between the sum's give-backs the velocity
-    /// is left as it was, so the stage's work is zero without a sum over the particles.
+    /// Whether this step's refinement may change the velocity: the Rankine refinement on a step
+    /// that gives back ([`turbulence::rankine::Rankine::refines_at`]; every step under the
+    /// potential induction). Between give-backs the velocity is left as it was.
     fn gives_back(&self) -> bool {
         self.params
             .turbulence
             .rankine()
-            .is_some_and(|r| r.potential.is_some() || r.refines_at(self.state.steps))
+            .is_some_and(|r| r.refines_at(self.state.steps))
     }
 
     /// Removes escaped particles, sorts in z-order, builds the neighbour lists and densities
@@ -740,14 +739,10 @@ impl World {
         // A step that gives nothing back (`turbulence.interval` k > 1, between give-backs) leaves
         // v^n as it was: its refined vorticity is then omega^n, which the step already holds
         // (Eq. 6 of the same velocities), and the pass skips the curl sum.
-        let refined_here = match p.turbulence.rankine() {
-            Some(r) if !r.refines_at(self.state.steps) => {
-                self.state.fluid.omega_prev.clone_from(&self.omega);
-                false
-            }
-            Some(_) => true,
-            None => false,
-        };
+        let refined_here = self.gives_back();
+        if self.refines() && !refined_here {
+            self.state.fluid.omega_prev.clone_from(&self.omega);
+        }
         let mut refined = refined_here.then(|| std::mem::take(&mut self.state.fluid.omega_prev));
         let f = &self.state.fluid;
         viscosity::artificial(
