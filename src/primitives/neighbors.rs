@@ -157,6 +157,24 @@ impl CellIndex {
         ((k.z as usize * dims.y as usize) + k.y as usize) * dims.x as usize + k.x as usize
     }
 
+    /// The dense slots, the box offset of cell `c` and the box's dimensions, when the whole
+    /// 3 x 3 x 3 block of cells around `c` lies inside the dense box and away from the clamp
+    /// ([`clamped`]), so that the block's cells are the slots at offsets -1..=1 from it on each
+    /// axis.
+    #[inline(always)]
+    fn dense_block(&self, c: IVec3) -> Option<(&[u32], IVec3, IVec3)> {
+        let Self::Dense { lo, dims, slots } = self else {
+            return None;
+        };
+        let b = c + IVec3::splat(COORD_BIAS);
+        let k = b - *lo;
+        let inside = b.cmpge(IVec3::ONE).all()
+            && b.cmplt(IVec3::splat(COORD_MAX)).all()
+            && k.cmpge(IVec3::ONE).all()
+            && (k + IVec3::ONE).cmplt(*dims).all();
+        inside.then_some((slots.as_slice(), k, *dims))
+    }
+
     /// The number of the occupied cell at coordinates `c`, if any.
     #[inline(always)]
     fn find(&self, c: IVec3) -> Option<u32> {
@@ -308,13 +326,32 @@ impl Grid {
     #[inline]
     pub fn around(&self, c: IVec3, out: &mut [(u32, u32); 27]) -> usize {
         let mut n = 0;
-        for dz in -1..=1 {
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    if let Some(ci) = self.lookup.find(c + IVec3::new(dx, dy, dz)) {
-                        let cell = self.cells[ci as usize];
-                        out[n] = (cell.start, cell.end);
-                        n += 1;
+        let mut add = |ci: u32| {
+            let cell = self.cells[ci as usize];
+            out[n] = (cell.start, cell.end);
+            n += 1;
+        };
+        if let Some((slots, k, dims)) = self.lookup.dense_block(c) {
+            // Nine rows of three adjacent slots, without the clamp and the box test of each of
+            // the 27 lookups (they were about 3 % of a step, perf, reference dam break): the
+            // same cells in the same order as the lookups below.
+            for dz in -1..=1 {
+                for dy in -1..=1 {
+                    let row = CellIndex::slot(k + IVec3::new(-1, dy, dz), dims);
+                    for &ci in &slots[row..row + 3] {
+                        if ci != u32::MAX {
+                            add(ci);
+                        }
+                    }
+                }
+            }
+        } else {
+            for dz in -1..=1 {
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        if let Some(ci) = self.lookup.find(c + IVec3::new(dx, dy, dz)) {
+                            add(ci);
+                        }
                     }
                 }
             }
@@ -429,32 +466,75 @@ struct Candidates {
     /// double precision).
     #[cfg_attr(feature = "f64", allow(dead_code))]
     avx2: bool,
+    /// How many candidates the buffers below hold: their first `len` elements. The buffers only
+    /// grow, so that a gather writes each candidate once; a zero fill of the new length first
+    /// (`Vec::resize` after `clear`) doubled the writes.
+    len: usize,
     x: Vec<Real>,
     y: Vec<Real>,
     z: Vec<Real>,
     index: Vec<u32>,
     r2: Vec<Real>,
-    /// The output of [`Candidates::within_portable`], one slot longer than the candidates.
+    /// The output of [`Candidates::within_portable`], one slot longer than the largest gather so
+    /// far (empty until a gather finds a candidate).
     hits: Vec<u32>,
 }
 
 impl Candidates {
-    /// Fills the buffer with the points of `ranges`, in order.
+    /// Fills the buffer with the points of `ranges`, in order. Ranges that continue one another
+    /// (one ends where the next starts: cells next to each other in z-order) are copied as one,
+    /// in one loop over the four buffers' slices; the buffers grow only when a gather needs more
+    /// than any before it. With four `Vec::extend` calls per cell range instead, the gather was
+    /// 6 % of a step (perf, reference dam break, 1 thread), as much as the distance filter that
+    /// reads it.
     fn gather(&mut self, targets: &[Vec3], ranges: &[(u32, u32)]) {
-        self.x.clear();
-        self.y.clear();
-        self.z.clear();
-        self.index.clear();
-        for &(s, e) in ranges {
-            let points = &targets[s as usize..e as usize];
-            self.x.extend(points.iter().map(|t| t.x));
-            self.y.extend(points.iter().map(|t| t.y));
-            self.z.extend(points.iter().map(|t| t.z));
-            self.index.extend(s..e);
+        let m: usize = ranges.iter().map(|&(s, e)| (e - s) as usize).sum();
+        if self.index.len() < m {
+            for buf in [&mut self.x, &mut self.y, &mut self.z, &mut self.r2] {
+                buf.resize(m, 0.0);
+            }
+            self.index.resize(m, 0);
+            self.hits.resize(m + 1, 0);
         }
-        let m = self.index.len();
-        self.r2.resize(m, 0.0);
-        self.hits.resize(m + 1, 0);
+        self.len = m;
+        let (xs, ys, zs, index) = (
+            &mut self.x[..m],
+            &mut self.y[..m],
+            &mut self.z[..m],
+            &mut self.index[..m],
+        );
+        let mut k = 0;
+        let mut rest = ranges;
+        while let Some((&(s, mut e), tail)) = rest.split_first() {
+            rest = tail;
+            while let Some((&(s2, e2), tail)) = rest.split_first() {
+                if s2 != e {
+                    break;
+                }
+                e = e2;
+                rest = tail;
+            }
+            let n = (e - s) as usize;
+            let points = &targets[s as usize..e as usize];
+            for ((((t, x), y), z), (slot, j)) in points
+                .iter()
+                .zip(&mut xs[k..k + n])
+                .zip(&mut ys[k..k + n])
+                .zip(&mut zs[k..k + n])
+                .zip(index[k..k + n].iter_mut().zip(s..e))
+            {
+                *x = t.x;
+                *y = t.y;
+                *z = t.z;
+                *slot = j;
+            }
+            k += n;
+        }
+    }
+
+    /// Whether the last gather found no candidate.
+    fn is_empty(&self) -> bool {
+        self.len == 0
     }
 
     /// Appends to `out` every candidate closer to `p` than `sqrt(radius2)` except `skip` (the
@@ -470,8 +550,8 @@ impl Candidates {
     fn append(&mut self, p: Vec3, skip: Option<usize>, radius2: Real, out: &mut Vec<u32>) {
         // A short buffer is not worth the call into the AVX2 form (it is not inlined).
         #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
-        if self.avx2 && self.index.len() >= 16 {
-            let (len, m) = (out.len(), self.index.len());
+        if self.avx2 && self.len >= 16 {
+            let (len, m) = (out.len(), self.len);
             let skip = skip.map_or(u32::MAX, |s| s as u32);
             if out.capacity() - len >= m {
                 // SAFETY: `avx2` is set only where the processor has AVX2 and POPCNT; `out` has
@@ -519,7 +599,7 @@ impl Candidates {
     /// distance loop the compiler vectorises and a branch-free scalar compaction.
     #[inline]
     fn within_portable(&mut self, p: Vec3, radius2: Real) -> &[u32] {
-        let m = self.index.len();
+        let m = self.len;
         let (x, y, z, r2) = (&self.x[..m], &self.y[..m], &self.z[..m], &mut self.r2[..m]);
         for k in 0..m {
             let (dx, dy, dz) = (p.x - x[k], p.y - y[k], p.z - z[k]);
@@ -527,7 +607,7 @@ impl Candidates {
         }
         // Every candidate is written, and the cursor advances only on a hit: no branch.
         let mut found = 0;
-        for (&j, &d2) in self.index.iter().zip(r2.iter()) {
+        for (&j, &d2) in self.index[..m].iter().zip(r2.iter()) {
             self.hits[found] = j;
             found += (d2 < radius2) as usize;
         }
@@ -550,7 +630,7 @@ impl Candidates {
     #[target_feature(enable = "avx2,popcnt")]
     unsafe fn within_avx2(&self, p: Vec3, radius2: Real, skip: u32, out: *mut u32) -> usize {
         use std::arch::x86_64::*;
-        let m = self.index.len();
+        let m = self.len;
         let (x, y, z, index) = (&self.x[..m], &self.y[..m], &self.z[..m], &self.index[..m]);
         let (px, py, pz) = (
             _mm256_set1_ps(p.x),
@@ -764,7 +844,7 @@ pub fn rebuild<S: PairSum>(
                 for cell in *cells {
                     let n = tgrid.around(cell.coord, &mut ranges);
                     near.gather(targets, &ranges[..n]);
-                    if near.index.is_empty() {
+                    if near.is_empty() {
                         // No target near this cell (most cells, for the boundary list): the counts
                         // stay zero.
                         continue;
@@ -1101,5 +1181,134 @@ mod tests {
         assert_eq!(bits(&portable.0), bits(&avx2.0), "r");
         assert_eq!(bits(&portable.1), bits(&avx2.1), "W");
         assert_eq!(bits(&portable.2), bits(&avx2.2), "gradient factor");
+    }
+}
+
+/// Tests of the parts every build has (the module above is for the AVX2 forms).
+#[cfg(test)]
+mod portable_tests {
+    use super::*;
+
+    /// Points in a box of `side` (m) from a fixed xorshift sequence.
+    fn points(n: usize, side: Real, mut seed: u32) -> Vec<Vec3> {
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            seed as Real / u32::MAX as Real
+        };
+        (0..n)
+            .map(|_| Vec3::new(next(), next(), next()) * side)
+            .collect()
+    }
+
+    /// The gather holds the points of its ranges in order, ranges that continue one another
+    /// merged or not, in buffers reused by larger and smaller gathers (only their first `len`
+    /// elements count).
+    #[test]
+    fn gather_holds_the_ranges_in_order_in_reused_buffers() {
+        let targets: Vec<Vec3> = (0..40)
+            .map(|k| Vec3::new(k as Real, 100.0 + k as Real, 200.0 + k as Real))
+            .collect();
+        let mut near = Candidates::new(false);
+        let cases: [&[(u32, u32)]; 5] = [
+            &[(0, 3), (3, 7), (9, 12), (12, 12), (12, 20), (30, 40)],
+            &[(5, 6)],
+            &[],
+            &[(0, 40)],
+            &[(2, 4), (4, 5), (7, 9)],
+        ];
+        for ranges in cases {
+            near.gather(&targets, ranges);
+            let expected: Vec<u32> = ranges.iter().flat_map(|&(s, e)| s..e).collect();
+            assert_eq!(near.len, expected.len());
+            assert_eq!(near.is_empty(), expected.is_empty());
+            assert_eq!(&near.index[..near.len], &expected[..]);
+            for (k, &j) in expected.iter().enumerate() {
+                let t = targets[j as usize];
+                assert_eq!(
+                    (near.x[k], near.y[k], near.z[k]),
+                    (t.x, t.y, t.z),
+                    "{ranges:?}"
+                );
+            }
+        }
+    }
+
+    /// After a large gather, a smaller one finds exactly what a fresh buffer finds: nothing
+    /// past the last gather's candidates is read, by the portable filter and (where the
+    /// processor has it) the AVX2 one.
+    #[test]
+    fn a_smaller_gather_reads_nothing_of_a_larger_one() {
+        let radius2 = (0.3 * 0.3) as Real;
+        let targets = points(400, 1.0, 0x2545_f491);
+        let queries = points(30, 1.0, 0x9e37_79b9);
+        for avx2 in [false, avx2_available()] {
+            let mut reused = Candidates::new(avx2);
+            reused.gather(&targets, &[(0, 400)]);
+            for ranges in [
+                &[(10u32, 30u32), (30, 47)][..],
+                &[(100, 101)],
+                &[(200, 220)],
+            ] {
+                reused.gather(&targets, ranges);
+                let mut fresh = Candidates::new(avx2);
+                fresh.gather(&targets, ranges);
+                for (q, &p) in queries.iter().enumerate() {
+                    let skip = Some(ranges[0].0 as usize + q % 3);
+                    let (mut a, mut b) = (Vec::with_capacity(400), Vec::with_capacity(400));
+                    reused.append(p, skip, radius2, &mut a);
+                    fresh.append(p, skip, radius2, &mut b);
+                    assert_eq!(a, b, "avx2 {avx2}, ranges {ranges:?}");
+                    let exact: Vec<u32> = ranges
+                        .iter()
+                        .flat_map(|&(s, e)| s..e)
+                        .filter(|&j| {
+                            Some(j as usize) != skip
+                                && (p - targets[j as usize]).length_squared() < radius2
+                        })
+                        .collect();
+                    assert_eq!(a, exact, "avx2 {avx2}, ranges {ranges:?}");
+                }
+            }
+        }
+    }
+
+    /// `Grid::around` gives the occupied cells within one cell on every axis, sorted, for
+    /// cells inside the dense box, on its edges and outside it, and through the hash map.
+    #[test]
+    fn around_finds_the_occupied_cells_of_the_block_in_order() {
+        let cell = 0.1 as Real;
+        // A compact block (dense index) and the same count spread thin (hash map).
+        for (side, dense) in [(0.6 as Real, true), (400.0, false)] {
+            let raw = points(3000, side, 0x1234_5678);
+            let sorted = permute(&raw, &z_order(&raw, cell));
+            let grid = Grid::build(&sorted, cell);
+            assert_eq!(grid.dense(), dense);
+            let cells: Vec<(IVec3, (u32, u32))> = grid
+                .occupied()
+                .map(|(c, s, e)| (c, (s as u32, e as u32)))
+                .collect();
+            let probes: Vec<IVec3> = if dense {
+                (-2..9)
+                    .flat_map(|z| {
+                        (-2..9).flat_map(move |y| (-2..9).map(move |x| IVec3::new(x, y, z)))
+                    })
+                    .collect()
+            } else {
+                cells.iter().map(|&(c, _)| c).collect()
+            };
+            let mut out = [(0u32, 0u32); 27];
+            for c in probes {
+                let n = grid.around(c, &mut out);
+                let mut expected: Vec<(u32, u32)> = cells
+                    .iter()
+                    .filter(|&&(k, _)| (k - c).abs().max_element() <= 1)
+                    .map(|&(_, r)| r)
+                    .collect();
+                expected.sort_unstable();
+                assert_eq!(&out[..n], &expected[..], "cell {c}, dense {dense}");
+            }
+        }
     }
 }
