@@ -408,11 +408,17 @@ impl Induction {
 pub const DEFAULT_INTERVAL: u32 = 3;
 
 impl Turbulence {
-    /// Steps between the refinement's give-backs: `interval` as set, else [`DEFAULT_INTERVAL`]
-    /// for the Rankine sum and 1 for the potential induction and the other models (which have
-    /// no give-back to space out).
+    /// Steps between the refinement's give-backs: 1 under the potential induction, which gives
+    /// back on every step (validation refuses any other `interval` for it; a world built without
+    /// validation gets the same); otherwise `interval` as set, else [`DEFAULT_INTERVAL`] for the
+    /// Rankine sum and 1 for the other models (which have no give-back to space out).
     pub fn give_back_interval(&self) -> u32 {
         match self.interval {
+            _ if self.model == TurbulenceModel::Rankine
+                && self.induction == Induction::Potential =>
+            {
+                1
+            }
             Some(k) => k,
             None if self.model == TurbulenceModel::Rankine && self.induction == Induction::Sum => {
                 DEFAULT_INTERVAL

@@ -109,13 +109,7 @@ impl Rankine {
             unit_core: gain::unit_core_radius(kernel, spacing as f64) as Real,
             oseen: (t.core == CoreRadius::Oseen)
                 .then(|| (t.alpha as Real, t.nu.unwrap_or(fluid_nu) as Real)),
-            // The potential induction gives back on every step (validation refuses any other
-            // interval for it; a world built without validation gets the same).
-            interval: if t.induction == Induction::Potential {
-                1
-            } else {
-                t.give_back_interval().max(1)
-            },
+            interval: t.give_back_interval().max(1),
         }
     }
 
