@@ -12,8 +12,12 @@
 //! - `grid`: the compact cell grid;
 //! - `fluid list`: fluid-fluid pairs with kernel gradients, the density sum and the curl sum;
 //! - `fluid list, no curl`: the same without the curl sum (scenes without the refinement);
-//! - `fluid list + potential sums`: the fluid list with the potential induction's pair sums
-//!   (`turbulence.induction = "potential"`, [`rankine::sim::turbulence::rankine::potential`]);
+//! - `fluid list + potential sums`: the fluid list with the potential induction's pair sums of
+//!   a give-back step (`turbulence.induction = "potential"`,
+//!   [`rankine::sim::turbulence::rankine::potential`]: the sweep, the curl of psi and the
+//!   kept-back Laplacian);
+//! - `fluid list + potential sweep`: the same with the sums of a step between give-backs (the
+//!   sweep and the kept-back Laplacian, not the curl; `turbulence.interval` > 1);
 //! - `boundary list`: fluid-boundary pairs with the boundary's Psi-weighted density sum.
 //!
 //! Each list is rebuilt into the allocations of its own last list, and every part runs on a
@@ -67,20 +71,23 @@ fn main() {
     // the state's velocity standing in for psi and the refined vorticity (only the time is read).
     let potential = Potential::new(&kernel, 2.0 * scn.particle_radius, 1.0e-6);
     let half: Vec<_> = v.iter().map(|&v| v * 0.5).collect();
-    let fluid_sums = potential.fluid_pairs(&v, &half);
+    let sums = [
+        potential.fluid_pairs(&v, Some(&v), &half),
+        potential.fluid_pairs(&v, None, &half),
+    ];
     // Each list part is rebuilt into the allocations of its own last list, as the simulation's
     // neighbour stage does ([`neighbors::rebuild`]).
-    let list_part = |curl: bool, sums: bool| {
-        let (x, v, grid, kernel, fluid_sums) = (&x, &v, &grid, &kernel, &fluid_sums);
+    let list_part = |curl: bool, potential: Option<usize>| {
+        let (x, v, grid, kernel) = (&x, &v, &grid, &kernel);
+        let fluid_sums = potential.map(|k| &sums[k]);
         let mut stale = neighbors::NeighborList::default();
         move || {
             let stale_list = std::mem::take(&mut stale);
             let velocities = curl.then_some(v.as_slice());
             // Every output goes through `black_box`, so that none of the sums is left out.
-            stale = if sums {
-                let sums = Some(fluid_sums);
+            stale = if fluid_sums.is_some() {
                 let out = neighbors::rebuild(
-                    stale_list, kernel, x, grid, x, grid, true, None, velocities, false, sums,
+                    stale_list, kernel, x, grid, x, grid, true, None, velocities, false, fluid_sums,
                 );
                 std::hint::black_box(out).0
             } else {
@@ -143,15 +150,20 @@ fn main() {
             }),
             fluid_pairs,
         ),
-        ("fluid list", Box::new(list_part(true, false)), fluid_pairs),
+        ("fluid list", Box::new(list_part(true, None)), fluid_pairs),
         (
             "fluid list, no curl",
-            Box::new(list_part(false, false)),
+            Box::new(list_part(false, None)),
             fluid_pairs,
         ),
         (
             "fluid list + potential sums",
-            Box::new(list_part(true, true)),
+            Box::new(list_part(true, Some(0))),
+            fluid_pairs,
+        ),
+        (
+            "fluid list + potential sweep",
+            Box::new(list_part(true, Some(1))),
             fluid_pairs,
         ),
         ("boundary list", Box::new(boundary_part), boundary_pairs),

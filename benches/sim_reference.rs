@@ -2,7 +2,7 @@
 //! break, alternating runs in one command: rankine IISPH plain, plus the Rankine refinement
 //! (its default Rankine sum, which gives back on every 3rd step, the sum giving back on every
 //! step and every 2nd, `turbulence.interval`, and its potential induction,
-//! `turbulence.induction = "potential"`),
+//! `turbulence.induction = "potential"`, at its default every 3rd step and every step),
 //! plus micropolar, plus vorticity confinement, plus particle shifting (`solver.shifting` 4),
 //! plus shifting with the impact guard (`solver.max_compression` 0.02, issue 16's impact
 //! settings), rankine DFSPH; SPlisHSPlasH IISPH and DFSPH.
@@ -110,7 +110,7 @@ struct Config {
 }
 
 /// The rankine runs of a round, in order.
-const OURS: [Config; 10] = [
+const OURS: [Config; 11] = [
     Config {
         label: "rankine IISPH",
         solver: SolverKind::Iisph,
@@ -153,6 +153,15 @@ const OURS: [Config; 10] = [
         model: TurbulenceModel::Rankine,
         induction: Induction::Potential,
         interval: None,
+        shifting: 0.0,
+        max_compression: 0.0,
+    },
+    Config {
+        label: "rankine IISPH + Rankine potential, every step",
+        solver: SolverKind::Iisph,
+        model: TurbulenceModel::Rankine,
+        induction: Induction::Potential,
+        interval: Some(1),
         shifting: 0.0,
         max_compression: 0.0,
     },
@@ -416,7 +425,7 @@ fn main() {
         o.end_time, o.threads, o.rounds
     );
     println!(
-        "{:<40} {:>8} {:>8} {:>6} {:>9} {:>10} {:>7} {:>9} {:>9} {:>9} {:>8}",
+        "{:<46} {:>8} {:>8} {:>6} {:>9} {:>10} {:>7} {:>9} {:>9} {:>9} {:>8}",
         "tool",
         "fluid",
         "boundary",
@@ -442,7 +451,7 @@ fn main() {
         med.insert(t.clone(), ns);
         let r = rs[0];
         println!(
-            "{:<40} {:>8} {:>8} {:>6} {:>9.2} {:>10.0} {:>7.2} {:>8.3}% {:>8.2}% {:>8.2}% {:>8}",
+            "{:<46} {:>8} {:>8} {:>6} {:>9.2} {:>10.0} {:>7.2} {:>8.3}% {:>8.2}% {:>8.2}% {:>8}",
             t,
             r.fluid,
             r.boundary,

@@ -157,15 +157,18 @@ fn truncated_frame_is_reported_with_its_name() {
     );
 }
 
-/// The refinement's potential induction carries a per-particle vector potential psi from step
-/// to step; the checkpoint keeps it, so a run extended with `--resume --end-time` continues bit
-/// for bit (without psi in the checkpoint the first resumed step would start from psi = 0).
+/// The refinement's potential induction carries per-particle state from step to step: the
+/// vector potential psi, and with `turbulence.interval` the potentials summed since the last
+/// give-back (`Fluid::pending`). The checkpoint keeps them, so a run
+/// extended with `--resume --end-time` continues bit for bit, also when it stopped between two
+/// give-backs (interval 7; without psi in the checkpoint the first resumed step would start
+/// from psi = 0, without the sum it would give back nothing of the steps before the stop).
 #[test]
 fn resume_continues_the_potential_induction_bit_identically() {
     let dir = common::tempdir();
     let text = SCENE.replace(
         "model = \"rankine\"\n",
-        "model = \"rankine\"\ninduction = \"potential\"\n",
+        "model = \"rankine\"\ninduction = \"potential\"\ninterval = 7\n",
     );
     assert!(text.contains("induction"));
     let (scene, reference, resumed) = reference_and_stopped_at_0_2_s(dir.path(), &text);
@@ -419,31 +422,55 @@ fn a_cache_with_an_older_stats_header_resumes_with_rows_of_one_width() {
 }
 
 /// A cache recorded before the Rankine sum's default became every 3rd step (its scene.toml
-/// lacks the `# defaults 2` line) ran every step when its scene set no interval. Resuming it
+/// lacks the `# defaults` line) ran every step when its scene set no interval. Resuming it
 /// with today's default would mix two simulations, so the resume is refused, naming the field
 /// and the fix; with `interval = 1` set the same cache resumes as before.
 #[test]
 fn a_cache_from_the_every_step_default_is_not_resumed_at_every_third_step() {
-    let dir = common::tempdir();
     assert!(SCENE.contains("model = \"rankine\"\n") && !SCENE.contains("interval"));
-    let every_step = SCENE.replace(
+    // A cache of generation 1 from a scene without an interval: no `# defaults` line.
+    assert_every_step_cache_is_not_resumed_by_the_default(SCENE, "");
+}
+
+/// A cache of the potential induction recorded under generation 2 of the defaults (when it gave
+/// back on every step, whatever the scene said) reads as `interval = 1`: a scene that sets no
+/// interval (every 3rd step today) does not resume it, and one that sets 1 does.
+#[test]
+fn a_potential_cache_from_the_every_step_default_is_not_resumed_at_every_third_step() {
+    let unset = SCENE.replace(
+        "model = \"rankine\"\n",
+        "model = \"rankine\"\ninduction = \"potential\"\n",
+    );
+    assert_every_step_cache_is_not_resumed_by_the_default(&unset, "# defaults 2\n");
+}
+
+/// Simulates `unset` (a scene with the refinement and no `turbulence.interval`) with
+/// `interval = 1` to 0.2 s, rewrites the recorded scene as an older build recorded it (its
+/// `# defaults` line replaced by `header`, the interval line removed), and checks that `unset`
+/// is refused on resume with the field and the fix, while the scene with `interval = 1`
+/// resumes.
+fn assert_every_step_cache_is_not_resumed_by_the_default(unset: &str, header: &str) {
+    let dir = common::tempdir();
+    let every_step = unset.replace(
         "model = \"rankine\"\n",
         "model = \"rankine\"\ninterval = 1\n",
     );
+    assert_ne!(
+        every_step, unset,
+        "the scene has no [turbulence] model = \"rankine\" line"
+    );
     let (_, _, resumed) = reference_and_stopped_at_0_2_s(dir.path(), &every_step);
-    // Make the cache look like one recorded by a build of generation 1 from a scene without an
-    // interval: no `# defaults` line, no interval line.
     let recorded = resumed.join("scene.toml");
     let text = std::fs::read_to_string(&recorded).unwrap();
     assert!(
-        text.contains("# defaults 2\n") && text.contains("interval = 1\n"),
+        text.contains("# defaults 3\n") && text.contains("interval = 1\n"),
         "{text}"
     );
-    let legacy = text
-        .replace("# defaults 2\n", "")
+    let older = text
+        .replace("# defaults 3\n", header)
         .replace("interval = 1\n", "");
-    std::fs::write(&recorded, legacy).unwrap();
-    let unset = common::write(dir.path(), "unset.toml", SCENE);
+    std::fs::write(&recorded, older).unwrap();
+    let unset = common::write(dir.path(), "unset.toml", unset);
     let o = common::simulate(&unset, &resumed, &["--resume"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(

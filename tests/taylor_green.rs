@@ -34,8 +34,12 @@ fn taylor_green_shifted(
     taylor_green_with(cell, n, model, beta, "", shifting, times)
 }
 
-/// The `[turbulence]` line of the potential induction, for [`taylor_green_with`].
+/// The `[turbulence]` line of the potential induction, for [`taylor_green_with`] (its default
+/// `interval`, a give-back every 3rd step).
 const POTENTIAL: &str = "induction = \"potential\"";
+
+/// The potential induction giving back on every step (`interval = 1`).
+const POTENTIAL_EVERY_STEP: &str = "induction = \"potential\"\ninterval = 1";
 
 /// [`taylor_green`] with more of the refinement's settings, `refinement` (`[turbulence]` lines
 /// such as [`POTENTIAL`] or `interval = 1`, used when `model` is `"rankine"`; "" for the
@@ -161,17 +165,32 @@ fn refinement_every_step_rises_with_beta_and_closes_a_quarter_of_the_20d_gap() {
 /// The issue's full Taylor-Green acceptance, met by the potential induction at beta 1: at least
 /// a quarter of the gap to the analytic decay closed at 1 s on the 20 d cell, at least half at
 /// 0.1 s on 6 d cells, and never above the analytic decay at any sample (every 0.01 s on the 6 d
-/// cells, where the Rankine sum overshoots by 35 %). Measured 2026-12-24 (eighth session, the
-/// induction's sums in pass 2 of the neighbour build): 58.5 % and 51.9 %, largest E / analytic
-/// 0.856 and 0.962 (docs/study.md, "A non-local induction" and "The potential's sums in pass 2").
+/// cells, where the Rankine sum overshoots by 35 %). Measured 2026-12-25 (eleventh session) with
+/// the default give-back every 3rd step: 60.5 % and 63.3 %, largest E / analytic 0.982 and
+/// 0.969 (docs/study.md, "The potential induction every k-th step").
 #[test]
 fn potential_closes_both_gaps_without_overshoot() {
+    potential_acceptance(POTENTIAL);
+}
+
+/// [`potential_closes_both_gaps_without_overshoot`] with the give-back on every step
+/// (`interval = 1`). Measured 2026-12-24 (eighth session, the induction's sums in pass 2 of the
+/// neighbour build): 58.5 % and 51.9 %, largest E / analytic 0.856 and 0.962 (docs/study.md, "A
+/// non-local induction" and "The potential's sums in pass 2").
+#[test]
+fn potential_every_step_closes_both_gaps_without_overshoot() {
+    potential_acceptance(POTENTIAL_EVERY_STEP);
+}
+
+/// The Taylor-Green acceptance of the potential induction with the `[turbulence]` lines
+/// `refinement`.
+fn potential_acceptance(refinement: &str) {
     let coarse = [0.25, 0.5, 0.75, 1.0];
     let fine: Vec<f64> = (1..=10).map(|k| 0.01 * k as f64).collect();
     for (cell, n, times, target) in [(20.0, 1, &coarse[..], 0.25), (6.0, 4, &fine[..], 0.5)] {
-        let runs = sweep_with(POTENTIAL, cell, n, &[0.0, 1.0], times);
+        let runs = sweep_with(refinement, cell, n, &[0.0, 1.0], times);
         print(
-            &format!("Taylor-Green {cell} d cells, potential"),
+            &format!("Taylor-Green {cell} d cells, {refinement}"),
             &[0.0, 1.0],
             times,
             &runs,

@@ -124,11 +124,12 @@ const SCENE_HEADER: &str = "# The scene as run by rankine";
 /// The header line that names the generation of defaults a recorded scene was run under
 /// (followed by the number). Scenes recorded without it ran under generation 1, where an unset
 /// `turbulence.interval` meant every step; from generation 2 it means
-/// [`crate::scene::DEFAULT_INTERVAL`] for the Rankine sum.
+/// [`crate::scene::DEFAULT_INTERVAL`] for the Rankine sum, and from generation 3 for the
+/// potential induction too (which under generation 2 gave back on every step).
 const DEFAULTS_HEADER: &str = "# defaults";
 
 /// The generation of defaults this build runs under ([`DEFAULTS_HEADER`]).
-const DEFAULTS_GENERATION: u32 = 2;
+const DEFAULTS_GENERATION: u32 = 3;
 
 /// Paths of a cache folder.
 #[derive(Clone, Debug)]
@@ -376,10 +377,13 @@ impl CacheDir {
             .take_while(|l| l.starts_with('#'))
             .find_map(|l| l.strip_prefix(DEFAULTS_HEADER)?.trim().parse::<u32>().ok())
             .unwrap_or(1);
-        // Generation 1 gave back every step when the scene set no interval: say so, so that the
-        // scene of today (every 3rd step) does not resume it unnoticed.
+        // Generation 1 gave back every step when the scene set no interval, and generation 2
+        // did so under the potential induction: say so, so that the scene of today (every 3rd
+        // step) does not resume it unnoticed.
         let t = &mut scene.turbulence;
-        if generation < 2 && t.interval.is_none() && t.give_back_interval() != 1 {
+        let every_step =
+            generation < 2 || (generation < 3 && t.induction == crate::scene::Induction::Potential);
+        if every_step && t.interval.is_none() && t.give_back_interval() != 1 {
             t.interval = Some(1);
         }
         Ok(Some(scene))

@@ -290,13 +290,17 @@ pub struct Turbulence {
     /// viscosity (nothing of it restored), 0 otherwise. A river of water sets 1e-6.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub physical_nu: Option<f64>,
-    /// Steps between the Rankine sum's give-backs (1..=64; `induction = "sum"` only): the
-    /// dissipated vorticity is measured every step and summed per particle, and the velocity it
-    /// induces is added on every `interval`-th step, so the refinement's own pair pass (the
-    /// gather) runs 1/`interval` as often, under the same lattice bound (docs/study.md, "The
-    /// refinement every k-th step"). Default ([`Turbulence::give_back_interval`]): 3 for the
-    /// Rankine sum, which measured the same Taylor-Green closure and wake vorticity as every
-    /// step at about half the extra cost; 1 (every step, Algorithm 1 as written) is a choice.
+    /// Steps between the Rankine refinement's give-backs (1..=64): the dissipated vorticity is
+    /// measured every step, and the velocity it induces is added on every `interval`-th step.
+    /// Under the Rankine sum the losses are summed per particle and the refinement's own pair
+    /// pass (the gather) runs 1/`interval` as often (docs/study.md, "The refinement every k-th
+    /// step"); under `induction = "potential"` psi is still relaxed every step, and the
+    /// potentials of the steps in between are summed per particle, so the curl of psi and the
+    /// refined vorticity are taken 1/`interval` as often (docs/study.md, "The potential
+    /// induction every k-th step"). Both under the same lattice
+    /// bound. Default ([`Turbulence::give_back_interval`]): 3 for either induction, which
+    /// measured the Taylor-Green closures and the wake vorticity of every step at a smaller
+    /// extra cost; 1 (every step, Algorithm 1 as written) is a choice.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub interval: Option<u32>,
     /// Oseen parameter alpha, Eq. (10); used by `core = "oseen"`. Default 1.25643 (solves
@@ -402,27 +406,19 @@ impl Induction {
     }
 }
 
-/// The Rankine sum's give-back interval (steps) when the scene sets none: every 3rd step
-/// (docs/study.md, "The refinement every k-th step"; the default since 2026-12-24, before it
-/// every step).
+/// The Rankine refinement's give-back interval (steps) when the scene sets none: every 3rd
+/// step (docs/study.md, "The refinement every k-th step"; the default of the Rankine sum since
+/// 2026-12-24 and of the potential induction since 2026-12-25, before that every step).
 pub const DEFAULT_INTERVAL: u32 = 3;
 
 impl Turbulence {
-    /// Steps between the refinement's give-backs: 1 under the potential induction, which gives
-    /// back on every step (validation refuses any other `interval` for it; a world built without
-    /// validation gets the same); otherwise `interval` as set, else [`DEFAULT_INTERVAL`] for the
-    /// Rankine sum and 1 for the other models (which have no give-back to space out).
+    /// Steps between the refinement's give-backs: `interval` as set, else [`DEFAULT_INTERVAL`]
+    /// for the Rankine refinement (either induction) and 1 for the other models (which have no
+    /// give-back to space out).
     pub fn give_back_interval(&self) -> u32 {
         match self.interval {
-            _ if self.model == TurbulenceModel::Rankine
-                && self.induction == Induction::Potential =>
-            {
-                1
-            }
             Some(k) => k,
-            None if self.model == TurbulenceModel::Rankine && self.induction == Induction::Sum => {
-                DEFAULT_INTERVAL
-            }
+            None if self.model == TurbulenceModel::Rankine => DEFAULT_INTERVAL,
             None => 1,
         }
     }

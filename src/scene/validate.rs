@@ -541,13 +541,6 @@ fn check_turbulence(c: &mut Checker, s: &Scene) {
                 "use 1 (refine every step), 3 (the default) or another small count",
             );
         }
-        if k != 1 && t.induction == Induction::Potential {
-            c.fail(
-                "turbulence.interval",
-                "is a setting of the Rankine sum; induction = \"potential\" relaxes its potential by one sweep every step",
-                "delete turbulence.interval, or use the default induction = \"sum\"",
-            );
-        }
         if k != 1 && t.model != TurbulenceModel::Rankine {
             c.fail(
                 "turbulence.interval",

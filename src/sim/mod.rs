@@ -348,8 +348,8 @@ impl World {
     }
 
     /// Whether this step's refinement may change the velocity: the Rankine refinement on a step
-    /// that gives back ([`turbulence::rankine::Rankine::refines_at`]; every step under the
-    /// potential induction). Between give-backs the velocity is left as it was.
+    /// that gives back ([`turbulence::rankine::Rankine::refines_at`], either induction).
+    /// Between give-backs the velocity is left as it was.
     fn gives_back(&self) -> bool {
         self.params
             .turbulence
@@ -393,13 +393,18 @@ impl World {
             || self.params.viscosity.model == ViscosityModel::Xsph;
         // The potential induction's sums over the pairs ride in pass 2 as well: they read the
         // last step's psi and refined vorticity, which no stage changes before the refinement.
-        let potential = self
-            .params
-            .turbulence
-            .rankine()
-            .filter(|r| r.beta > 0.0)
-            .and_then(|r| r.potential);
-        let fluid_pairs = potential.map(|p| p.fluid_pairs(&fluid.psi, &fluid.omega_prev));
+        let rankine = self.params.turbulence.rankine().filter(|r| r.beta > 0.0);
+        let potential = rankine.and_then(|r| r.potential);
+        // On a give-back step the sums also take the curl of the potential it adds: psi itself
+        // with `interval` 1, else the potentials summed since the last give-back.
+        let curl_of = rankine.filter(|r| r.refines_at(self.state.steps)).map(|r| {
+            if r.interval == 1 {
+                fluid.psi.as_slice()
+            } else {
+                fluid.pending.as_slice()
+            }
+        });
+        let fluid_pairs = potential.map(|p| p.fluid_pairs(&fluid.psi, curl_of, &fluid.omega_prev));
         let boundary_pairs =
             potential.map(|p| p.boundary_pairs(&self.boundary.psi, self.params.rho0));
         let (fluid_list, w_fluid, curl, fluid_sums) = neighbors::rebuild(
@@ -601,6 +606,8 @@ impl World {
                     potential,
                     &mut s.fluid.v,
                     &mut s.fluid.psi,
+                    &mut s.fluid.pending,
+                    rankine.refines_at(s.steps),
                     &self.omega,
                     &s.fluid.omega_prev,
                     s.has_omega_prev,

@@ -25,10 +25,12 @@ pub struct Fluid {
     /// solution of -lap psi = dOmega that one relaxed Jacobi sweep per step carries forward
     /// ([`crate::sim::turbulence::rankine::potential`]); zero under every other setting.
     pub psi: Vec<Vec3>,
-    /// The vorticity the Rankine refinement measured as dissipated since it last gave any back,
-    /// summed over those steps (1/s): with `turbulence.interval` k > 1 it is measured every step
-    /// and given back on every k-th ([`crate::sim::turbulence::rankine::Rankine::refine`]); zero
-    /// under every other setting.
+    /// What the Rankine refinement has to give back on its next give-back step, with
+    /// `turbulence.interval` k > 1: under the Rankine sum the vorticity measured as dissipated
+    /// since it last gave any back, summed over those steps (1/s;
+    /// [`crate::sim::turbulence::rankine::Rankine::refine`]); under the potential induction the
+    /// potentials psi those steps started from, summed (m^2/s), whose curl the give-back adds
+    /// ([`crate::sim::turbulence::rankine::potential`]). Zero under every other setting.
     pub pending: Vec<Vec3>,
     /// Stable identity of each particle: assigned once, in seeding and emission order, and
     /// carried through every sort and removal (the frame PLY's `id`; the whitewater stage

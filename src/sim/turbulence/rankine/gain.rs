@@ -232,6 +232,20 @@ pub fn potential_diagonal(kernel: &CubicSpline, spacing: f64) -> f64 {
     Brookshaw::new(kernel, spacing).c.iter().sum()
 }
 
+/// For every wavevector of the zone's grid ([`crate::primitives::lattice::largest_over_zone`]):
+/// the potential induction's converged gain g_P(k) ([`potential_gain`]) and its sweep's ratio
+/// lambda_B(k) / sum_y c(y), for the analysis of the induction's give-back every k-th step.
+pub fn potential_modes(kernel: &CubicSpline, spacing: f64) -> Vec<(f64, f64)> {
+    let b = Brookshaw::new(kernel, spacing);
+    let diagonal: f64 = b.c.iter().sum();
+    let mut modes = Vec::new();
+    crate::primitives::lattice::largest_over_zone(spacing, |k| {
+        modes.push((b.gain(k), b.symbol(k) / diagonal));
+        0.0
+    });
+    modes
+}
+
 /// The largest lambda_B(k) / sum_y c(y) over the zone (1.36 at the default support): the relaxed
 /// Jacobi sweep's factor 1 - w lambda_B / D stays in [0, 1) for a relaxation w up to 1 / that
 /// ratio.

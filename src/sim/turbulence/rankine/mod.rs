@@ -49,7 +49,8 @@
 //! A uniform dOmega over a symmetric neighbourhood and a rigid rotation (dOmega = 0) both add
 //! nothing; beta = 0 gives r_c = 0 and leaves the velocity bit for bit unchanged.
 //!
-//! **Every k-th step** (`turbulence.interval = k`, the Rankine sum only): steps 1 and 2 run every
+//! **Every k-th step** (`turbulence.interval = k`; for the Rankine sum here, for the potential
+//! induction in [`potential`]): steps 1 and 2 run every
 //! step and their dOmega is summed per particle; step 4 gives the sum back on every k-th step
 //! ([`Rankine::refine`]). The bound above holds for the k-step factor s^k + g (1 - s^k). The
 //! default is k = 3 ([`crate::scene::DEFAULT_INTERVAL`]): on the tests' flows it restored what
@@ -61,7 +62,8 @@
 //! step 4's sum, whose gain falls as k^2 towards long waves (0.05 for a 20 d Taylor-Green cell),
 //! by the cores superposed over the whole fluid, dv = s beta^2 curl psi with -lap psi = dOmega,
 //! and measures dOmega in step 2 with the physical viscosity's loss kept back
-//! ([`Rankine::dissipated_keeping`]). Steps 1 and 2 and the refined state are the same.
+//! ([`Rankine::dissipated_keeping`]). Steps 1 and 2 and the refined state are the same; with
+//! `interval` k its corrections are spaced out too (3 by default), psi relaxed every step.
 
 pub mod gain;
 pub mod potential;
@@ -152,9 +154,10 @@ impl Rankine {
     /// Algorithm 1, lines 3-6 with the potential induction ([`potential`]) in place of the
     /// Rankine sum, from the pair sums that pass 2 of the neighbour build took
     /// (`fluid_sums`, `boundary_sums`; [`Potential::induce`]): dOmega with the physical viscous
-    /// loss kept back, v += s beta^2 curl psi and one sweep of -lap psi = dOmega, with no pass
-    /// over the pairs of its own. `mass` is the particle mass (kg) and `rho` the fluid
-    /// densities (kg/m^3). As for
+    /// loss kept back, one sweep of -lap psi = dOmega, and on a `give_back` step (every step
+    /// with `interval` 1, else every k-th, [`Rankine::refines_at`]) v += s beta^2 curl psi of
+    /// the potentials summed in `pending` since the last, with no pass over the pairs of its
+    /// own. `mass` is the particle mass (kg) and `rho` the fluid densities (kg/m^3). As for
     /// [`Rankine::refine`], the caller then stores the refined vorticity in `omega_prev`.
     #[allow(clippy::too_many_arguments)]
     pub fn refine_potential(
@@ -162,6 +165,8 @@ impl Rankine {
         potential: &Potential,
         v: &mut [Vec3],
         psi: &mut [Vec3],
+        pending: &mut [Vec3],
+        give_back: bool,
         omega: &[Vec3],
         omega_prev: &[Vec3],
         has_prev: bool,
@@ -180,8 +185,11 @@ impl Rankine {
         potential.induce(
             self.beta,
             dt,
+            give_back,
+            self.interval > 1,
             v,
             psi,
+            pending,
             omega,
             omega_prev,
             mass,

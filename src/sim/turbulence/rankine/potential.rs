@@ -42,6 +42,21 @@
 //! characteristic polynomial z^2 - (s' + rho) z + s' rho - g (1 - rho)(1 - s'), whose roots are
 //! real and lie in (-1, 1) for 0 <= g < 1: p(1) = (1 - s')(1 - rho)(1 - g) > 0 and
 //! p(-1) = (1 + s')(1 + rho) - g (1 - rho)(1 - s') > 0.
+//!
+//! **Every k-th step** (`turbulence.interval` k, 3 by default). The loss is measured and psi is
+//! relaxed on every step, as above; the velocity is corrected on every k-th step only, by
+//! s beta^2 curl of the potentials that the steps since the last correction started from,
+//! summed per particle ([`crate::sim::particles::Fluid::pending`]). The curl is linear, so that
+//! is what k corrections of s beta^2 curl psi would have added, taken at once. Between
+//! corrections the step's velocity is unchanged, so its refined vorticity is omega^n (the
+//! viscosity pass copies it instead of summing the curl), and pass 2 takes the curl of the sum
+//! on the correction steps only. (The kept-back Laplacian stays a per-step sum: measured on
+//! correction steps only and kept per particle for the steps between, it let the column at
+//! rest keep 3.1 times plain IISPH's energy, above the 3 times of its test; docs/study.md.)
+//! Per lattice mode, a window of k steps maps (w~, Psi) at its start (the sum
+//! zero there) to (w~, Psi) at its end, and the test `the_give_back_every_kth_step_cannot_amplify`
+//! computes that map's spectral radius for every mode of the zone, every factor s' in [0, 1)
+//! and intervals 1 to 64 at beta 1: at most 1 (up to rounding), reached only where g = 1.
 
 use crate::primitives::kernel::CubicSpline;
 use crate::primitives::neighbors::PairSum;
@@ -82,12 +97,20 @@ impl Potential {
     }
 
     /// The pair sums of the fluid neighbours for pass 2 of the neighbour build, which visits
-    /// every pair anyway ([`crate::primitives::neighbors::rebuild`]): `psi` is the
-    /// potential of the last step, `refined` the refined vorticity of the last step
-    /// (omega~^{n-1}, 1/s), both in the order of the build's query points.
-    pub fn fluid_pairs<'a>(&self, psi: &'a [Vec3], refined: &'a [Vec3]) -> FluidPairs<'a> {
+    /// every pair anyway ([`crate::primitives::neighbors::rebuild`]): `psi` is the potential of
+    /// the last step, `refined` the refined vorticity of the last step (omega~^{n-1}, 1/s), and
+    /// on a give-back step `curl_of` the potential whose curl the step adds (psi with `interval`
+    /// 1, else the summed potentials of [`crate::sim::particles::Fluid::pending`]; `None`
+    /// between give-backs). All in the order of the build's query points.
+    pub fn fluid_pairs<'a>(
+        &self,
+        psi: &'a [Vec3],
+        curl_of: Option<&'a [Vec3]>,
+        refined: &'a [Vec3],
+    ) -> FluidPairs<'a> {
         FluidPairs {
             psi,
+            curl_of,
             refined,
             eta2: self.eta2,
         }
@@ -104,26 +127,34 @@ impl Potential {
     }
 
     /// One step of the induction from the pair sums of pass 2 ([`FluidSums`],
-    /// [`BoundarySums`]), per particle and with no pass over the pairs of its own:
-    /// v_i += s beta^2 curl(psi)_i with the psi of the last step, and psi advanced by one relaxed
-    /// Jacobi sweep of -lap psi = dOmega. dOmega_i is measured from this step's vorticity `omega`
-    /// (Eq. 6, 1/s) and the refined vorticity of the last step `omega_prev`
-    /// ([`Rankine::dissipated_keeping`]), with the magnitude the physical viscosity removed from
-    /// it kept back: nu dt max(0, -omega~^_i . lap(omega~)_i), the Laplacian of the last step's
-    /// refined vorticity with the sweep's weights c_ij (the viscous change over a step is
-    /// nu lap(omega) at its start). It is scaled by this step's `dt` (s), although it was lost
-    /// over the step that just ended: where dt changes between steps (the adaptive step, a
-    /// retake of the impact guard at half the step) the kept-back loss is off by their ratio.
-    /// The fluid sums carry the particle's own volume m/rho_i (m^3), from the particle mass
-    /// `mass` (kg) and the densities `rho` (kg/m^3): pass 2 sums before the densities are
-    /// known, as Eq. (6)'s curl there does.
+    /// [`BoundarySums`]), per particle and with no pass over the pairs of its own: psi advanced
+    /// by one relaxed Jacobi sweep of -lap psi = dOmega, and on a `give_back` step
+    /// v_i += s beta^2 curl(psi)_i with the psi this step started from (`summed` false:
+    /// `interval` 1), or with the potentials of the steps since the last give-back summed in
+    /// `pending` (`summed`: `interval` k > 1; each step adds the psi it ends with, a give-back
+    /// starts the sum again), which by linearity adds what k steps of curl(psi) would have added.
+    ///
+    /// dOmega_i is measured from this step's vorticity `omega` (Eq. 6, 1/s) and the refined
+    /// vorticity of the last step `omega_prev` ([`Rankine::dissipated_keeping`]), with the
+    /// magnitude the physical viscosity removed from it kept back:
+    /// nu dt max(0, -omega~^_i . lap(omega~)_i), the Laplacian of the last step's refined
+    /// vorticity with the sweep's weights c_ij (the viscous change over a step is nu lap(omega)
+    /// at its start). It is scaled by this step's `dt` (s), although it was lost over the step
+    /// that just ended: where dt changes between steps (the adaptive step, a retake of the
+    /// impact guard at half the step) the kept-back loss is off by their ratio. The fluid sums
+    /// carry the particle's own volume m/rho_i (m^3), from the particle mass `mass` (kg) and the
+    /// densities `rho` (kg/m^3): pass 2 sums before the densities are known, as Eq. (6)'s curl
+    /// there does.
     #[allow(clippy::too_many_arguments)]
     pub fn induce(
         &self,
         beta: Real,
         dt: Real,
+        give_back: bool,
+        summed: bool,
         v: &mut [Vec3],
         psi: &mut [Vec3],
+        pending: &mut [Vec3],
         omega: &[Vec3],
         omega_prev: &[Vec3],
         mass: Real,
@@ -137,6 +168,7 @@ impl Potential {
         debug_assert!(
             [
                 psi.len(),
+                pending.len(),
                 omega.len(),
                 omega_prev.len(),
                 rho.len(),
@@ -148,13 +180,16 @@ impl Potential {
             "the induction's fields and pair sums disagree in length"
         );
         v.par_iter_mut()
-            .zip(psi.par_iter_mut())
+            .zip(psi.par_iter_mut().zip(pending.par_iter_mut()))
             .zip(omega.par_iter().zip(omega_prev))
             .zip(rho.par_iter().zip(fluid.par_iter().zip(boundary)))
             .with_min_len(1024)
-            .for_each(|(((vi, pi), (&wi, &prev)), (&rho, (f, b)))| {
+            .for_each(|(((vi, (pi, qi)), (&wi, &prev)), (&rho, (f, b)))| {
                 let vol = mass / rho;
-                let curl = f.curl * vol + pi.cross(b.gradient);
+                if give_back {
+                    let source = if summed { *qi } else { *pi };
+                    *vi += (f.curl * vol + source.cross(b.gradient)) * gain;
+                }
                 let lap = (f.lap - prev * f.diagonal) * vol;
                 let before = prev.length();
                 let kept = if keep == 0.0 || before == 0.0 {
@@ -164,8 +199,10 @@ impl Potential {
                 };
                 let d_omega = Rankine::dissipated_keeping(prev, wi, kept);
                 let diagonal = (f.diagonal * vol + b.diagonal).max(self.diagonal);
-                *vi += curl * gain;
                 *pi += ((f.sum * vol + d_omega) / diagonal - *pi) * RELAXATION;
+                if summed {
+                    *qi = if give_back { *pi } else { *qi + *pi };
+                }
             });
     }
 }
@@ -192,7 +229,8 @@ pub struct FluidSums {
     pub sum: Vec3,
     /// sum_j c'_ij (1/m^5).
     pub diagonal: Real,
-    /// sum_j (psi_i - psi_j) x gradW_ij (m^2/s / m^4).
+    /// sum_j (psi_i - psi_j) x gradW_ij (m^2/s / m^4), psi the potential whose curl the step
+    /// adds; zero between give-backs.
     pub curl: Vec3,
     /// sum_j c'_ij omega~_j (1/s / m^5): with `diagonal`, the Laplacian's
     /// sum_j c'_ij (omega~_j - omega~_i).
@@ -202,6 +240,8 @@ pub struct FluidSums {
 /// [`FluidSums`]' pair terms ([`Potential::fluid_pairs`]).
 pub struct FluidPairs<'a> {
     psi: &'a [Vec3],
+    /// On a give-back step, the potential whose curl is taken.
+    curl_of: Option<&'a [Vec3]>,
     refined: &'a [Vec3],
     eta2: Real,
 }
@@ -212,10 +252,11 @@ impl PairSum for FluidPairs<'_> {
     #[inline(always)]
     fn add(&self, s: &mut FluidSums, i: usize, j: usize, _: Vec3, r2: Real, f: Real, g: Vec3) {
         let c = brookshaw_weight(1.0, r2, f, self.eta2);
-        let (pi, pj) = (self.psi[i], self.psi[j]);
-        s.sum += pj * c;
+        s.sum += self.psi[j] * c;
         s.diagonal += c;
-        s.curl += (pi - pj).cross(g);
+        if let Some(source) = self.curl_of {
+            s.curl += (source[i] - source[j]).cross(g);
+        }
         s.lap += self.refined[j] * c;
     }
 }
@@ -251,6 +292,60 @@ impl PairSum for BoundaryPairs<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The spectral radius of the lattice mode's map over one window of `interval` steps
+    /// (module docs, "Every k-th step"): the refined vorticity w~ and the normalised potential
+    /// Psi at the window's start, the summed potentials zero there. Each step keeps `s` of w~,
+    /// measures the loss (1 - s) w~, adds the potential it starts from to the sum and relaxes
+    /// Psi towards the loss with the factor `rho`; the last step adds `g` times the sum to w~.
+    fn window_radius(s: f64, rho: f64, g: f64, interval: u32) -> f64 {
+        let column = |w0: f64, p0: f64| {
+            let (mut w, mut psi, mut sum) = (w0, p0, 0.0);
+            for step in 1..=interval {
+                let loss = (1.0 - s) * w;
+                sum += psi;
+                psi = rho * psi + (1.0 - rho) * loss;
+                w = s * w + if step == interval { g * sum } else { 0.0 };
+            }
+            (w, psi)
+        };
+        let ((a, c), (b, d)) = (column(1.0, 0.0), column(0.0, 1.0));
+        let (trace, det) = (a + d, a * d - b * c);
+        let disc = trace * trace - 4.0 * det;
+        if disc >= 0.0 {
+            let root = disc.sqrt();
+            (0.5 * (trace + root))
+                .abs()
+                .max((0.5 * (trace - root)).abs())
+        } else {
+            det.sqrt()
+        }
+    }
+
+    /// The give-back every k-th step cannot amplify: for every lattice mode of the zone at the
+    /// default support and at beta 1 (the largest gain, g = g_P / max g_P <= 1), every factor
+    /// s in [0, 1) the mode may keep per step, and intervals from 1 to the scene's largest, the
+    /// window's map has spectral radius at most 1. At interval 1 this is the analysis above.
+    #[test]
+    fn the_give_back_every_kth_step_cannot_amplify() {
+        let kernel = CubicSpline::new(0.04);
+        let spacing = 0.01;
+        let peak = gain::potential_peak(&kernel, spacing);
+        let modes = gain::potential_modes(&kernel, spacing);
+        assert!(modes.len() > 1000, "{} modes", modes.len());
+        let mut largest = 0.0f64;
+        for interval in [1, 2, 3, 4, 7, 16, 64] {
+            for &(g_p, ratio) in &modes {
+                let (g, rho) = (g_p / peak, 1.0 - RELAXATION as f64 * ratio);
+                assert!((0.0..=1.0 + 1e-12).contains(&g) && (0.0..=1.0).contains(&rho));
+                for k in 0..50 {
+                    let s = k as f64 / 50.0;
+                    largest = largest.max(window_radius(s, rho, g, interval));
+                }
+            }
+        }
+        assert!(largest <= 1.0 + 1e-9, "spectral radius {largest}");
+    }
 
     /// Two coincident particles (r = 0, where the kernel's gradient factor is not finite) add
     /// nothing to the sweep's weights; any other pair gets its weight.
