@@ -101,7 +101,7 @@ struct Config {
     /// How the Rankine refinement induces its velocity (`turbulence.induction`).
     induction: Induction,
     /// Steps between refinements (`turbulence.interval`; `None`: the default, every 3rd step for
-    /// the Rankine sum).
+    /// the Rankine refinement, either induction).
     interval: Option<u32>,
     /// Particle shifting coefficient `solver.shifting` (0 = off).
     shifting: f64,

@@ -531,7 +531,16 @@ fn open_cache(
         return Ok(None);
     };
     let fingerprint = scene_fingerprint(scene);
-    if let Some(recorded) = ck.scene.filter(|&f| f != fingerprint) {
+    // A cache recorded before the interval's default changed, from a scene that set none, ran
+    // every step; its recorded scene reads as `interval = 1` (`CacheDir::read_scene`), so a
+    // scene that sets 1 passed the comparison above, but its checkpoint carries the
+    // fingerprint of the scene without the interval.
+    let unset = (scene.turbulence.interval == Some(1)).then(|| {
+        let mut s = scene.clone();
+        s.turbulence.interval = None;
+        scene_fingerprint(&s)
+    });
+    if let Some(recorded) = ck.scene.filter(|&f| f != fingerprint && Some(f) != unset) {
         return Err(CacheError::Corrupt {
             path: cache.checkpoint_path(),
             message: format!(
@@ -576,7 +585,7 @@ fn scene_difference(a: &Scene, b: &Scene) -> Option<String> {
     if ka != kb && a.turbulence.give_back_interval() != b.turbulence.give_back_interval() {
         let show = |k: Option<u32>| k.map_or("unset".to_string(), |k| k.to_string());
         return Some(format!(
-            "turbulence.interval: recorded {}, now {}, a give-back every {} against every {} steps (unset, it meant every step before 2026-12-24 and means every {} now): set turbulence.interval = {} under [turbulence] to resume this cache",
+            "turbulence.interval: recorded {}, now {}, a give-back every {} against every {} steps (unset, it meant every step before 2026-12-24, and under induction = \"potential\" before 2026-12-25, and means every {} now): set turbulence.interval = {} under [turbulence] to resume this cache",
             show(ka),
             show(kb),
             a.turbulence.give_back_interval(),

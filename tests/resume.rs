@@ -172,9 +172,27 @@ fn resume_continues_the_potential_induction_bit_identically() {
     );
     assert!(text.contains("induction"));
     let (scene, reference, resumed) = reference_and_stopped_at_0_2_s(dir.path(), &text);
+    assert_stopped_between_give_backs(&resumed, 7);
     let o = common::simulate(&scene, &resumed, &["--resume"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_same_frames_and_stats(&reference, &resumed, 16, "resume");
+}
+
+/// The cache `resumed` stopped on a step between two give-backs of a refinement with
+/// `turbulence.interval` = `interval` (its last stats.csv row's step count is not a multiple).
+fn assert_stopped_between_give_backs(resumed: &std::path::Path, interval: u64) {
+    let stats = std::fs::read_to_string(resumed.join("stats.csv")).unwrap();
+    let steps: u64 = stats
+        .lines()
+        .last()
+        .and_then(|l| l.split(',').nth(2))
+        .and_then(|s| s.parse().ok())
+        .expect("the steps column of stats.csv");
+    assert_ne!(
+        steps % interval,
+        0,
+        "the stop must fall between two give-backs ({steps} steps)"
+    );
 }
 
 /// Writes `text` as a scene in `dir`, simulates it whole into `reference` and to 0.2 s only
@@ -205,18 +223,7 @@ fn resume_between_two_refinements_continues_bit_identically() {
     );
     assert!(text.contains("interval"));
     let (scene, reference, resumed) = reference_and_stopped_at_0_2_s(dir.path(), &text);
-    let stats = std::fs::read_to_string(resumed.join("stats.csv")).unwrap();
-    let steps: u64 = stats
-        .lines()
-        .last()
-        .and_then(|l| l.split(',').nth(2))
-        .and_then(|s| s.parse().ok())
-        .expect("the steps column of stats.csv");
-    assert_ne!(
-        steps % interval,
-        0,
-        "the stop must fall between two refinements ({steps} steps)"
-    );
+    assert_stopped_between_give_backs(&resumed, interval);
     let o = common::simulate(&scene, &resumed, &["--resume"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_same_frames_and_stats(&reference, &resumed, 16, "resume");
@@ -445,8 +452,9 @@ fn a_potential_cache_from_the_every_step_default_is_not_resumed_at_every_third_s
 }
 
 /// Simulates `unset` (a scene with the refinement and no `turbulence.interval`) with
-/// `interval = 1` to 0.2 s, rewrites the recorded scene as an older build recorded it (its
-/// `# defaults` line replaced by `header`, the interval line removed), and checks that `unset`
+/// `interval = 1` to 0.2 s, rewrites the cache as an older build wrote it (the recorded scene's
+/// `# defaults` line replaced by `header` and its interval line removed, the checkpoint's scene
+/// fingerprint that of `unset`), and checks that `unset`
 /// is refused on resume with the field and the fix, while the scene with `interval = 1`
 /// resumes.
 fn assert_every_step_cache_is_not_resumed_by_the_default(unset: &str, header: &str) {
@@ -471,6 +479,15 @@ fn assert_every_step_cache_is_not_resumed_by_the_default(unset: &str, header: &s
         .replace("interval = 1\n", "");
     std::fs::write(&recorded, older).unwrap();
     let unset = common::write(dir.path(), "unset.toml", unset);
+    // The older build's checkpoint carries the fingerprint of the scene without the interval.
+    let checkpoint = resumed.join("checkpoint.bin");
+    let mut bytes = std::fs::read(&checkpoint).unwrap();
+    let scene = rankine::load_scene(&unset).unwrap();
+    let body = bytes.len() - 4;
+    bytes[12..16].copy_from_slice(&rankine::simulate::scene_fingerprint(&scene).to_le_bytes());
+    let crc = crc32fast::hash(&bytes[..body]);
+    bytes[body..].copy_from_slice(&crc.to_le_bytes());
+    std::fs::write(&checkpoint, bytes).unwrap();
     let o = common::simulate(&unset, &resumed, &["--resume"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(

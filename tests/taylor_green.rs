@@ -166,8 +166,8 @@ fn refinement_every_step_rises_with_beta_and_closes_a_quarter_of_the_20d_gap() {
 /// a quarter of the gap to the analytic decay closed at 1 s on the 20 d cell, at least half at
 /// 0.1 s on 6 d cells, and never above the analytic decay at any sample (every 0.01 s on the 6 d
 /// cells, where the Rankine sum overshoots by 35 %). Measured 2026-12-25 (eleventh session) with
-/// the default give-back every 3rd step: 60.5 % and 63.3 %, largest E / analytic 0.982 and
-/// 0.969 (docs/study.md, "The potential induction every k-th step").
+/// the default give-back every 3rd step: 58.6 % and 53.9 %, largest E / analytic on the 6 d
+/// cells 0.962 (docs/study.md, "The potential induction every k-th step").
 #[test]
 fn potential_closes_both_gaps_without_overshoot() {
     potential_acceptance(POTENTIAL);

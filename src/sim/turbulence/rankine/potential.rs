@@ -56,7 +56,8 @@
 //! Per lattice mode, a window of k steps maps (w~, Psi) at its start (the sum
 //! zero there) to (w~, Psi) at its end, and the test `the_give_back_every_kth_step_cannot_amplify`
 //! computes that map's spectral radius for every mode of the zone, every factor s' in [0, 1)
-//! and intervals 1 to 64 at beta 1: at most 1 (up to rounding), reached only where g = 1.
+//! and intervals 1 to 64 at beta 1: at most 1 (up to rounding), reached only where g = 1 and at
+//! the uniform mode (k = 0, where the sweep does not relax psi and g = 0).
 
 use crate::primitives::kernel::CubicSpline;
 use crate::primitives::neighbors::PairSum;
