@@ -496,8 +496,12 @@ fn open_cache(
     if mode != Mode::Resume {
         return Ok(None);
     }
-    match cache.read_scene()? {
-        Some(recorded) => {
+    // The checkpoint carries the fingerprint of the scene as the cache recorded it; the
+    // comparison with the scene of today reads that scene as it ran (`scene_as_run`).
+    let written = cache.read_scene_as_written()?;
+    match &written {
+        Some((recorded, generation)) => {
+            let recorded = crate::cache::scene_as_run(recorded.clone(), *generation);
             if let Some(detail) = scene_difference(&recorded, scene) {
                 return Err(CacheError::SceneChanged {
                     dir: cache.root().to_path_buf(),
@@ -530,17 +534,8 @@ fn open_cache(
     let Some(ck) = cache.read_checkpoint()? else {
         return Ok(None);
     };
-    let fingerprint = scene_fingerprint(scene);
-    // A cache recorded before the interval's default changed, from a scene that set none, ran
-    // every step; its recorded scene reads as `interval = 1` (`CacheDir::read_scene`), so a
-    // scene that sets 1 passed the comparison above, but its checkpoint carries the
-    // fingerprint of the scene without the interval.
-    let unset = (scene.turbulence.interval == Some(1)).then(|| {
-        let mut s = scene.clone();
-        s.turbulence.interval = None;
-        scene_fingerprint(&s)
-    });
-    if let Some(recorded) = ck.scene.filter(|&f| f != fingerprint && Some(f) != unset) {
+    let fingerprint = scene_fingerprint(written.as_ref().map_or(scene, |(s, _)| s));
+    if let Some(recorded) = ck.scene.filter(|&f| f != fingerprint) {
         return Err(CacheError::Corrupt {
             path: cache.checkpoint_path(),
             message: format!(

@@ -131,6 +131,20 @@ const DEFAULTS_HEADER: &str = "# defaults";
 /// The generation of defaults this build runs under ([`DEFAULTS_HEADER`]).
 const DEFAULTS_GENERATION: u32 = 3;
 
+/// `scene`, recorded under the generation of defaults `generation`, with what it ran under
+/// today's names. Generation 1 gave back every step when the scene set no interval, and
+/// generation 2 did so under the potential induction: such a scene reads as `interval = 1`, so
+/// that the scene of today (every 3rd step) does not resume it unnoticed.
+pub fn scene_as_run(mut scene: Scene, generation: u32) -> Scene {
+    let t = &mut scene.turbulence;
+    let every_step =
+        generation < 2 || (generation < 3 && t.induction == crate::scene::Induction::Potential);
+    if every_step && t.interval.is_none() && t.give_back_interval() != 1 {
+        t.interval = Some(1);
+    }
+    scene
+}
+
 /// Paths of a cache folder.
 #[derive(Clone, Debug)]
 pub struct CacheDir {
@@ -360,13 +374,23 @@ impl CacheDir {
         fs::create_dir_all(&d).map_err(io_err(&d))
     }
 
-    /// The scene the cache was made with, if recorded.
+    /// The scene the cache was made with, if recorded, as it ran: a scene recorded under an
+    /// older generation of defaults reads with the interval it ran at ([`scene_as_run`]).
     pub fn read_scene(&self) -> Result<Option<Scene>, CacheError> {
+        Ok(self
+            .read_scene_as_written()?
+            .map(|(scene, generation)| scene_as_run(scene, generation)))
+    }
+
+    /// The recorded scene exactly as written (the scene the run's checkpoints fingerprint), and
+    /// the generation of defaults it was written under (its `# defaults` header line; 1 without
+    /// one).
+    pub fn read_scene_as_written(&self) -> Result<Option<(Scene, u32)>, CacheError> {
         let p = self.scene_path();
         if !p.exists() {
             return Ok(None);
         }
-        let mut scene = crate::scene::load(&p).map_err(|e| CacheError::Corrupt {
+        let scene = crate::scene::load(&p).map_err(|e| CacheError::Corrupt {
             path: p.clone(),
             message: format!("cannot read the recorded scene: {e}"),
             fix: "run with --force to start over".into(),
@@ -377,16 +401,7 @@ impl CacheDir {
             .take_while(|l| l.starts_with('#'))
             .find_map(|l| l.strip_prefix(DEFAULTS_HEADER)?.trim().parse::<u32>().ok())
             .unwrap_or(1);
-        // Generation 1 gave back every step when the scene set no interval, and generation 2
-        // did so under the potential induction: say so, so that the scene of today (every 3rd
-        // step) does not resume it unnoticed.
-        let t = &mut scene.turbulence;
-        let every_step =
-            generation < 2 || (generation < 3 && t.induction == crate::scene::Induction::Potential);
-        if every_step && t.interval.is_none() && t.give_back_interval() != 1 {
-            t.interval = Some(1);
-        }
-        Ok(Some(scene))
+        Ok(Some((scene, generation)))
     }
 
     /// Writes `DIR/scene.toml`, with a fingerprint of every asset file the scene reads in its
