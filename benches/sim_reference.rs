@@ -397,8 +397,9 @@ fn main() {
     let mut text = String::from("tool,threads,fluid_particles,boundary_particles,steps,wall_s,ns_per_particle_step,iterations,avg_density_error,max_density_error,max_density_error_every_50_steps,turbulence_s,round,retaken_attempts,neighbors_s,advection_s,pressure_s,integration_s\n");
     for r in &runs {
         text.push_str(&format!(
-            "{},{},{},{},{},{:.3},{:.1},{:.3},{:.6},{:.6},{:.6},{:.3},{},{},{:.3},{:.3},{:.3},{:.3}\n",
-            r.tool,
+            "\"{}\",{},{},{},{},{:.3},{:.1},{:.3},{:.6},{:.6},{:.6},{:.3},{},{},{:.3},{:.3},{:.3},{:.3}\n",
+            // Quoted (RFC 4180): the configurations' names hold commas ("..., every step").
+            r.tool.replace('"', "\"\""),
             o.threads,
             r.fluid,
             r.boundary,

@@ -263,7 +263,18 @@ fn a_pair_sum_in_pass_2_sees_every_pair_of_the_list_once() {
     struct Probe;
     impl neighbors::PairSum for Probe {
         type Sum = (u32, u64, f64, f64, Vec3);
-        fn add(&self, s: &mut Self::Sum, _: usize, j: usize, d: Vec3, r2: Real, f: Real, g: Vec3) {
+        fn add(
+            &self,
+            s: &mut Self::Sum,
+            _: usize,
+            j: usize,
+            d: Vec3,
+            r2: Real,
+            f: Real,
+            g: Vec3,
+            c: Real,
+        ) {
+            assert_eq!(c, 0.0, "no Laplacian weights asked for");
             s.0 += 1;
             s.1 += j as u64;
             s.2 += r2 as f64;
@@ -326,5 +337,70 @@ fn a_pair_sum_in_pass_2_sees_every_pair_of_the_list_once() {
                 "sum of gradients of point {i}"
             );
         }
+    }
+}
+
+/// A pair sum that asks for Laplacian weights ([`neighbors::PairSum::laplacian_eta2`]) gets,
+/// for every pair, c = -2 f r^2 / (r^2 + eta^2) to the bit, the scalar division it replaces
+/// (the potential induction's frames depend on it), including runs of fewer than eight pairs,
+/// where the pass takes its scalar path, and coincident points, where c is zero.
+#[test]
+fn laplacian_weights_in_pass_2_are_the_scalar_division_to_the_bit() {
+    /// Per point: pairs whose c differs from the scalar form in any bit, and pairs seen.
+    struct Weights(Real);
+    impl neighbors::PairSum for Weights {
+        type Sum = (u32, u32);
+        fn add(
+            &self,
+            s: &mut Self::Sum,
+            _: usize,
+            _: usize,
+            _: Vec3,
+            r2: Real,
+            f: Real,
+            _: Vec3,
+            c: Real,
+        ) {
+            let expect = if r2 > 1.0e-18 {
+                -2.0 * f * r2 / (r2 + self.0)
+            } else {
+                0.0
+            };
+            s.0 += u32::from(c.to_bits() != expect.to_bits());
+            s.1 += 1;
+        }
+        fn laplacian_eta2(&self) -> Option<Real> {
+            Some(self.0)
+        }
+    }
+    let k = CubicSpline::new(0.04);
+    let h = k.support();
+    // A dense cloud (most points with more than eight pairs), a sparse one (fewer) and a point
+    // that coincides with another.
+    for (count, seed) in [(3000, 7), (150, 3)] {
+        let mut raw = random_points(count, seed);
+        raw.push(raw[0]);
+        let points = neighbors::permute(&raw, &neighbors::z_order(&raw, h));
+        let grid = Grid::build(&points, h);
+        let (list, _, _, sums) = neighbors::rebuild(
+            Default::default(),
+            &k,
+            &points,
+            &grid,
+            &points,
+            &grid,
+            true,
+            None,
+            None,
+            false,
+            Some(&Weights(0.01 * h * h)),
+        );
+        let pairs: u32 = sums.iter().map(|s| s.1).sum();
+        assert_eq!(pairs as usize, list.pairs(), "every pair seen once");
+        let wrong: u32 = sums.iter().map(|s| s.0).sum();
+        assert_eq!(
+            wrong, 0,
+            "{wrong} of {pairs} weights differ from the scalar division"
+        );
     }
 }

@@ -768,8 +768,29 @@ pub trait PairSum: Sync {
     /// Adds the pair of query point `i` and target `j`, with x_ij = `d` (m), |x_ij|^2 = `r2`
     /// (m^2) and grad_i W_ij = `g` = `f` x_ij (1/m^4; `f` in 1/m^5) for r > 1e-9 m; below,
     /// `g` is zero and `f` need not be finite.
+    ///
+    /// `c` is the pair's regularised Laplacian weight -2 x_ij . gradW_ij / (r^2 + eta^2)
+    /// (1/m^5) for the eta^2 of [`PairSum::laplacian_eta2`], zero for r <= 1e-9 m; zero when
+    /// that is `None`.
     #[allow(clippy::too_many_arguments)]
-    fn add(&self, sum: &mut Self::Sum, i: usize, j: usize, d: Vec3, r2: Real, f: Real, g: Vec3);
+    fn add(
+        &self,
+        sum: &mut Self::Sum,
+        i: usize,
+        j: usize,
+        d: Vec3,
+        r2: Real,
+        f: Real,
+        g: Vec3,
+        c: Real,
+    );
+
+    /// The regularisation eta^2 (m^2) of the Laplacian weight `c` that [`PairSum::add`] is
+    /// given, or `None` for a sum that needs none. The pass then computes the weights with the
+    /// kernel's factors, eight pairs per vector, instead of one division per pair in `add`.
+    fn laplacian_eta2(&self) -> Option<Real> {
+        None
+    }
 }
 
 /// No sum in pass 2 (for [`rebuild`] callers that need none).
@@ -778,7 +799,7 @@ pub struct NoPairSum;
 impl PairSum for NoPairSum {
     type Sum = ();
     #[inline(always)]
-    fn add(&self, _: &mut (), _: usize, _: usize, _: Vec3, _: Real, _: Real, _: Vec3) {}
+    fn add(&self, _: &mut (), _: usize, _: usize, _: Vec3, _: Real, _: Real, _: Vec3, _: Real) {}
 }
 
 /// [`build`] into the allocations of `stale`, the list of the last step; with `kernel_values`
@@ -929,6 +950,7 @@ pub fn rebuild<S: PairSum>(
                 let mut slot = 0;
                 let mut pairs = PairKernel {
                     avx2,
+                    laplacian_eta2: pair_sum.and_then(|p| p.laplacian_eta2()),
                     ..PairKernel::default()
                 };
                 for i in base..end {
@@ -940,7 +962,13 @@ pub fn rebuild<S: PairSum>(
                     let n = near.len();
                     // The pair slices cut once per point: indexed per pair, every pair tested five
                     // bounds and reloaded the buffers' pointers.
-                    let (d, r, w, f) = (&pairs.d[..n], &pairs.r[..n], &pairs.w[..n], &pairs.f[..n]);
+                    let (d, r, w, f, c) = (
+                        &pairs.d[..n],
+                        &pairs.r[..n],
+                        &pairs.w[..n],
+                        &pairs.f[..n],
+                        &pairs.c[..n],
+                    );
                     let out = &mut grad[slot..slot + n];
                     if kernel_values {
                         for ((value, &r), &w) in values[slot..slot + n].iter_mut().zip(r).zip(w) {
@@ -950,8 +978,15 @@ pub fn rebuild<S: PairSum>(
                     let vi = velocities.map(|v| v[i]);
                     let r2 = &pairs.r2[..n];
                     let mut extra = S::Sum::default();
-                    for ((((((&j, &d), &r), &r2), &w), &f), out) in
-                        near.iter().zip(d).zip(r).zip(r2).zip(w).zip(f).zip(out)
+                    for (((((((&j, &d), &r), &r2), &w), &f), &c), out) in near
+                        .iter()
+                        .zip(d)
+                        .zip(r)
+                        .zip(r2)
+                        .zip(w)
+                        .zip(f)
+                        .zip(c)
+                        .zip(out)
                     {
                         let j = j as usize;
                         let g = CubicSpline::gradient_from(d, r, f);
@@ -961,7 +996,7 @@ pub fn rebuild<S: PairSum>(
                             curl += (vi - v[j]).cross(g);
                         }
                         if let Some(p) = pair_sum {
-                            p.add(&mut extra, i, j, d, r2, f, g);
+                            p.add(&mut extra, i, j, d, r2, f, g, c);
                         }
                     }
                     slot += n;
@@ -1034,6 +1069,11 @@ struct PairKernel {
     w: Vec<Real>,
     /// grad_i W = f x_ij (1/m^5).
     f: Vec<Real>,
+    /// The pair sum's eta^2 (m^2), if it asks for Laplacian weights ([`PairSum::laplacian_eta2`]).
+    laplacian_eta2: Option<Real>,
+    /// -2 x_ij . gradW_ij / (r^2 + eta^2) = -2 f r^2 / (r^2 + eta^2) (1/m^5), zero where the
+    /// gradient is zero; all zero without `laplacian_eta2`.
+    c: Vec<Real>,
 }
 
 impl PairKernel {
@@ -1050,7 +1090,7 @@ impl PairKernel {
         self.r2.clear();
         self.r2.extend(self.d.iter().map(|d| d.length_squared()));
         if self.r.len() < n {
-            for buf in [&mut self.r, &mut self.w, &mut self.f] {
+            for buf in [&mut self.r, &mut self.w, &mut self.f, &mut self.c] {
                 buf.resize(n, 0.0);
             }
         }
@@ -1058,11 +1098,46 @@ impl PairKernel {
         #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
         if self.avx2 && n >= 8 {
             // SAFETY: `avx2` is set only where the processor has AVX2.
-            unsafe { factors_avx2(kernel, r2, r, w, f) };
+            unsafe {
+                factors_avx2(kernel, r2, r, w, f);
+                if let Some(eta2) = self.laplacian_eta2 {
+                    laplacian_weights_avx2(r2, f, eta2, &mut self.c);
+                }
+            }
             return;
         }
         kernel.w_and_grad_factors(r2, r, w, f);
+        if let Some(eta2) = self.laplacian_eta2 {
+            laplacian_weights(r2, f, eta2, &mut self.c);
+        }
     }
+}
+
+/// The regularised Laplacian weights c_ij = -2 f r^2 / (r^2 + eta^2) (1/m^5) of Brookshaw's
+/// form ([`crate::sim::turbulence::rankine::potential`]) from the pairs' |x_ij|^2 = `r2` (m^2)
+/// and gradient factors `f` (1/m^5), for `eta2` = eta^2 (m^2); zero for r^2 <= 1e-18 m^2, where
+/// the gradient is zero and `f` need not be finite. In a loop of its own, after the kernel's,
+/// so that the divisions run as vector operations (one per pair in the pair loop was a quarter
+/// of what the potential induction's sums add to the pass); each weight is the same correctly
+/// rounded division as the scalar form, so the same bits.
+#[inline(always)]
+fn laplacian_weights(r2: &[Real], f: &[Real], eta2: Real, c: &mut [Real]) {
+    let n = r2.len();
+    let (f, c) = (&f[..n], &mut c[..n]);
+    for t in 0..n {
+        let weight = -2.0 * f[t] * r2[t] / (r2[t] + eta2);
+        c[t] = if r2[t] > 1.0e-18 { weight } else { 0.0 };
+    }
+}
+
+/// [`laplacian_weights`] compiled for AVX2 (eight pairs per vector; the same bits).
+///
+/// # Safety
+/// The processor must support AVX2.
+#[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+#[target_feature(enable = "avx2")]
+unsafe fn laplacian_weights_avx2(r2: &[Real], f: &[Real], eta2: Real, c: &mut [Real]) {
+    laplacian_weights(r2, f, eta2, c);
 }
 
 /// [`CubicSpline::w_and_grad_factors`] compiled for AVX2: eight pairs per vector instead of four,

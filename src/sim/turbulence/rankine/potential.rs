@@ -21,8 +21,10 @@
 //!   ([`crate::primitives::neighbors::rebuild`], [`FluidPairs`], [`BoundaryPairs`]), which
 //!   visits every pair and evaluates its gradient anyway but sums before the densities are
 //!   known, as Eq. (6)'s curl of the velocity there does. The induction then has no pass over
-//!   the pairs of its own ([`Potential::induce`] is per particle). On the seeding lattice the
-//!   volumes are all equal, so the analysis below is unchanged.
+//!   the pairs of its own ([`Potential::induce`] is per particle). The fluid pairs' weights
+//!   c'_ij come from the pass, computed with the kernel's factors eight pairs per vector
+//!   ([`PairSum::laplacian_eta2`]). On the seeding lattice the volumes are all equal, so the
+//!   analysis below is unchanged.
 //! - psi is a per-particle state ([`crate::sim::particles::Fluid::psi`]). Each step does one
 //!   relaxed Jacobi sweep, warm-started from the last step's psi, from the same sums that take
 //!   the curl of the psi it starts from: psi lags dOmega by one step, which the analysis below
@@ -250,15 +252,31 @@ pub struct FluidPairs<'a> {
 impl PairSum for FluidPairs<'_> {
     type Sum = FluidSums;
 
+    /// c'_ij comes with the pair ([`PairSum::laplacian_eta2`]): the pass computes the weights
+    /// eight pairs per vector, the same bits as the boundary pairs' division with unit volume.
     #[inline(always)]
-    fn add(&self, s: &mut FluidSums, i: usize, j: usize, _: Vec3, r2: Real, f: Real, g: Vec3) {
-        let c = brookshaw_weight(1.0, r2, f, self.eta2);
+    #[allow(clippy::too_many_arguments)]
+    fn add(
+        &self,
+        s: &mut FluidSums,
+        i: usize,
+        j: usize,
+        _: Vec3,
+        _: Real,
+        _: Real,
+        g: Vec3,
+        c: Real,
+    ) {
         s.sum += self.psi[j] * c;
         s.diagonal += c;
         if let Some(source) = self.curl_of {
             s.curl += (source[i] - source[j]).cross(g);
         }
         s.lap += self.refined[j] * c;
+    }
+
+    fn laplacian_eta2(&self) -> Option<Real> {
+        Some(self.eta2)
     }
 }
 
@@ -283,7 +301,18 @@ impl PairSum for BoundaryPairs<'_> {
     type Sum = BoundarySums;
 
     #[inline(always)]
-    fn add(&self, s: &mut BoundarySums, _: usize, b: usize, _: Vec3, r2: Real, f: Real, g: Vec3) {
+    #[allow(clippy::too_many_arguments)]
+    fn add(
+        &self,
+        s: &mut BoundarySums,
+        _: usize,
+        b: usize,
+        _: Vec3,
+        r2: Real,
+        f: Real,
+        g: Vec3,
+        _: Real,
+    ) {
         let vb = self.boundary_psi[b] * self.inv_rho0;
         s.diagonal += brookshaw_weight(vb, r2, f, self.eta2);
         s.gradient += g * vb;
