@@ -105,7 +105,9 @@ fn main() {
             let mut m = run(cmd);
             m.count = out.as_deref().map(peak_diffuse).unwrap_or(0);
             csv.push_str(&format!(
-                "{label},{round},{threads},{},{:.3},{:.3},{:.1},{}\n",
+                "\"{}\",{round},{threads},{},{:.3},{:.3},{:.1},{}\n",
+                // Quoted (RFC 4180): the runs' labels hold commas ("mesh, anisotropic defaults").
+                label.replace('"', "\"\""),
                 LAST + 1,
                 m.wall,
                 m.cpu,

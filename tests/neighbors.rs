@@ -346,10 +346,11 @@ fn a_pair_sum_in_pass_2_sees_every_pair_of_the_list_once() {
 /// where the pass takes its scalar path, and coincident points, where c is zero.
 #[test]
 fn laplacian_weights_in_pass_2_are_the_scalar_division_to_the_bit() {
-    /// Per point: pairs whose c differs from the scalar form in any bit, and pairs seen.
+    /// Per point: pairs whose c differs from the scalar form in any bit, pairs seen, and
+    /// coincident pairs (r = 0) seen.
     struct Weights(Real);
     impl neighbors::PairSum for Weights {
-        type Sum = (u32, u32);
+        type Sum = (u32, u32, u32);
         fn add(
             &self,
             s: &mut Self::Sum,
@@ -368,6 +369,7 @@ fn laplacian_weights_in_pass_2_are_the_scalar_division_to_the_bit() {
             };
             s.0 += u32::from(c.to_bits() != expect.to_bits());
             s.1 += 1;
+            s.2 += u32::from(r2 == 0.0);
         }
         fn laplacian_eta2(&self) -> Option<Real> {
             Some(self.0)
@@ -397,6 +399,16 @@ fn laplacian_weights_in_pass_2_are_the_scalar_division_to_the_bit() {
         );
         let pairs: u32 = sums.iter().map(|s| s.1).sum();
         assert_eq!(pairs as usize, list.pairs(), "every pair seen once");
+        // Both paths of the pass (runs of eight pairs or more in vector code, shorter ones in
+        // scalar code; on a processor without AVX2 the first is the four-wide form) and the
+        // coincident pair, in each cloud.
+        let long = sums.iter().filter(|s| s.1 >= 8).count();
+        let short = sums.iter().filter(|s| (1..8).contains(&s.1)).count();
+        let coincident: u32 = sums.iter().map(|s| s.2).sum();
+        assert!(
+            long > 0 && short > 0 && coincident == 2,
+            "{long} points with 8 pairs or more, {short} with 1 to 7, {coincident} coincident pairs"
+        );
         let wrong: u32 = sums.iter().map(|s| s.0).sum();
         assert_eq!(
             wrong, 0,

@@ -770,7 +770,7 @@ pub trait PairSum: Sync {
     /// `g` is zero and `f` need not be finite.
     ///
     /// `c` is the pair's regularised Laplacian weight -2 x_ij . gradW_ij / (r^2 + eta^2)
-    /// (1/m^5) for the eta^2 of [`PairSum::laplacian_eta2`], zero for r <= 1e-9 m; zero when
+    /// (1/m^5) for the eta^2 of [`PairSum::laplacian_eta2`], zero for r^2 <= 1e-18 m^2; zero when
     /// that is `None`.
     #[allow(clippy::too_many_arguments)]
     fn add(
@@ -787,7 +787,8 @@ pub trait PairSum: Sync {
 
     /// The regularisation eta^2 (m^2) of the Laplacian weight `c` that [`PairSum::add`] is
     /// given, or `None` for a sum that needs none. The pass then computes the weights with the
-    /// kernel's factors, eight pairs per vector, instead of one division per pair in `add`.
+    /// kernel's factors, eight pairs per vector with AVX2 and four without, instead of one
+    /// division per pair in `add`.
     fn laplacian_eta2(&self) -> Option<Real> {
         None
     }
@@ -1071,8 +1072,8 @@ struct PairKernel {
     f: Vec<Real>,
     /// The pair sum's eta^2 (m^2), if it asks for Laplacian weights ([`PairSum::laplacian_eta2`]).
     laplacian_eta2: Option<Real>,
-    /// -2 x_ij . gradW_ij / (r^2 + eta^2) = -2 f r^2 / (r^2 + eta^2) (1/m^5), zero where the
-    /// gradient is zero; all zero without `laplacian_eta2`.
+    /// -2 x_ij . gradW_ij / (r^2 + eta^2) = -2 f r^2 / (r^2 + eta^2) (1/m^5), zero for
+    /// r^2 <= 1e-18 m^2; all zero without `laplacian_eta2` (only ever resized with zeros then).
     c: Vec<Real>,
 }
 

@@ -22,7 +22,7 @@
 //!   visits every pair and evaluates its gradient anyway but sums before the densities are
 //!   known, as Eq. (6)'s curl of the velocity there does. The induction then has no pass over
 //!   the pairs of its own ([`Potential::induce`] is per particle). The fluid pairs' weights
-//!   c'_ij come from the pass, computed with the kernel's factors eight pairs per vector
+//!   c'_ij come from the pass, computed with the kernel's factors several pairs per vector
 //!   ([`PairSum::laplacian_eta2`]). On the seeding lattice the volumes are all equal, so the
 //!   analysis below is unchanged.
 //! - psi is a per-particle state ([`crate::sim::particles::Fluid::psi`]). Each step does one
@@ -253,7 +253,7 @@ impl PairSum for FluidPairs<'_> {
     type Sum = FluidSums;
 
     /// c'_ij comes with the pair ([`PairSum::laplacian_eta2`]): the pass computes the weights
-    /// eight pairs per vector, the same bits as the boundary pairs' division with unit volume.
+    /// several pairs per vector, the same bits as the boundary pairs' division with unit volume.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn add(
