@@ -132,6 +132,24 @@ impl CubicSpline {
         }
     }
 
+    /// `volume` times Brookshaw's Laplacian weight c'_ij = -2 x_ij . gradW_ij / (r^2 + eta^2)
+    /// (1/m^5) from |x_ij|^2 = `r2` (m^2) and the gradient's factor `f` from
+    /// [`CubicSpline::w_and_grad_factors`] (gradW_ij = f x_ij, so x_ij . gradW_ij = f r^2), for
+    /// `eta2` = eta^2 (m^2). Zero for r^2 <= 1e-18 m^2, where the gradient is zero
+    /// ([`CubicSpline::gradient_from`]): f is not finite at r = 0, and two coincident particles
+    /// must not turn the sums into NaN. The one definition of the weight: the neighbour build's
+    /// vector loop calls it with unit volume, the potential induction's boundary pairs with
+    /// theirs.
+    #[inline(always)]
+    pub fn laplacian_weight(volume: Real, r2: Real, f: Real, eta2: Real) -> Real {
+        let weight = -2.0 * volume * f * r2 / (r2 + eta2);
+        if r2 > 1.0e-18 {
+            weight
+        } else {
+            0.0
+        }
+    }
+
     /// dW/dr (1/m^4) and d^2W/dr^2 (1/m^5) at a distance `r` (m), in double precision, for the
     /// linear analyses on the seeding lattice (zero beyond the support):
     ///   dW/dq = l q (3q - 2), d^2W/dq^2 = l (6q - 2)     for q <= 1/2

@@ -1114,20 +1114,18 @@ impl PairKernel {
     }
 }
 
-/// The regularised Laplacian weights c_ij = -2 f r^2 / (r^2 + eta^2) (1/m^5) of Brookshaw's
-/// form ([`crate::sim::turbulence::rankine::potential`]) from the pairs' |x_ij|^2 = `r2` (m^2)
-/// and gradient factors `f` (1/m^5), for `eta2` = eta^2 (m^2); zero for r^2 <= 1e-18 m^2, where
-/// the gradient is zero and `f` need not be finite. In a loop of its own, after the kernel's,
-/// so that the divisions run as vector operations (one per pair in the pair loop was a quarter
-/// of what the potential induction's sums add to the pass); each weight is the same correctly
-/// rounded division as the scalar form, so the same bits.
+/// The pairs' Laplacian weights [`CubicSpline::laplacian_weight`] with unit volume (1/m^5),
+/// from their |x_ij|^2 = `r2` (m^2) and gradient factors `f` (1/m^5), for `eta2` = eta^2 (m^2).
+/// In a loop of its own, after the kernel's, so that the divisions run as vector operations
+/// (one per pair in the pair loop was a quarter of what the potential induction's sums add to
+/// the pass); each weight is the same correctly rounded division as the scalar form, so the
+/// same bits.
 #[inline(always)]
 fn laplacian_weights(r2: &[Real], f: &[Real], eta2: Real, c: &mut [Real]) {
     let n = r2.len();
     let (f, c) = (&f[..n], &mut c[..n]);
     for t in 0..n {
-        let weight = -2.0 * f[t] * r2[t] / (r2[t] + eta2);
-        c[t] = if r2[t] > 1.0e-18 { weight } else { 0.0 };
+        c[t] = CubicSpline::laplacian_weight(1.0, r2[t], f[t], eta2);
     }
 }
 

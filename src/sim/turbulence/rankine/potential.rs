@@ -210,20 +210,6 @@ impl Potential {
     }
 }
 
-/// `volume` times c'_ij = -2 x_ij . gradW_ij / (r^2 + eta^2) (1/m^5) from |x_ij|^2 = `r2`
-/// (m^2) and the gradient's factor `f` (gradW_ij = f x_ij, so x_ij . gradW_ij = f r^2), for
-/// `eta2` = eta^2 (m^2). Zero where the gradient is zero, r <= 1e-9 m
-/// ([`crate::primitives::kernel::CubicSpline::gradient_from`]): f is not finite at r = 0, and
-/// two coincident particles must not turn the sums into NaN.
-#[inline(always)]
-fn brookshaw_weight(volume: Real, r2: Real, f: Real, eta2: Real) -> Real {
-    if r2 > 1.0e-18 {
-        -2.0 * volume * f * r2 / (r2 + eta2)
-    } else {
-        0.0
-    }
-}
-
 /// What pass 2 sums over a particle's fluid neighbours for the induction, each without the
 /// volume factor m/rho_i (pass 2 sums before the densities are known).
 #[derive(Clone, Copy, Debug, Default)]
@@ -253,7 +239,7 @@ impl PairSum for FluidPairs<'_> {
     type Sum = FluidSums;
 
     /// c'_ij comes with the pair ([`PairSum::laplacian_eta2`]): the pass computes the weights
-    /// several pairs per vector, the same bits as the boundary pairs' division with unit volume.
+    /// several pairs per vector, the same bits as [`CubicSpline::laplacian_weight`] with unit volume.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn add(
@@ -314,7 +300,7 @@ impl PairSum for BoundaryPairs<'_> {
         _: Real,
     ) {
         let vb = self.boundary_psi[b] * self.inv_rho0;
-        s.diagonal += brookshaw_weight(vb, r2, f, self.eta2);
+        s.diagonal += CubicSpline::laplacian_weight(vb, r2, f, self.eta2);
         s.gradient += g * vb;
     }
 }
@@ -385,9 +371,12 @@ mod tests {
         let (mut r, mut w, mut f) = ([0.0; 2], [0.0; 2], [0.0; 2]);
         kernel.w_and_grad_factors(&[0.0, 1.0e-4], &mut r, &mut w, &mut f);
         let eta2 = 0.01 * 0.04 * 0.04;
-        assert_eq!(brookshaw_weight(1.0, 0.0, f[0], eta2), 0.0);
-        assert_eq!(brookshaw_weight(1.0, 0.0, Real::NAN, eta2), 0.0);
-        let c = brookshaw_weight(1.0, 1.0e-4, f[1], eta2);
+        assert_eq!(CubicSpline::laplacian_weight(1.0, 0.0, f[0], eta2), 0.0);
+        assert_eq!(
+            CubicSpline::laplacian_weight(1.0, 0.0, Real::NAN, eta2),
+            0.0
+        );
+        let c = CubicSpline::laplacian_weight(1.0, 1.0e-4, f[1], eta2);
         assert!(c.is_finite() && c > 0.0, "c' = {c}");
     }
 }
