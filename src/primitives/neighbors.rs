@@ -463,8 +463,11 @@ impl NeighborList {
 #[derive(Default)]
 struct Candidates {
     /// Whether [`Candidates::within`] runs its AVX2 form (detected once per build; never in
-    /// double precision).
-    #[cfg_attr(feature = "f64", allow(dead_code))]
+    /// double precision, and read only on x86_64).
+    #[cfg_attr(
+        not(all(target_arch = "x86_64", not(feature = "f64"))),
+        allow(dead_code)
+    )]
     avx2: bool,
     /// How many candidates the buffers below hold: their first `len` elements. The buffers only
     /// grow, so that a gather writes each candidate once; a zero fill of the new length first
@@ -1057,8 +1060,11 @@ fn reuse<T>(buffer: &mut Vec<T>, len: usize) {
 #[derive(Default)]
 struct PairKernel {
     /// Whether the kernel runs in its AVX2 form (detected once per build; never in double
-    /// precision).
-    #[cfg_attr(feature = "f64", allow(dead_code))]
+    /// precision, and read only on x86_64).
+    #[cfg_attr(
+        not(all(target_arch = "x86_64", not(feature = "f64"))),
+        allow(dead_code)
+    )]
     avx2: bool,
     /// x_i - x_j (m).
     d: Vec<Vec3>,
