@@ -155,11 +155,12 @@ pub fn run(
         scene: scene_path.to_path_buf(),
         cause,
     };
-    // The assets and the memory estimate are checked before the cache is touched.
+    // The assets, the memory estimate and the world itself are checked before the cache is
+    // touched: a scene that cannot be built must not cost a `--force` run the cache it replaces.
     let assets = Assets::load(scene).map_err(|e| build(e.into()))?;
     crate::sim::budget::check(scene, &assets).map_err(build)?;
-    let checkpoint = open_cache(&cache, scene, mode)?;
     let mut world = World::with_assets(scene, &assets).map_err(build)?;
+    let checkpoint = open_cache(&cache, scene, mode)?;
     cache.write_solid_meshes(&crate::sim::solids::render_mesh::all(scene, &world.bodies))?;
     let last_frame = scene.last_frame();
     let (first_frame, mut lines, mut solid_lines) =
@@ -529,9 +530,21 @@ fn open_cache(
         }
         None => {}
     }
-    // Without a checkpoint (killed before the first frame completed) the same scene is simply
-    // recomputed: its frames come out bit-identical to what is on disk.
+    // Without a checkpoint the run starts again from frame 0. That is a resume only when the
+    // first run was killed before frame 1 completed (each frame is written before its
+    // checkpoint): later frames without one (a deleted checkpoint.bin) may come from another
+    // build, and recomputing them would replace them, so they are refused.
     let Some(ck) = cache.read_checkpoint()? else {
+        let frames = cache.frames()?;
+        if let Some(&last) = frames.iter().filter(|&&f| f > 0).max() {
+            return Err(CacheError::Corrupt {
+                path: cache.checkpoint_path(),
+                message: format!(
+                    "is missing, so the frames 1..={last} in this folder cannot be continued"
+                ),
+                fix: "put back this cache's checkpoint.bin, or run with --force to recompute every frame from frame 0 (it replaces them), or write to another output folder".into(),
+            });
+        }
         return Ok(None);
     };
     let fingerprint = scene_fingerprint(written.as_ref().map_or(scene, |(s, _)| s));

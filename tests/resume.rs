@@ -127,6 +127,55 @@ fn existing_cache_is_never_overwritten_without_a_flag() {
     );
     assert!(common::frame_bytes(&out) == before, "frames changed");
     std::fs::rename(out.join("scene.toml.bak"), out.join("scene.toml")).unwrap();
+    // Frames past 0 without their checkpoint (deleted, say) are not recomputed by --resume:
+    // another build's frames would be replaced.
+    std::fs::rename(&ck, out.join("checkpoint.bak")).unwrap();
+    let o = common::simulate(&scene, &out, &["--resume"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && err.contains("checkpoint.bin")
+            && err.contains("is missing")
+            && err.contains("--force"),
+        "{err}"
+    );
+    assert!(common::frame_bytes(&out) == before, "frames changed");
+    assert_eq!(std::fs::read(out.join("stats.csv")).unwrap(), stats_before);
+    std::fs::rename(out.join("checkpoint.bak"), &ck).unwrap();
+    // A stats.csv whose columns this rankine neither writes nor extends (a newer rankine's) is
+    // not continued under the wrong header.
+    let stats = out.join("stats.csv");
+    let text = String::from_utf8(stats_before.clone()).unwrap();
+    let foreign = text.replacen(",kinetic_energy,", ",kinetic_energy_j,", 1);
+    assert_ne!(foreign, text, "the header has a kinetic_energy column");
+    std::fs::write(&stats, &foreign).unwrap();
+    let o = common::simulate(&scene, &out, &["--resume", "--end-time", "0.2"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("stats.csv") && err.contains("kinetic_energy_j"),
+        "{err}"
+    );
+    assert!(common::frame_bytes(&out) == before, "frames changed");
+    assert_eq!(std::fs::read_to_string(&stats).unwrap(), foreign);
+    std::fs::write(&stats, &stats_before).unwrap();
+    // --force with a scene that cannot be built deletes nothing: the world is built before the
+    // cache is cleared (here a fluid block thinner than a particle diameter).
+    let unbuildable = common::write(
+        dir.path(),
+        "thin.toml",
+        &SCENE
+            .replace("end_time = 0.5", "end_time = 0.1")
+            .replace("max = [0.3, 0.2, 0.3]", "max = [0.3, 0.2, 0.005]"),
+    );
+    let o = common::simulate(&unbuildable, &out, &["--force"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("produced no particles"),
+        "{err}"
+    );
+    assert!(common::frame_bytes(&out) == before, "frames changed");
+    assert_eq!(std::fs::read(&stats).unwrap(), stats_before);
+    assert!(ck.exists() && out.join("scene.toml").exists());
     // --force starts over.
     let o = common::simulate(&scene, &out, &["--force"]);
     assert!(o.status.success());

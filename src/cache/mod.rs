@@ -501,11 +501,23 @@ impl CacheDir {
 
     /// Data lines of `stats.csv` for frames `<= last` (empty when the file is absent). Rows an
     /// older rankine wrote, under a header that [`stats::HEADER`] extends, get empty fields for
-    /// the columns it did not measure, so that a resumed cache holds rows of one width.
+    /// the columns it did not measure, so that a resumed cache holds rows of one width. Rows
+    /// under any other header (a newer rankine's, or a damaged one) are refused: rewritten
+    /// under this header, their fields would sit under the wrong columns.
     pub fn read_stats(&self, last: u64) -> Result<Vec<String>, CacheError> {
-        let (on_disk, lines) = read_table(&self.stats_path(), last)?;
-        if !stats::HEADER.starts_with(&format!("{on_disk},")) {
+        let path = self.stats_path();
+        let (on_disk, lines) = read_table(&path, last)?;
+        if on_disk == stats::HEADER || lines.is_empty() {
             return Ok(lines);
+        }
+        if !stats::HEADER.starts_with(&format!("{on_disk},")) {
+            return Err(CacheError::Corrupt {
+                path,
+                message: format!(
+                    "has the columns `{on_disk}`, which are neither this rankine's nor the first columns of them (an older rankine's), so its rows cannot be continued"
+                ),
+                fix: "resume with the rankine that wrote this cache, or run with --force to start over (it replaces the frames and stats.csv)".into(),
+            });
         }
         let missing = stats::HEADER.split(',').count() - on_disk.split(',').count();
         let pad = ",".repeat(missing);
