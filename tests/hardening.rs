@@ -920,3 +920,124 @@ fn a_study_probes_its_vdb_solids_before_it_starts() {
     );
     assert!(!out.join("variants/a/frames").exists());
 }
+
+/// Meshes record their input: meshing another simulation's cache into a folder of meshes is
+/// refused before anything is written (it would replace some as stale and delete the rest as
+/// orphans), `--force` replaces them, and a shot folder moved as a whole keeps its meshes
+/// current.
+#[test]
+fn meshes_of_another_cache_are_neither_replaced_nor_deleted_without_force() {
+    let dir = common::tempdir();
+    let (long, short) = (dir.path().join("a/cache"), dir.path().join("b/cache"));
+    let scene_a = common::write(dir.path(), "a.toml", SHORT);
+    let scene_b = common::write(
+        dir.path(),
+        "b.toml",
+        &SHORT.replace("end_time = 0.1", "end_time = 0.05"),
+    );
+    assert!(common::simulate(&scene_a, &long, &[]).status.success());
+    assert!(common::simulate(&scene_b, &short, &[]).status.success());
+    let meshes = dir.path().join("a/meshes");
+    let mesh = |cache: &Path, out: &Path, extra: &[&str]| {
+        let mut args = vec!["mesh", cache.to_str().unwrap(), "-o", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        common::rankine(&args)
+    };
+    let o = mesh(&long, &meshes, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let before = snapshot(&meshes);
+    assert_eq!(
+        before.iter().filter(|(p, _)| p.ends_with(".ply")).count(),
+        3,
+        "{:?}",
+        before.iter().map(|(p, _)| p).collect::<Vec<_>>()
+    );
+    // The other cache (frames 0 and 1 of its own simulation) into A's meshes: refused.
+    let o = mesh(&short, &meshes, &[]);
+    let err = stderr(&o);
+    assert!(
+        !o.status.success()
+            && err.contains("another input")
+            && err.contains("../cache")
+            && err.contains("../../b/cache")
+            && err.contains("--force"),
+        "{err}"
+    );
+    assert!(snapshot(&meshes) == before, "meshes changed");
+    // A pattern over A's own frames is another input too.
+    let pattern = long.join("frames/frame_{}.ply");
+    let (pattern, out) = (pattern.to_str().unwrap(), meshes.to_str().unwrap());
+    let o = common::rankine(&["mesh", pattern, "-o", out, "--particle-radius", "0.01"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("another input"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(snapshot(&meshes) == before, "meshes changed");
+    // The shot folder moved as a whole: the same relative input, every mesh current.
+    let moved = dir.path().join("moved");
+    std::fs::rename(dir.path().join("a"), &moved).unwrap();
+    let o = mesh(&moved.join("cache"), &moved.join("meshes"), &[]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && text.contains("0 meshes written") && text.contains("3 skipped"),
+        "{text}{}",
+        stderr(&o)
+    );
+    // --force replaces them with B's and deletes the mesh B has no frame for.
+    let o = mesh(&short, &moved.join("meshes"), &["--force"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && text.contains("2 meshes written") && text.contains("1 deleted"),
+        "{text}{}",
+        stderr(&o)
+    );
+    assert!(!moved.join("meshes/fluid_0002.ply").exists());
+}
+
+/// The chunk that ends a shot deletes meshes above its range only when their source frame is
+/// still missing when it finishes: a simulation that went on meanwhile, and a chunk above that
+/// meshed its new frames, keep their meshes (a farm meshing a shot while it is simulated).
+#[test]
+fn the_last_chunk_keeps_meshes_of_frames_simulated_while_it_ran() {
+    use rankine::meshing::{self, Format, Input, MeshJob};
+    let dir = common::tempdir();
+    let cache = dir.path().join("cache");
+    let scene = common::write(dir.path(), "s.toml", SHORT);
+    assert!(common::simulate(&scene, &cache, &[]).status.success());
+    // The cache as it was when the chunk started: frames 0 and 1 (frame 2 set aside).
+    let frames = cache.join("frames");
+    let (late, aside) = (
+        frames.join("frame_0002.ply"),
+        dir.path().join("frame_0002.ply"),
+    );
+    std::fs::rename(&late, &aside).unwrap();
+    let meshes = dir.path().join("meshes");
+    let job = MeshJob {
+        input: Input::Cache(cache.clone()),
+        output: meshes.clone(),
+        format: Format::Ply,
+        frames: Some((0, 1)),
+        params: rankine::SurfaceParams::default(),
+        force: false,
+    };
+    let late_mesh = meshes.join("fluid_0002.ply");
+    let mut meshed = 0;
+    let summary = meshing::run(&job, &rankine::StopToken::new(), &mut |p| {
+        // After the chunk's last frame the simulation writes frame 2, and the chunk above
+        // meshes it (here: a copy of this chunk's mesh of frame 1, a rankine mesh).
+        if p.frame == 1 && meshed == 0 {
+            std::fs::rename(&aside, &late).unwrap();
+            std::fs::copy(meshes.join("fluid_0001.ply"), &late_mesh).unwrap();
+            meshed += 1;
+        }
+    })
+    .expect("the chunk meshes its range");
+    assert_eq!((summary.written, summary.deleted), (2, 0));
+    assert!(late_mesh.exists(), "the chunk above's mesh was deleted");
+    // With frame 2 gone again, the same chunk deletes its mesh as an orphan.
+    std::fs::remove_file(&late).unwrap();
+    let summary = meshing::run(&job, &rankine::StopToken::new(), &mut |_| {}).unwrap();
+    assert_eq!(summary.deleted, 1);
+    assert!(!late_mesh.exists());
+}

@@ -333,6 +333,8 @@ pub fn run(
         None => OutputLock::exclusive(&job.output)?,
     };
     let settings = provenance::settings_fingerprint(job.format, &params);
+    let input = input_record(job)?;
+    refuse_other_inputs(job, &input)?;
     let plan = plan_frames(job, frames, &settings)?;
     let mut summary = MeshSummary {
         iso: params.iso.unwrap_or_default(),
@@ -352,7 +354,7 @@ pub fn run(
                     output: job.output.clone(),
                 });
             }
-            let record = provenance::record_comments(&f.source, &settings);
+            let record = provenance::record_comments(&f.source, &settings, &input);
             let out = job.mesh_path(f.frame);
             let stats = mesh_frame(job.format, &params, fps, f.frame, &f.path, &out, &record)?;
             triangles = stats.1;
@@ -371,6 +373,69 @@ pub fn run(
     summary.solids = copy_solids(job)?;
     summary.wall = start.elapsed();
     Ok(summary)
+}
+
+/// The input line of this job's meshes ([`provenance::input_record`]): the cache folder, or the
+/// pattern's folder joined with its file name, relative to the output folder.
+fn input_record(job: &MeshJob) -> Result<String, MeshError> {
+    let (input, name) = match &job.input {
+        Input::Cache(dir) => (dir.clone(), None),
+        Input::Pattern(p) => {
+            let path = Path::new(p);
+            let dir = path
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
+            (dir.to_path_buf(), path.file_name())
+        }
+    };
+    let record = provenance::input_record(&job.output, &input).map_err(|source| MeshError::Io {
+        path: input.clone(),
+        source,
+    })?;
+    Ok(match name {
+        Some(name) => format!("{record}/{}", name.to_string_lossy()),
+        None => record,
+    })
+}
+
+/// Refuses, before anything is written, to mesh into a folder that holds meshes rankine made
+/// from another input (without `--force`): their frames would be replaced as stale and the rest
+/// deleted as orphans, a mix of two simulations. Meshes that record no input (written before
+/// meshes recorded it) count as this input's.
+fn refuse_other_inputs(job: &MeshJob, input: &str) -> Result<(), MeshError> {
+    if job.force {
+        return Ok(());
+    }
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| MeshError::Io { path, source }
+    };
+    let mut others = Vec::new();
+    for e in std::fs::read_dir(&job.output).map_err(io(&job.output))? {
+        let path = e.map_err(io(&job.output))?.path();
+        let name = path.file_name().unwrap_or_default().to_string_lossy();
+        if provenance::mesh_frame(&name).is_some() {
+            if let Some(recorded) = provenance::recorded_input(&path) {
+                if recorded != input {
+                    others.push((path, recorded));
+                }
+            }
+        }
+    }
+    others.sort();
+    match others.first() {
+        None => Ok(()),
+        Some((path, recorded)) => Err(MeshError::Input {
+            what: job.output.display().to_string(),
+            message: format!(
+                "holds {} meshes made from another input (e.g. {} from `{recorded}`, relative to this folder; this run's input is `{input}`); nothing was written",
+                others.len(),
+                path.file_name().unwrap_or_default().to_string_lossy()
+            ),
+            fix: "write to another folder with -o, or pass --force to replace and delete them".into(),
+        }),
+    }
 }
 
 /// One frame of a mesh job: its source, the source's fingerprint, and the state of its mesh.
@@ -483,12 +548,22 @@ fn delete_orphans(job: &MeshJob, plan: &[FramePlan], last_source: u64) -> Result
         let path = path.to_path_buf();
         move |source| MeshError::Io { path, source }
     };
+    // The input listed again: a simulation still running may have written frames since the job
+    // began, and a chunk above this one may already have meshed them.
+    let now: std::collections::HashSet<u64> = input_frames(&job.input)?
+        .into_iter()
+        .map(|(f, _)| f)
+        .collect();
     let mut deleted = 0;
     for e in std::fs::read_dir(&job.output).map_err(io(&job.output))? {
         let path = e.map_err(io(&job.output))?.path();
         let name = path.file_name().unwrap_or_default().to_string_lossy();
         if let Some(frame) = provenance::mesh_frame(&name) {
-            if in_scope(frame) && !sources.contains(&frame) && provenance::is_rankine_mesh(&path) {
+            if in_scope(frame)
+                && !sources.contains(&frame)
+                && !now.contains(&frame)
+                && provenance::is_rankine_mesh(&path)
+            {
                 std::fs::remove_file(&path).map_err(io(&path))?;
                 deleted += 1;
             }

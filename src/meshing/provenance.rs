@@ -7,7 +7,14 @@
 //! ```text
 //! rankine source crc32:1a2b3c4d bytes:1170153    the particle frame it was made from
 //! rankine settings crc32:5e6f7a8b                the resolved surface settings and format
+//! rankine input ../cache                         the input, relative to the mesh folder
 //! ```
+//!
+//! The input line tells the meshes of one simulation from another's: meshing cache B into a
+//! folder of cache A's meshes would otherwise replace A's meshes as stale and delete the rest as
+//! orphans. It is the input's path relative to the mesh folder (for a pattern, its folder's path
+//! and the pattern's file name), so that a shot folder moved or copied as a whole keeps its
+//! meshes' inputs. Meshes written before the line existed have none and count as this input's.
 //!
 //! The record lives in the mesh rather than in a shared manifest file so that farm tasks meshing
 //! disjoint frame ranges of one folder never race on it, and a mesh and its record can never
@@ -33,12 +40,39 @@ pub enum MeshState {
 }
 
 /// The record comments of a mesh made from a source frame with fingerprint `source` under
-/// `settings` ([`source_fingerprint`], [`settings_fingerprint`]).
-pub fn record_comments(source: &str, settings: &str) -> [String; 2] {
+/// `settings`, of the input `input` ([`source_fingerprint`], [`settings_fingerprint`],
+/// [`input_record`]).
+pub fn record_comments(source: &str, settings: &str, input: &str) -> [String; 3] {
     [
         format!("rankine source {source}"),
         format!("rankine settings {settings}"),
+        format!("rankine input {input}"),
     ]
+}
+
+/// The input line's value for meshes in the folder `output` made from `input` (a cache folder,
+/// or a pattern's folder joined with its file name): the input's canonical path relative to the
+/// output's, with `/` separators. Both must exist.
+pub fn input_record(output: &Path, input: &Path) -> std::io::Result<String> {
+    let (output, input) = (output.canonicalize()?, input.canonicalize()?);
+    let relative = pathdiff::diff_paths(&input, &output).unwrap_or(input);
+    let parts: Vec<String> = relative
+        .components()
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect();
+    // One header line: a control character in a folder name (a newline) would end it early.
+    let text: String = parts
+        .join("/")
+        .chars()
+        .map(|c| if c.is_control() { '?' } else { c })
+        .collect();
+    Ok(if text.is_empty() { ".".into() } else { text })
+}
+
+/// The input a rankine mesh records (`None` for a file that is not a rankine mesh or a mesh
+/// written before meshes recorded their input).
+pub fn recorded_input(path: &Path) -> Option<String> {
+    read_record(path).and_then(|r| r.input)
 }
 
 /// `crc32:XXXXXXXX bytes:N` of the file at `path`.
@@ -94,6 +128,7 @@ pub fn is_rankine_mesh(path: &Path) -> bool {
 struct Record {
     source: Option<String>,
     settings: Option<String>,
+    input: Option<String>,
 }
 
 /// The record in the header of the mesh at `path`: PLY `comment rankine ...` lines before
@@ -123,6 +158,8 @@ fn read_record(path: &Path) -> Option<Record> {
             record.source = Some(v.to_string());
         } else if let Some(v) = rest.strip_prefix("settings ") {
             record.settings = Some(v.to_string());
+        } else if let Some(v) = rest.strip_prefix("input ") {
+            record.input = Some(v.to_string());
         }
     }
     ours.then_some(record)
