@@ -192,13 +192,8 @@ pub fn input_frames(input: &Input) -> Result<Vec<(u64, PathBuf)>, MeshError> {
                 .collect())
         }
         Input::Pattern(p) => {
-            let path = Path::new(p);
-            let dir = path
-                .parent()
-                .filter(|d| !d.as_os_str().is_empty())
-                .unwrap_or(Path::new("."));
-            let name = path
-                .file_name()
+            let (dir, name) = pattern_parts(p);
+            let name = name
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default();
             let (prefix, suffix) = name.split_once("{}").ok_or_else(|| MeshError::Input {
@@ -375,18 +370,24 @@ pub fn run(
     Ok(summary)
 }
 
+/// A pattern's folder (`.` when it names none) and file name.
+fn pattern_parts(pattern: &str) -> (&Path, Option<&std::ffi::OsStr>) {
+    let path = Path::new(pattern);
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    (dir, path.file_name())
+}
+
 /// The input line of this job's meshes ([`provenance::input_record`]): the cache folder, or the
 /// pattern's folder joined with its file name, relative to the output folder.
 fn input_record(job: &MeshJob) -> Result<String, MeshError> {
     let (input, name) = match &job.input {
         Input::Cache(dir) => (dir.clone(), None),
         Input::Pattern(p) => {
-            let path = Path::new(p);
-            let dir = path
-                .parent()
-                .filter(|d| !d.as_os_str().is_empty())
-                .unwrap_or(Path::new("."));
-            (dir.to_path_buf(), path.file_name())
+            let (dir, name) = pattern_parts(p);
+            (dir.to_path_buf(), name)
         }
     };
     let record = provenance::input_record(&job.output, &input).map_err(|source| MeshError::Io {
