@@ -146,6 +146,8 @@ pub fn run(
     let wall = Instant::now();
     let _lock = OutputLock::exclusive(out)?;
     let cache = CacheDir::new(out);
+    // A run killed mid-write left its temporary file; no other writer holds the folder now.
+    cache.remove_temporaries()?;
     let mut inputs = vec![("the scene".to_string(), scene_path.to_path_buf())];
     for (label, path) in scene.asset_paths() {
         inputs.push((format!("asset `{label}`"), path));

@@ -55,7 +55,7 @@ fn killed_run_resumes_bit_identically() {
         .filter_map(|e| e.ok())
         .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
         .collect();
-    assert!(leftovers.len() <= 1, "stray temporary files: {leftovers:?}");
+    assert!(leftovers.is_empty(), "stray temporary files: {leftovers:?}");
 
     // Resuming a complete cache does nothing and succeeds; extending the end time continues it.
     let o = common::simulate(&scene, &resumed, &["--resume"]);
@@ -183,6 +183,41 @@ fn existing_cache_is_never_overwritten_without_a_flag() {
         common::frame_bytes(&out) == before,
         "a forced rerun reproduces the same frames"
     );
+}
+
+/// The temporary files of a writer killed before its rename (a frame or a checkpoint can be
+/// hundreds of MB) are deleted by the next run on the folder; files that only look alike stay.
+#[test]
+fn a_killed_writers_temporary_files_are_removed_by_the_next_run() {
+    let dir = common::tempdir();
+    let scene = common::write(
+        dir.path(),
+        "s.toml",
+        &SCENE.replace("end_time = 0.5", "end_time = 0.1"),
+    );
+    let out = dir.path().join("out");
+    assert!(common::simulate(&scene, &out, &[]).status.success());
+    let planted = [
+        out.join("frames/.frame_0004.ply.tmp-4242-000000007"),
+        out.join(".checkpoint.bin.tmp-4242-000000008"),
+        out.join(".stats.csv.tmp-17-123456789"),
+    ];
+    let alike = [
+        out.join("frames/.frame_0004.ply.tmp-notes"),
+        out.join("keep.tmp-1-000000009"),
+        out.join(".checkpoint.bin.tmp-4242-12345"),
+    ];
+    for p in planted.iter().chain(&alike) {
+        std::fs::write(p, b"partial").unwrap();
+    }
+    let o = common::simulate(&scene, &out, &["--resume", "--end-time", "0.2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for p in &planted {
+        assert!(!p.exists(), "{} was left", p.display());
+    }
+    for p in &alike {
+        assert!(p.exists(), "{} was deleted", p.display());
+    }
 }
 
 #[test]

@@ -46,6 +46,40 @@ where
     result
 }
 
+/// Whether `name` is one of [`write`]'s temporary file names: `.NAME.tmp-PID-NNNNNNNNN`.
+pub fn is_temporary(name: &str) -> bool {
+    let Some((head, tail)) = name.rsplit_once(".tmp-") else {
+        return false;
+    };
+    let Some((pid, nanos)) = tail.split_once('-') else {
+        return false;
+    };
+    head.len() > 1
+        && head.starts_with('.')
+        && !pid.is_empty()
+        && pid.bytes().all(|b| b.is_ascii_digit())
+        && nanos.len() == 9
+        && nanos.bytes().all(|b| b.is_ascii_digit())
+}
+
+/// Deletes the temporary files that writers killed before their rename left in `dir` (a frame
+/// or checkpoint can be hundreds of MB) and returns how many. Only for a folder whose writer
+/// holds its lock: another writer's temporary file would be deleted under it.
+pub fn remove_temporaries(dir: &Path) -> io::Result<usize> {
+    if !dir.is_dir() {
+        return Ok(0);
+    }
+    let mut removed = 0;
+    for entry in fs::read_dir(dir)? {
+        let entry = entry?;
+        if entry.file_type()?.is_file() && is_temporary(&entry.file_name().to_string_lossy()) {
+            fs::remove_file(entry.path())?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
 /// Writes `bytes` to `path` atomically.
 pub fn write_bytes(path: &Path, bytes: &[u8]) -> io::Result<()> {
     write(path, |w| w.write_all(bytes))

@@ -212,6 +212,20 @@ impl CacheDir {
             || !self.frames()?.is_empty())
     }
 
+    /// Deletes the temporary files that a killed writer left in the cache's folders
+    /// ([`atomic::remove_temporaries`]); returns how many. Only under the folder's lock.
+    pub fn remove_temporaries(&self) -> Result<usize, CacheError> {
+        let mut removed = 0;
+        for dir in [
+            self.root.to_path_buf(),
+            self.frames_dir(),
+            self.solid_meshes_dir(),
+        ] {
+            removed += atomic::remove_temporaries(&dir).map_err(io_err(&dir))?;
+        }
+        Ok(removed)
+    }
+
     /// Deletes the files of a cache (and nothing else the folder may hold).
     pub fn clear(&self) -> Result<(), CacheError> {
         for p in self.solid_meshes()? {
