@@ -46,7 +46,7 @@ where
     result
 }
 
-/// Whether `name` is one of [`write`]'s temporary file names: `.NAME.tmp-PID-NNNNNNNNN`.
+/// Whether `name` is one of [`write()`]'s temporary file names: `.NAME.tmp-PID-NNNNNNNNN`.
 pub fn is_temporary(name: &str) -> bool {
     let Some((head, tail)) = name.rsplit_once(".tmp-") else {
         return false;
