@@ -146,8 +146,6 @@ pub fn run(
     let wall = Instant::now();
     let _lock = OutputLock::exclusive(out)?;
     let cache = CacheDir::new(out);
-    // A run killed mid-write left its temporary file; no other writer holds the folder now.
-    cache.remove_temporaries()?;
     let mut inputs = vec![("the scene".to_string(), scene_path.to_path_buf())];
     for (label, path) in scene.asset_paths() {
         inputs.push((format!("asset `{label}`"), path));
@@ -163,6 +161,9 @@ pub fn run(
     crate::sim::budget::check(scene, &assets).map_err(build)?;
     let mut world = World::with_assets(scene, &assets).map_err(build)?;
     let checkpoint = open_cache(&cache, scene, mode)?;
+    // A run killed mid-write left its temporary file; no other writer holds the folder now, and
+    // this run will write (a refusal above leaves the folder as it was, temporaries included).
+    cache.remove_temporaries()?;
     cache.write_solid_meshes(&crate::sim::solids::render_mesh::all(scene, &world.bodies))?;
     let last_frame = scene.last_frame();
     let (first_frame, mut lines, mut solid_lines) =
